@@ -1,0 +1,119 @@
+"""The `mbot` command: one subcommand per process or tool, each implemented in its own module."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from mbot.errors import UserError
+
+# name -> (module defining add_arguments(parser) and run(args) -> int, one-line summary)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "sim": ("mbot.sim.cli", "simulated MBot process: its serial board and RPLidar on pseudo-terminals"),
+    "firmware": ("mbot.firmware.cli", "Beaglebone-side loop: wheel control, odometry, gyrodometry"),
+    "lidar": ("mbot.lidar.cli", "RPLidar A1 driver: serial port to LIDAR messages"),
+    "motion": ("mbot.motion.cli", "Pi-side motion controller: follows CONTROLLER_PATH"),
+    "calibrate": ("mbot.tools.calibrate", "motor calibration sweep and linear fit per wheel"),
+    "step-test": ("mbot.tools.step_test", "wheel-speed step response of a controller"),
+    "drive-square": ("mbot.tools.drive_square", "drive a 1 m square and report its error"),
+    "scenario": ("mbot.tools.scenario", "headless simulated-robot scenario, recorded to a log"),
+    "slam": ("slam.cli", "SLAM: occupancy-grid mapping and Monte Carlo localization"),
+    "planner": ("planner.cli", "A* planner process: goals to CONTROLLER_PATH"),
+    "astar-test": ("planner.astar_test", "the original course's A* test on .map and poses files"),
+    "explore": ("explore.cli", "frontier exploration and return home"),
+    "mission": ("explore.mission", "whole stack on the simulated runner: explore a world headlessly"),
+    "botgui": ("botgui.cli", "BotGUI viewer: map, poses, lidar, particles, paths; teleop"),
+    "logplayer": ("mbot.logplayer", "replay an LCM log onto live LCM"),
+    "launch": ("mbot.launch", "start the whole live stack as separate processes"),
+    "map": ("mbot.mapcli", "inspect a .map file and render it as PNG"),
+}
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse that reports a wrong argument in one line and exits with status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not at least 1")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not (value > 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"{text} is not a positive finite number")
+    return value
+
+
+def add_lcm_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of every process that talks LCM."""
+    parser.add_argument("--lcm-url", default=None,
+                        help="LCM URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0)")
+    parser.add_argument("--channel-prefix", default="",
+                        help="prefix added to every channel on the wire, e.g. 'ROBOT2_' (default none)")
+
+
+def _top_parser() -> ArgumentParser:
+    parser = ArgumentParser(prog="mbot", description="The MBot robot stack. Run 'mbot COMMAND --help' for a command.")
+    sub = parser.add_subparsers(title="commands", metavar="COMMAND")
+    for name, (_module, summary) in COMMANDS.items():
+        sub.add_parser(name, help=summary)
+    return parser
+
+
+def _configure_logging(verbose: bool, quiet: bool) -> None:
+    level = logging.DEBUG if verbose else logging.WARNING if quiet else logging.INFO
+    logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        _top_parser().print_help()
+        return 0 if argv else 2
+    name, rest = argv[0], argv[1:]
+    if name not in COMMANDS:
+        print(f"mbot: error: unknown command '{name}' (see mbot --help)", file=sys.stderr)
+        return 2
+    module_name, summary = COMMANDS[name]
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as err:
+        if err.name and module_name.startswith(err.name):
+            print(f"mbot {name}: error: not available in this build", file=sys.stderr)
+            return 2
+        raise
+    parser = ArgumentParser(prog=f"mbot {name}", description=summary)
+    module.add_arguments(parser)
+    noise = parser.add_mutually_exclusive_group()
+    noise.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    noise.add_argument("-q", "--quiet", action="store_true", help="log only warnings and errors")
+    args = parser.parse_args(rest)
+    _configure_logging(args.verbose, args.quiet)
+    try:
+        return int(module.run(args) or 0)
+    except UserError as err:
+        print(f"mbot {name}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""Conversion between LCM messages and the stack's plain data types: the one place that knows both."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from lcmtypes import (lidar_t, occupancy_grid_t, odometry_t, particle_t, particles_t, pose_xyt_t,
+                      robot_path_t)
+from mbot.geometry import Pose
+from mbot.grid import OccupancyGrid
+from mbot.scan import LidarScan
+
+
+class MessageError(ValueError):
+    """A decoded message whose content cannot be used (inconsistent sizes, impossible values)."""
+
+
+def pose_from_msg(msg: pose_xyt_t | odometry_t) -> Pose:
+    return Pose(float(msg.x), float(msg.y), float(msg.theta), int(msg.utime))
+
+
+def pose_to_msg(pose: Pose, msg_type: type = pose_xyt_t, utime: int | None = None):
+    """A `pose_xyt_t` (or `odometry_t`, same layout) from a pose; `utime` overrides the pose's own."""
+    msg = msg_type()
+    msg.utime = int(pose.utime if utime is None else utime)
+    msg.x, msg.y, msg.theta = float(pose.x), float(pose.y), float(pose.theta)
+    return msg
+
+
+def scan_from_msg(msg: lidar_t) -> LidarScan:
+    """Arrays of one scan; raises MessageError when `num_ranges` disagrees with the arrays."""
+    n = int(msg.num_ranges)
+    if n < 0 or any(len(a) != n for a in (msg.ranges, msg.thetas, msg.times, msg.intensities)):
+        raise MessageError(f"lidar_t num_ranges={n} disagrees with its arrays "
+                           f"({len(msg.ranges)}, {len(msg.thetas)}, {len(msg.times)}, {len(msg.intensities)})")
+    return LidarScan(int(msg.utime), np.asarray(msg.ranges, np.float32), np.asarray(msg.thetas, np.float32),
+                     np.asarray(msg.times, np.int64), np.asarray(msg.intensities, np.float32))
+
+
+def scan_to_msg(scan: LidarScan) -> lidar_t:
+    msg = lidar_t()
+    msg.utime = int(scan.utime)
+    msg.num_ranges = len(scan)
+    msg.ranges = scan.ranges_m.tolist()
+    msg.thetas = scan.thetas_rad.tolist()
+    msg.times = scan.times_us.tolist()
+    msg.intensities = scan.intensities.tolist()
+    return msg
+
+
+def grid_from_msg(msg: occupancy_grid_t) -> OccupancyGrid:
+    """The grid a message carries; raises MessageError on inconsistent sizes."""
+    w, h, n = int(msg.width), int(msg.height), int(msg.num_cells)
+    if w < 0 or h < 0 or n != w * h or len(msg.cells) != n:
+        raise MessageError(f"occupancy_grid_t {w} x {h} disagrees with num_cells={n} ({len(msg.cells)} cells)")
+    cells = np.asarray(msg.cells, dtype=np.int8).reshape(h, w)
+    try:
+        return OccupancyGrid(cells, float(msg.origin_x), float(msg.origin_y), float(msg.meters_per_cell))
+    except ValueError as err:
+        raise MessageError(f"occupancy_grid_t: {err}") from None
+
+
+def grid_to_msg(grid: OccupancyGrid, utime: int) -> occupancy_grid_t:
+    msg = occupancy_grid_t()
+    msg.utime = int(utime)
+    msg.origin_x, msg.origin_y = float(grid.origin_x_m), float(grid.origin_y_m)
+    msg.meters_per_cell = float(grid.meters_per_cell)
+    msg.width, msg.height = grid.width, grid.height
+    msg.num_cells = grid.width * grid.height
+    msg.cells = grid.cells.ravel().tolist()
+    return msg
+
+
+def path_from_msg(msg: robot_path_t) -> list[Pose]:
+    if int(msg.path_length) != len(msg.path):
+        raise MessageError(f"robot_path_t path_length={msg.path_length} disagrees with {len(msg.path)} poses")
+    return [pose_from_msg(p) for p in msg.path]
+
+
+def path_to_msg(poses: Sequence[Pose], utime: int) -> robot_path_t:
+    msg = robot_path_t()
+    msg.utime = int(utime)
+    msg.path = [pose_to_msg(p) for p in poses]
+    msg.path_length = len(msg.path)
+    return msg
+
+
+def particles_to_msg(poses: np.ndarray, weights: np.ndarray, utime: int,
+                     parent_poses: np.ndarray | None = None) -> particles_t:
+    """`poses` and `parent_poses` are (n, 3) arrays of x, y, theta; `weights` is (n,)."""
+    parents = poses if parent_poses is None else parent_poses
+    msg = particles_t()
+    msg.utime = int(utime)
+    msg.particles = []
+    for (x, y, t), (px, py, pt), w in zip(poses.tolist(), parents.tolist(), weights.tolist()):
+        p = particle_t()
+        p.pose.utime = p.parent_pose.utime = int(utime)
+        p.pose.x, p.pose.y, p.pose.theta = x, y, t
+        p.parent_pose.x, p.parent_pose.y, p.parent_pose.theta = px, py, pt
+        p.weight = w
+        msg.particles.append(p)
+    msg.num_particles = len(msg.particles)
+    return msg
+
+
+def particles_from_msg(msg: particles_t) -> tuple[np.ndarray, np.ndarray]:
+    """(poses (n, 3), weights (n,)) of a particles message."""
+    if int(msg.num_particles) != len(msg.particles):
+        raise MessageError(f"particles_t num_particles={msg.num_particles} disagrees with {len(msg.particles)}")
+    poses = np.array([(p.pose.x, p.pose.y, p.pose.theta) for p in msg.particles], np.float64).reshape(-1, 3)
+    weights = np.array([p.weight for p in msg.particles], np.float64)
+    return poses, weights

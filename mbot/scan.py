@@ -1,0 +1,33 @@
+"""A lidar scan as plain arrays, the form every algorithm takes (SPEC section 3 for angles and times)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MIN_VALID_RANGE_M = 0.15
+
+
+@dataclass(frozen=True)
+class LidarScan:
+    """One rotation of the lidar.
+
+    `thetas_rad` grow clockwise seen from above (RPLidar convention): the world direction of beam i is
+    `pose.theta - thetas_rad[i]`. `times_us[i]` is when beam i was measured.
+    """
+
+    utime: int
+    ranges_m: np.ndarray      # float32 (n,)
+    thetas_rad: np.ndarray    # float32 (n,)
+    times_us: np.ndarray      # int64 (n,)
+    intensities: np.ndarray   # float32 (n,)
+
+    def __len__(self) -> int:
+        return int(self.ranges_m.shape[0])
+
+    def valid_mask(self, min_range_m: float = MIN_VALID_RANGE_M, max_range_m: float = np.inf) -> np.ndarray:
+        """Beams with a finite range in (min_range_m, max_range_m] and a finite angle."""
+        r = self.ranges_m
+        with np.errstate(invalid="ignore"):
+            return np.isfinite(r) & (r > min_range_m) & (r <= max_range_m) & np.isfinite(self.thetas_rad)
