@@ -1,0 +1,1 @@
+"""BotGUI: the matplotlib viewer of the stack."""

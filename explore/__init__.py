@@ -1,0 +1,1 @@
+"""Frontier exploration, return home and the mission runner."""

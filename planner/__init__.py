@@ -1,0 +1,1 @@
+"""Path planning: obstacle distance grid and A*."""

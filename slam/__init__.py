@@ -1,0 +1,1 @@
+"""SLAM: occupancy-grid mapping and Monte Carlo localization."""
