@@ -8,6 +8,7 @@ from io import BytesIO
 import struct
 
 class lidar_t(object):
+    """ One rotation of the lidar (SPEC section 3). """
 
     __slots__ = ["utime", "num_ranges", "ranges", "thetas", "times", "intensities"]
 
@@ -21,25 +22,25 @@ class lidar_t(object):
         self.num_ranges = 0
         """ LCM Type: int32_t """
         self.ranges = []
-        """ LCM Type: float[num_ranges] """
+        """
+        metres; at or below 0.15 m invalid
+        LCM Type: float[num_ranges]
+        """
+
         self.thetas = []
         """
-        m
+        radians, growing clockwise seen from above
         LCM Type: float[num_ranges]
         """
 
         self.times = []
         """
-        rad, clockwise seen from above
+        microseconds, when each beam was measured
         LCM Type: int64_t[num_ranges]
         """
 
         self.intensities = []
-        """
-        us
-        LCM Type: float[num_ranges]
-        """
-
+        """ LCM Type: float[num_ranges] """
 
     def encode(self):
         buf = BytesIO()

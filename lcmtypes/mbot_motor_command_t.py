@@ -19,10 +19,14 @@ class mbot_motor_command_t(object):
         self.utime = 0
         """ LCM Type: int64_t """
         self.trans_v = 0.0
-        """ LCM Type: float """
+        """
+        forward speed, m/s
+        LCM Type: float
+        """
+
         self.angular_v = 0.0
         """
-        m/s
+        turn rate, rad/s, counter-clockwise positive
         LCM Type: float
         """
 
