@@ -1,0 +1,1 @@
+"""The simulated MBot: worlds, robot physics, sensors, and the simulated board and RPLidar devices."""
