@@ -27,7 +27,7 @@ class LidarParams:
     rotation_jitter: float = 0.01           # relative sd of each rotation's speed (the motor is not servoed)
     sample_rate_hz: float = 2200.0
     sample_jitter: float = 0.05             # relative sd of each sample interval (irregular beam angles)
-    min_range_m: float = 0.15               # closer than this the A1 reports no return
+    min_range_m: float = 0.15               # at or closer than this the A1 reports no return
     max_range_m: float = 12.0
     range_noise_m: float = 0.002            # range noise sd = range_noise_m + range_noise_fraction * range
     range_noise_fraction: float = 0.004
@@ -133,7 +133,7 @@ class LidarSimulator:
         xs = poses[:, 0] + c * p.mount_x_m - s * p.mount_y_m
         ys = poses[:, 1] + s * p.mount_x_m + c * p.mount_y_m
         true_ranges = self.world.raycast(xs, ys, theta - angles, p.max_range_m)
-        returned = (true_ranges >= p.min_range_m) & (true_ranges <= p.max_range_m) & (rot.uniform[a:b] >= p.dropout_probability)
+        returned = (true_ranges > p.min_range_m) & (true_ranges <= p.max_range_m) & (rot.uniform[a:b] >= p.dropout_probability)
         in_range = np.minimum(true_ranges, p.max_range_m)
         noisy = in_range + (p.range_noise_m + p.range_noise_fraction * in_range) * rot.noise[a:b]
         ranges = np.where(returned, np.maximum(noisy, 0.0), 0.0)

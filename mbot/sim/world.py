@@ -141,18 +141,28 @@ class World:
         _kernels.flood_fill(free, i, j, out)
         return out.astype(bool)
 
+    def swept(self, centres: np.ndarray, radius_m: float) -> np.ndarray:
+        """Boolean mask of the cells a disc of `radius_m` overlaps when centred on any of `centres`' cells."""
+        reach = int(math.ceil(radius_m / self.meters_per_cell + 0.5))
+        out = np.zeros_like(centres, dtype=bool)
+        h, w = centres.shape
+        for dj in range(-reach, reach + 1):
+            for di in range(-reach, reach + 1):
+                gap_m = math.hypot(max(abs(di) - 0.5, 0.0), max(abs(dj) - 0.5, 0.0)) * self.meters_per_cell
+                if gap_m >= radius_m:
+                    continue
+                # out[j + dj, i + di] |= centres[j, i]
+                out[max(dj, 0):h + min(dj, 0), max(di, 0):w + min(di, 0)] |= \
+                    centres[max(-dj, 0):h - max(dj, 0), max(-di, 0):w - max(di, 0)]
+        return out
+
     def fill_unreachable(self, start: Pose, radius_m: float) -> World:
-        """This world with every pocket the robot could fit in but never reach from `start` walled in."""
-        walls = self.walls.astype(bool)
-        world = self
-        for _ in range(8):  # walling a pocket can shrink its neighbours' clearance; repeat to a fixed point
-            pockets = world.configuration_space(radius_m) & ~world.reachable(start, radius_m)
-            if not pockets.any():
-                return world
-            walls = walls | pockets
-            world = World(walls, self.origin_x_m, self.origin_y_m, self.meters_per_cell, self.patches,
-                          self.base_surface)
-        return world
+        """This world with every floor cell the robot's body never comes within a cell of, driving from `start`,
+        turned to wall (pockets it cannot get into; square corners it cannot quite touch stay floor)."""
+        near = self.swept(self.reachable(start, radius_m), radius_m + self.meters_per_cell)
+        unreachable = (self.walls == 0) & ~near
+        return World(self.walls.astype(bool) | unreachable, self.origin_x_m, self.origin_y_m, self.meters_per_cell,
+                     self.patches, self.base_surface)
 
     def check_start(self, start: Pose, radius_m: float) -> None:
         """Raise UserError when the robot's disc does not fit at `start`."""
