@@ -4,6 +4,7 @@ DO NOT MODIFY BY HAND!!!!
 lcm-gen 1.5.3
 """
 
+from .controller_status_t import controller_status_t as controller_status_t
 from .exploration_status_t import exploration_status_t as exploration_status_t
 from .lidar_t import lidar_t as lidar_t
 from .mbot_encoder_t import mbot_encoder_t as mbot_encoder_t

@@ -6,9 +6,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from lcmtypes import (lidar_t, occupancy_grid_t, odometry_t, particle_t, particles_t, pose_xyt_t,
-                      robot_path_t)
+from lcmtypes import (lidar_t, mbot_encoder_t, mbot_imu_t, mbot_motor_command_t, occupancy_grid_t, odometry_t,
+                      particle_t, particles_t, pose_xyt_t, robot_path_t, timestamp_t)
 from mbot.geometry import Pose
+from mbot.hardware import BoardReading
 from mbot.grid import OccupancyGrid
 from mbot.scan import LidarScan
 
@@ -112,3 +113,47 @@ def particles_from_msg(msg: particles_t) -> tuple[np.ndarray, np.ndarray]:
     poses = np.array([(p.pose.x, p.pose.y, p.pose.theta) for p in msg.particles], np.float64).reshape(-1, 3)
     weights = np.array([p.weight for p in msg.particles], np.float64)
     return poses, weights
+
+
+def motor_command_to_msg(v_mps: float, w_radps: float, utime: int) -> mbot_motor_command_t:
+    msg = mbot_motor_command_t()
+    msg.utime = int(utime)
+    msg.trans_v, msg.angular_v = float(v_mps), float(w_radps)
+    return msg
+
+
+def motor_command_from_msg(msg: mbot_motor_command_t) -> tuple[float, float]:
+    """(forward m/s, turn rad/s) of a motor command."""
+    return float(msg.trans_v), float(msg.angular_v)
+
+
+_INT16_MAX = 32767
+
+
+def encoders_to_msg(utime: int, left_ticks: int, right_ticks: int, left_delta: int,
+                    right_delta: int) -> mbot_encoder_t:
+    """Cumulative ticks and this step's deltas (clamped to int16, the type's range)."""
+    msg = mbot_encoder_t()
+    msg.utime = int(utime)
+    msg.leftticks, msg.rightticks = int(left_ticks), int(right_ticks)
+    msg.left_delta = max(-_INT16_MAX, min(_INT16_MAX, int(left_delta)))
+    msg.right_delta = max(-_INT16_MAX, min(_INT16_MAX, int(right_delta)))
+    return msg
+
+
+def imu_to_msg(reading: BoardReading, utime: int) -> mbot_imu_t:
+    """The IMU part of a board reading, stamped `utime` (the reading's time on the Pi's clock)."""
+    msg = mbot_imu_t()
+    msg.utime = int(utime)
+    msg.gyro = [float(v) for v in reading.gyro_radps]
+    msg.accel = [float(v) for v in reading.accel_mps2]
+    msg.mag = [float(v) for v in reading.mag]
+    msg.tb_angles = [float(v) for v in reading.tb_angles_rad]
+    msg.temp = float(reading.temp_c)
+    return msg
+
+
+def timestamp_to_msg(utime: int) -> timestamp_t:
+    msg = timestamp_t()
+    msg.utime = int(utime)
+    return msg

@@ -1,0 +1,152 @@
+"""The motion controller as a node: CONTROLLER_PATH in, MBOT_MOTOR_COMMAND out, acknowledged on MSG_CONFIRM."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from lcmtypes import controller_status_t, message_received_t, odometry_t, pose_xyt_t, robot_path_t
+from mbot import channels
+from mbot.messages import MessageError, motor_command_to_msg, path_from_msg, pose_from_msg
+from mbot.motion.follower import MotionParams, PathFollower, Phase
+from mbot.motion.pose_source import MapPoseEstimate
+from mbot.runtime import Node, Subscription, Timer
+
+
+@dataclass(frozen=True)
+class MotionNodeParams:
+    """`pose_timeout_s`: odometry older than this stops the robot until it is fresh again; `stop_hold_s`:
+    after stopping, zero commands go out this long, then the controller falls silent (so teleop can drive)."""
+
+    rate_hz: float = 25.0
+    pose_timeout_s: float = 0.5
+    stop_hold_s: float = 0.5
+    status_period_s: float = 0.5
+    use_slam: bool = True
+    follower: MotionParams = field(default_factory=MotionParams)
+
+
+class MotionNode(Node):
+    """Follows the newest path; steers by SLAM-corrected odometry when SLAM_POSE is present."""
+
+    name = "motion"
+
+    def __init__(self, params: MotionNodeParams = MotionNodeParams()) -> None:
+        super().__init__()
+        params.follower.gains.check()
+        if not params.rate_hz >= 20.0:
+            raise ValueError(f"motion control must run at 20 Hz or more, got {params.rate_hz}")
+        self.params = params
+        self.follower = PathFollower(params.follower)
+        self.estimate = MapPoseEstimate()
+        self.state = controller_status_t.STATE_IDLE
+        self.detail = "no path"
+        self.path_utime = 0
+        self.paths_received = 0
+        self._odometry_rx_us: int | None = None
+        self._stopped_us: int | None = None
+        self._stale = False
+
+    def subscriptions(self) -> Iterable[Subscription]:
+        subs = [Subscription(channels.CONTROLLER_PATH, robot_path_t, self.on_path, check_finite=False),
+                Subscription(channels.ODOMETRY, odometry_t, self.on_odometry)]
+        if self.params.use_slam:
+            subs.append(Subscription(channels.SLAM_POSE, pose_xyt_t, self.on_slam_pose))
+        return subs
+
+    def timers(self) -> Iterable[Timer]:
+        return (Timer(1.0 / self.params.rate_hz, self.control),
+                Timer(self.params.status_period_s, self.publish_status))
+
+    def on_odometry(self, msg: odometry_t) -> None:
+        self.estimate.add_odometry(pose_from_msg(msg))
+        self._odometry_rx_us = self.now_us()
+
+    def on_slam_pose(self, msg: pose_xyt_t) -> None:
+        self.estimate.add_slam(pose_from_msg(msg))
+
+    def on_path(self, msg: robot_path_t) -> None:
+        ack = message_received_t()
+        ack.utime = self.now_us()
+        ack.creation_time = int(msg.utime)
+        ack.channel = channels.CONTROLLER_PATH
+        self.publish(channels.MSG_CONFIRM, ack)
+        self.paths_received += 1
+        self.path_utime = int(msg.utime)
+        try:
+            path = path_from_msg(msg)
+        except MessageError:
+            self._halt("path length disagrees with its poses")
+            raise
+        if not all(p.is_finite() for p in path):
+            self._halt("path has a non-finite pose")
+            raise MessageError("robot_path_t holds a NaN or infinite pose")
+        if len(path) < 2:
+            self._halt("empty path" if not path else "path has one pose (no path found)",
+                       controller_status_t.STATE_IDLE)
+            return
+        self.follower.set_path(path)
+        self._set_state(controller_status_t.STATE_FOLLOWING, f"following {len(path)} poses")
+
+    def control(self) -> None:
+        now = self.now_us()
+        if self.follower.phase is Phase.IDLE or self.follower.phase is Phase.REACHED:
+            self._hold_stop(now)
+            return
+        pose = self.estimate.current()
+        stale = (pose is None or self._odometry_rx_us is None
+                 or now - self._odometry_rx_us > self.params.pose_timeout_s * 1e6)
+        if stale:
+            if not self._stale:
+                self.log.warning("pose input stale: robot stopped")
+            self._stale = True
+            self._set_state(controller_status_t.STATE_STOPPED, "pose input stale")
+            self.follower.stand_still()
+            self._send(0.0, 0.0)
+            return
+        if self._stale:
+            self._stale = False
+            self.log.info("pose input fresh again: resuming the path")
+            self._set_state(controller_status_t.STATE_FOLLOWING, "resumed")
+        v, w = self.follower.update(pose, 1.0 / self.params.rate_hz)
+        if not (math.isfinite(v) and math.isfinite(w)):
+            self._halt("controller produced a non-finite command")
+            return
+        if self.follower.phase is Phase.REACHED:
+            self._set_state(controller_status_t.STATE_REACHED, "goal reached")
+            self._stopped_us = now
+        else:
+            self._stopped_us = None
+        self._send(v, w)
+
+    def publish_status(self) -> None:
+        msg = controller_status_t()
+        msg.utime = self.now_us()
+        msg.path_utime = self.path_utime
+        msg.state = self.state
+        msg.leg = self.follower.leg_index if self.follower.legs else 0
+        msg.remaining_m = self.follower.remaining_m()
+        msg.detail = self.detail
+        self.publish(channels.CONTROLLER_STATUS, msg)
+
+    def _halt(self, reason: str, state: int = controller_status_t.STATE_STOPPED) -> None:
+        self.follower.clear()
+        self._stopped_us = self.now_us()
+        self._send(0.0, 0.0)
+        self.log.warning("stopped: %s", reason)
+        self._set_state(state, reason)
+
+    def _hold_stop(self, now: int) -> None:
+        if self._stopped_us is None:
+            self._stopped_us = now
+        if now - self._stopped_us <= self.params.stop_hold_s * 1e6:
+            self._send(0.0, 0.0)
+
+    def _set_state(self, state: int, detail: str) -> None:
+        if state != self.state or detail != self.detail:
+            self.state, self.detail = state, detail
+            self.publish_status()
+
+    def _send(self, v: float, w: float) -> None:
+        self.publish(channels.MBOT_MOTOR_COMMAND, motor_command_to_msg(v, w, self.now_us()))
