@@ -1,0 +1,63 @@
+"""`mbot firmware`: the Beaglebone-side loop, on a serial board (`--port`) or an in-process simulated robot."""
+
+from __future__ import annotations
+
+import argparse
+
+from mbot.cli import add_lcm_arguments, positive_float, positive_int
+from mbot.errors import UserError
+from mbot.firmware.calibration import MotorCalibration
+from mbot.firmware.controllers import CONTROLLER_NAMES, make_controller
+from mbot.firmware.node import FirmwareNode, FirmwareParams
+from mbot.firmware.odometry import OdometryParams
+from mbot.runtime import LiveRunner
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--port", help="serial port of the board (e.g. /dev/ttyS1, or the pty `mbot sim` prints); "
+                                       "default: a simulated robot inside this process")
+    parser.add_argument("--baud", type=positive_int, default=115200, help="serial baud rate (default 115200)")
+    parser.add_argument("--controller", choices=CONTROLLER_NAMES, default="ff-pid",
+                        help="wheel controller (default ff-pid: feed-forward plus PID with low-pass filters)")
+    parser.add_argument("--calibration", help="motor calibration file from `mbot calibrate` "
+                                              "(default: the nominal duty = 0.95 v + 0.05)")
+    parser.add_argument("--rate-hz", type=positive_float, default=50.0, help="loop rate, 50 to 100 Hz (default 50)")
+    parser.add_argument("--gyro-threshold", type=positive_float, default=0.003,
+                        help="gyrodometry threshold in rad per step (eq 10; default 0.003)")
+    parser.add_argument("--no-gyro", action="store_true", help="plain wheel odometry, no gyrodometry")
+    parser.add_argument("--seed", type=int, default=0, help="simulated robot's seed when there is no --port")
+    add_lcm_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not 50.0 <= args.rate_hz <= 100.0:
+        raise UserError(f"--rate-hz {args.rate_hz} is outside 50..100 Hz")
+    calibration = MotorCalibration.load(args.calibration) if args.calibration else MotorCalibration()
+    params = FirmwareParams(rate_hz=args.rate_hz,
+                            odometry=OdometryParams(gyro_threshold_rad=None if args.no_gyro else args.gyro_threshold))
+    controller = make_controller(args.controller, calibration, params.odometry.robot)
+    nodes = []
+    if args.port:
+        from mbot.firmware.serial_board import SerialBoard
+        board = SerialBoard(args.port, args.baud)
+    else:
+        from mbot.sim.board import SimBoard
+        from mbot.sim.nodes import SimRobotNode
+        from mbot.sim.robot import SimRobot
+        from mbot.sim.worlds import make_world
+        world, start = make_world("convex", args.seed)
+        robot = SimRobot(world, start_pose=start, seed=args.seed)
+        board = SimBoard(robot)
+        nodes.append(SimRobotNode(robot))
+    firmware = FirmwareNode(board, controller, params)
+    nodes.append(firmware)
+    try:
+        LiveRunner(nodes, args.lcm_url, args.channel_prefix).run()
+    finally:
+        board.set_duty(0.0, 0.0)
+        if hasattr(board, "close"):
+            board.close()
+    stats = firmware.stats
+    firmware.log.info("stopped after %d steps, %d commands, %d watchdog stops, %d board losses", stats.steps,
+                      stats.commands, stats.watchdog_stops, stats.board_losses)
+    return 0

@@ -1,0 +1,126 @@
+"""`mbot calibrate`: the motor calibration sweep on the simulated robot (default) or a serial board, written to
+the calibration file `mbot firmware --calibration` loads, with a plot like seed Fig. 5."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from mbot.cli import positive_int
+from mbot.errors import UserError
+from mbot.firmware.calibration import MotorCalibration
+from mbot.tools.sweep import SweepNode, SweepParams, SweepResult, fit_sweep
+
+
+@dataclass
+class Calibration:
+    """A sweep, its fit, and (on the simulator) the robot's true lines."""
+
+    result: SweepResult
+    fit: MotorCalibration
+    truth: MotorCalibration | None = None
+
+
+def calibrate_simulated(seed: int = 0, params: SweepParams = SweepParams()) -> Calibration:
+    """Sweep a simulated robot (drawn from `seed`) in an open room, on the simulated clock."""
+    from mbot.headless import true_calibration
+    from mbot.runtime import SimRunner
+    from mbot.sim.board import SimBoard
+    from mbot.sim.nodes import SimRobotNode
+    from mbot.sim.robot import SimRobot
+    from mbot.sim.worlds import make_world
+
+    world, start = make_world("convex", seed)
+    robot = SimRobot(world, start_pose=start, seed=seed)
+    sweep = SweepNode(SimBoard(robot), params)
+    with SimRunner([SimRobotNode(robot), sweep]) as sim:
+        sim.run_while(lambda: not sweep.done, max_seconds=10_000, step_s=1.0)
+    return Calibration(sweep.result, fit_sweep(sweep.result, params.min_speed_mps), true_calibration(robot))
+
+
+def calibrate_live(port: str, baudrate: int, params: SweepParams = SweepParams()) -> Calibration:
+    """Sweep the board behind a serial port (e.g. `mbot sim`'s board pty) in real time."""
+    from mbot.firmware.serial_board import SerialBoard
+    from mbot.runtime import LiveRunner
+
+    board = SerialBoard(port, baudrate)
+    runner: LiveRunner
+    sweep = SweepNode(board, params, on_done=lambda: runner.request_stop())
+    runner = LiveRunner([sweep])
+    try:
+        runner.run()
+    finally:
+        board.set_duty(0.0, 0.0)
+        board.close()
+    if not sweep.done:
+        raise UserError("calibration interrupted before the sweep finished; nothing written")
+    return Calibration(sweep.result, fit_sweep(sweep.result, params.min_speed_mps))
+
+
+def plot(cal: Calibration, path: str | Path) -> None:
+    """Wheel speed against duty with the fitted lines (seed Fig. 5), true lines dashed when known."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(7, 5))
+    duty = np.asarray(cal.result.duty)
+    for side, color in (("left", "tab:blue"), ("right", "tab:orange")):
+        speeds = np.asarray(getattr(cal.result, f"{side}_mps"))
+        line = getattr(cal.fit, side)
+        ax.plot(duty, speeds, "o", color=color, label=f"{side} measured")
+        d = np.linspace(line.intercept_duty, 1.0, 50)
+        ax.plot(d, (d - line.intercept_duty) / line.slope_duty_per_mps, "-", color=color,
+                label=f"{side} fit: duty = {line.slope_duty_per_mps:.4f} v + {line.intercept_duty:.4f}")
+        if cal.truth is not None:
+            true = getattr(cal.truth, side)
+            ax.plot(d, (d - true.intercept_duty) / true.slope_duty_per_mps, "--", color="k", lw=0.8,
+                    label=f"{side} truth: {true.slope_duty_per_mps:.4f} v + {true.intercept_duty:.4f}")
+    ax.set_xlabel("duty cycle")
+    ax.set_ylabel("steady wheel speed (m/s)")
+    ax.set_title("Motor calibration: loaded wheel speed vs duty (cf. seed Fig. 5)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def report(cal: Calibration) -> str:
+    lines = ["wheel  slope (duty per m/s)  intercept (duty)" + ("   true slope  true intercept" if cal.truth else "")]
+    for side in ("left", "right"):
+        fit = getattr(cal.fit, side)
+        row = f"{side:<6} {fit.slope_duty_per_mps:>21.4f} {fit.intercept_duty:>17.4f}"
+        if cal.truth is not None:
+            true = getattr(cal.truth, side)
+            row += f" {true.slope_duty_per_mps:>12.4f} {true.intercept_duty:>15.4f}"
+        lines.append(row)
+    return "\n".join(lines)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--port", help="serial port of a board (e.g. the pty `mbot sim` prints); "
+                                       "default: sweep a simulated robot in-process")
+    parser.add_argument("--baud", type=positive_int, default=115200, help="serial baud rate (default 115200)")
+    parser.add_argument("--seed", type=int, default=0, help="simulated robot to calibrate (default 0)")
+    parser.add_argument("--out", default="mbot_calibration.json", help="calibration file to write "
+                                                                       "(default mbot_calibration.json)")
+    parser.add_argument("--png", help="also save the plot (seed Fig. 5) to this PNG")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.port:
+        cal = calibrate_live(args.port, args.baud)
+    else:
+        cal = calibrate_simulated(args.seed)
+    cal.fit.save(args.out, sweep=cal.result.as_dict())
+    print(report(cal))
+    print(f"wrote {args.out}")
+    if args.png:
+        plot(cal, args.png)
+        print(f"wrote {args.png}")
+    sys.stdout.flush()
+    return 0
