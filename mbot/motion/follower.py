@@ -178,9 +178,11 @@ class PathFollower:
         tolerance = p.goal_tolerance_m if last_leg else p.corner_tolerance_m
         end_direction = leg.tangent_at(len(leg.xy) - 2)
         passed = to_end @ (math.cos(end_direction), math.sin(end_direction)) < 0
-        if d_end < tolerance or (passed and d_end < p.lookahead_m):
+        along = leg.length_m - float(leg.s_m[self._index])
+        near_end = along < p.lookahead_m + tolerance  # a loop's end is also its start: progress decides
+        if near_end and (d_end < tolerance or (passed and d_end < p.lookahead_m)):
             return None
-        remaining = max(d_end, leg.length_m - float(leg.s_m[self._index]))
+        remaining = max(d_end, along)
         if p.mode == "rtr":
             error = wrap_angle(math.atan2(to_end[1], to_end[0]) - pose.theta)
             v = p.max_speed_mps * max(0.0, math.cos(error))

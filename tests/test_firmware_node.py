@@ -1,0 +1,143 @@
+"""The firmware loop on the simulated robot: odometry, watchdog, reset, timesync, a board that goes silent,
+and the same loop over the serial protocol on a real pty."""
+
+from __future__ import annotations
+
+import logging
+
+import pytest
+
+from lcmtypes import mbot_encoder_t, mbot_imu_t, odometry_t, reset_odometry_t, timestamp_t
+from mbot import channels
+from mbot.firmware.calibration import MotorCalibration
+from mbot.firmware.controllers import make_controller
+from mbot.firmware.node import FirmwareNode, FirmwareParams
+from mbot.firmware.board_server import BoardServerNode
+from mbot.firmware.serial_board import SerialBoard
+from mbot.geometry import Pose
+from mbot.headless import true_calibration
+from mbot.messages import motor_command_to_msg
+from mbot.ptyport import PtyPort
+from mbot.runtime import SimRunner
+from mbot.sim.board import SimBoard
+from mbot.sim.nodes import SimRobotNode
+from mbot.sim.robot import SimRobot
+from mbot.sim.worlds import make_world
+
+
+def _robot(seed=0):
+    world, start = make_world("convex", seed)
+    return SimRobot(world, start_pose=Pose(start.x - 1.0, start.y, 0.0), seed=seed)
+
+
+def _command(sim, v, w=0.0):
+    sim.publish(channels.MBOT_MOTOR_COMMAND, motor_command_to_msg(v, w, sim.now_us()))
+
+
+def _drive(sim, seconds, v, w=0.0):
+    for _ in range(round(seconds / 0.05)):
+        _command(sim, v, w)
+        sim.run_for(0.05)
+
+
+class _SilentableBoard(SimBoard):
+    """The simulated board with a switch that makes it stop answering, as a board whose link died."""
+
+    silent = False
+
+    def read(self):
+        return None if self.silent else super().read()
+
+
+@pytest.fixture
+def rig():
+    robot = _robot()
+    board = _SilentableBoard(robot)
+    firmware = FirmwareNode(board, make_controller("ff-pid", true_calibration(robot)))
+    with SimRunner([SimRobotNode(robot), firmware]) as sim:
+        sim.robot, sim.board, sim.firmware = robot, board, firmware
+        sim.odometry = sim.collect(channels.ODOMETRY, odometry_t)
+        sim.encoders = sim.collect(channels.MBOT_ENCODERS, mbot_encoder_t)
+        sim.imu = sim.collect(channels.MBOT_IMU, mbot_imu_t)
+        yield sim
+
+
+def test_publishes_at_the_loop_rate_with_pi_time(rig):
+    rig.run_for(1.0)
+    assert 48 <= len(rig.odometry) <= 50 and len(rig.encoders) == len(rig.odometry) == len(rig.imu)
+    assert rig.odometry[-1].utime <= rig.now_us() and rig.now_us() - rig.odometry[-1].utime < 20_000
+    assert (rig.odometry[-1].x, rig.odometry[-1].y) == (0.0, 0.0)  # no command: the robot stays put
+
+
+def test_forward_command_drives_odometry_and_matches_the_truth(rig):
+    start = rig.robot.pose
+    _drive(rig, 2.0, 0.3)
+    _drive(rig, 0.5, 0.0)
+    true_distance = rig.robot.pose.distance_to(start)
+    assert true_distance == pytest.approx(0.6, abs=0.05)
+    assert rig.odometry[-1].x == pytest.approx(true_distance, rel=0.02)
+    assert sum(e.left_delta for e in rig.encoders) == rig.encoders[-1].leftticks - rig.encoders[0].leftticks + \
+        rig.encoders[0].left_delta
+
+
+def test_watchdog_stops_the_motors_half_a_second_after_the_last_command(rig):
+    _drive(rig, 1.0, 0.4)
+    assert rig.board.robot.duty != (0.0, 0.0)
+    rig.run_for(0.4)
+    assert rig.board.robot.duty != (0.0, 0.0)
+    rig.run_for(0.2)
+    assert rig.board.robot.duty == (0.0, 0.0) and rig.firmware.stats.watchdog_stops == 1
+    rig.run_for(1.0)
+    assert rig.robot.wheel_speeds_mps == pytest.approx((0.0, 0.0), abs=1e-3)
+
+
+def test_reset_odometry_sets_the_pose(rig):
+    _drive(rig, 1.0, 0.3)
+    msg = reset_odometry_t()
+    msg.x, msg.y, msg.theta = 1.0, 2.0, 0.5
+    rig.publish(channels.RESET_ODOMETRY, msg)
+    rig.run_for(0.1)
+    assert rig.odometry[-1].x == pytest.approx(1.0, abs=0.05) and rig.odometry[-1].theta == pytest.approx(0.5, abs=0.01)
+
+
+def test_timesync_shifts_utimes_to_the_pi_clock(rig):
+    rig.run_for(0.2)
+    msg = timestamp_t()
+    msg.utime = rig.now_us() + 5_000_000  # the Pi's clock is 5 s ahead
+    rig.publish(channels.MBOT_TIMESYNC, msg)
+    rig.run_for(0.2)
+    assert rig.odometry[-1].utime - rig.now_us() == pytest.approx(5_000_000, abs=20_000)
+
+
+def test_silent_board_stops_the_motors_and_is_logged_once(rig, caplog):
+    caplog.set_level(logging.INFO, logger="mbot.firmware")
+    _command(rig, 0.4)
+    rig.run_for(0.3)
+    rig.board.silent = True
+    count = len(rig.odometry)
+    for _ in range(10):
+        _command(rig, 0.4)
+        rig.run_for(0.05)
+    assert rig.robot.duty == (0.0, 0.0) and len(rig.odometry) == count
+    assert rig.firmware.stats.board_losses == 1
+    assert sum("board stopped answering" in r.message for r in caplog.records) == 1
+    rig.board.silent = False
+    _drive(rig, 0.5, 0.4)
+    assert len(rig.odometry) > count and rig.robot.duty != (0.0, 0.0)
+    assert any("board answers again" in r.message for r in caplog.records)
+
+
+def test_the_same_loop_drives_the_robot_over_the_serial_protocol_on_a_pty():
+    robot = _robot()
+    with PtyPort() as pty, SimRunner() as sim:
+        board = SerialBoard(pty.path, clock=lambda: sim.now_us() / 1e6)
+        firmware = FirmwareNode(board, make_controller("ff-pid", MotorCalibration()))
+        for node in (SimRobotNode(robot), BoardServerNode(SimBoard(robot), pty), firmware):
+            sim.add(node)
+        odometry = sim.collect(channels.ODOMETRY, odometry_t)
+        start = robot.pose
+        _drive(sim, 2.0, 0.3)
+        board.close()
+    assert firmware.stats.steps > 90 and board.decoder.stats.frames > 150
+    assert odometry[-1].x == pytest.approx(robot.pose.distance_to(start), rel=0.03)
+    assert odometry[-1].x > 0.45
