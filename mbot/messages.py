@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Sequence
 
 import numpy as np
@@ -103,6 +104,35 @@ def particles_to_msg(poses: np.ndarray, weights: np.ndarray, utime: int,
         msg.particles.append(p)
     msg.num_particles = len(msg.particles)
     return msg
+
+
+class Encoded:
+    """A message already encoded to bytes, publishable like any LCM message (`publish` calls `encode()`)."""
+
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+
+    def encode(self) -> bytes:
+        return self.data
+
+
+# particle_t on the wire: pose_xyt_t pose, pose_xyt_t parent_pose, double weight (nested: no fingerprints)
+_PARTICLE_WIRE = np.dtype([("utime", ">i8"), ("x", ">f4"), ("y", ">f4"), ("theta", ">f4"),
+                           ("parent_utime", ">i8"), ("parent_x", ">f4"), ("parent_y", ">f4"),
+                           ("parent_theta", ">f4"), ("weight", ">f8")])
+
+
+def particles_encoded(poses: np.ndarray, weights: np.ndarray, utime: int,
+                      parent_poses: np.ndarray | None = None) -> Encoded:
+    """The bytes of `particles_to_msg(...).encode()`, built with numpy: thousands of particles in microseconds."""
+    parents = poses if parent_poses is None else parent_poses
+    n = int(poses.shape[0])
+    records = np.empty(n, _PARTICLE_WIRE)
+    records["utime"] = records["parent_utime"] = int(utime)
+    records["x"], records["y"], records["theta"] = poses[:, 0], poses[:, 1], poses[:, 2]
+    records["parent_x"], records["parent_y"], records["parent_theta"] = parents[:, 0], parents[:, 1], parents[:, 2]
+    records["weight"] = weights
+    return Encoded(particles_t._get_packed_fingerprint() + struct.pack(">qi", int(utime), n) + records.tobytes())
 
 
 def particles_from_msg(msg: particles_t) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,109 @@
+"""A lidar scan as beams in the robot frame at scan time, corrected for the robot's motion during the scan."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mbot.geometry import Pose
+from mbot.scan import LidarScan
+from slam.frames import relative_pose
+
+
+@dataclass
+class BeamCounts:
+    """Beams set aside while preparing scans, by reason (running totals)."""
+
+    not_finite: int = 0        # NaN or infinite range or angle
+    negative: int = 0          # range below zero
+    no_return: int = 0         # range exactly 0: the RPLidar saw nothing
+    too_short: int = 0         # 0 < range <= min range: inside the robot
+    beyond_max: int = 0        # range above the max range: free space up to max range, no hit
+    used: int = 0              # beams that reached the mapper and the sensor model
+
+    def add(self, other: BeamCounts) -> None:
+        for name in self.__dataclass_fields__:
+            setattr(self, name, getattr(self, name) + getattr(other, name))
+
+
+@dataclass(frozen=True)
+class Beams:
+    """Usable beams of one scan in the frame of the robot at the scan's reference time.
+
+    starts: (m, 2) where each beam left the robot (metres); ends: (m, 2) its end point (the return, or the
+    point at max range when `hits` is False); ranges: (m,) the length used.
+    """
+
+    starts: np.ndarray
+    ends: np.ndarray
+    hits: np.ndarray
+    ranges: np.ndarray
+    counts: BeamCounts = field(default_factory=BeamCounts)
+
+    def __len__(self) -> int:
+        return int(self.ranges.shape[0])
+
+    def transformed(self, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
+        """(starts, ends) in the world frame when the robot is at `pose`."""
+        rotation = np.array([[np.cos(pose.theta), -np.sin(pose.theta)],
+                             [np.sin(pose.theta), np.cos(pose.theta)]])
+        offset = np.array([pose.x, pose.y])
+        return self.starts @ rotation.T + offset, self.ends @ rotation.T + offset
+
+
+def reference_time_us(scan: LidarScan) -> int:
+    """The time a scan's pose refers to: its last beam's time when the beam times are plausible, else `utime`.
+
+    Beam times count as plausible when they all lie within one second of `utime` (a driver that leaves them
+    at zero, or stamps garbage, falls back to `utime`).
+    """
+    times = scan.times_us
+    if times.size == 0:
+        return int(scan.utime)
+    last, first = int(times.max()), int(times.min())
+    if abs(last - scan.utime) <= 1_000_000 and abs(first - scan.utime) <= 1_000_000:
+        return last
+    return int(scan.utime)
+
+
+def prepare_beams(scan: LidarScan, previous_pose: Pose | None, current_pose: Pose,
+                  previous_time_us: int | None, min_range_m: float, max_range_m: float,
+                  max_interval_us: int = 1_000_000) -> Beams:
+    """The scan's usable beams in the robot frame at `current_pose`, with the moving-scan correction.
+
+    The robot was at `previous_pose` at `previous_time_us` (the previous scan) and at `current_pose` at this
+    scan's reference time; beam i left from the pose linearly interpolated by its time `times_us[i]`
+    between the two (SPEC section 3), clamped to the interval. Without a previous pose, or after a gap
+    longer than `max_interval_us`, every beam leaves from the current pose.
+    """
+    ranges = scan.ranges_m.astype(np.float64)
+    thetas = scan.thetas_rad.astype(np.float64)
+    counts = BeamCounts()
+    finite = np.isfinite(ranges) & np.isfinite(thetas)
+    counts.not_finite = int((~finite).sum())
+    r = np.where(finite, ranges, 0.0)
+    negative = finite & (r < 0)
+    no_return = finite & (r == 0)
+    too_short = finite & (r > 0) & (r <= min_range_m)
+    usable = finite & (r > min_range_m)
+    beyond = usable & (r > max_range_m)
+    counts.negative, counts.no_return = int(negative.sum()), int(no_return.sum())
+    counts.too_short, counts.beyond_max = int(too_short.sum()), int(beyond.sum())
+    counts.used = int(usable.sum())
+
+    r = np.minimum(r[usable], max_range_m)
+    beam_theta = -thetas[usable]  # RPLidar angles grow clockwise
+    t_ref = reference_time_us(scan)
+    lag = np.zeros_like(r)  # 1 - interpolation fraction: 1 at the previous pose, 0 at the current one
+    if previous_pose is not None and previous_time_us is not None and 0 < t_ref - previous_time_us <= max_interval_us:
+        times = scan.times_us[usable].astype(np.float64)
+        fraction = (times - previous_time_us) / float(t_ref - previous_time_us)
+        lag = 1.0 - np.clip(fraction, 0.0, 1.0)
+        px, py, ptheta = relative_pose(current_pose, previous_pose)
+    else:
+        px = py = ptheta = 0.0
+    starts = np.column_stack((lag * px, lag * py))
+    heading = lag * ptheta + beam_theta
+    ends = starts + r[:, None] * np.column_stack((np.cos(heading), np.sin(heading)))
+    return Beams(starts, ends, ~beyond[usable], r, counts)

@@ -1,0 +1,113 @@
+"""`mbot slam`: full SLAM, mapping-only, localization-only or action-only; live on LCM or on a log file."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+
+from mbot import channels
+from mbot.cli import add_lcm_arguments, positive_float, positive_int
+from mbot.errors import UserError
+from mbot.geometry import Pose
+from mbot.mapfile import read_map
+from mbot.progress import ProgressBar
+from mbot.runtime import LiveRunner
+from slam import autosave
+from slam.node import POSE_SOURCES, SlamNode, SlamNodeParams
+from slam.particle_filter import ParticleFilterParams
+from slam.replay import replay, write_outputs
+from slam.sensor_model import MODELS, SensorModelParams
+from slam.slam import ACTION_ONLY, FULL, LOCALIZATION_ONLY, MAPPING_ONLY, SlamParams
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--mapping-only", action="store_true",
+                      help="only map, from the poses of --pose-source (no particle filter)")
+    mode.add_argument("--map", metavar="FILE.map", help="localization only, on this fixed map")
+    mode.add_argument("--action-only", action="store_true",
+                      help="dead reckoning through the action model (no sensor model); the map follows it")
+    parser.add_argument("--pose-source", choices=POSE_SOURCES, default=channels.TRUE_POSE,
+                        help="with --mapping-only: the channel whose poses are mapped from (default TRUE_POSE)")
+    parser.add_argument("--log", metavar="FILE", help="run on this LCM log as fast as possible instead of live")
+    parser.add_argument("--out", metavar="DIR", default="out/slam",
+                        help="with --log: where the map, trajectory, RMS errors and plots go (default out/slam)")
+    parser.add_argument("--record", metavar="FILE", help="with --log: also write the input and SLAM's output here")
+    parser.add_argument("--no-progress", action="store_true", help="with --log: no progress bar")
+    parser.add_argument("--particles", type=positive_int, default=ParticleFilterParams.num_particles,
+                        help=f"particle count (default {ParticleFilterParams.num_particles})")
+    parser.add_argument("--sensor-model", choices=MODELS, default=SensorModelParams.model,
+                        help=f"how scans are scored (default {SensorModelParams.model})")
+    parser.add_argument("--beams", type=positive_int, default=SensorModelParams.max_beams,
+                        help=f"beams scored per particle (default {SensorModelParams.max_beams})")
+    parser.add_argument("--start-pose", nargs=3, type=float, metavar=("X", "Y", "THETA"),
+                        help="map-frame pose of the first scan (default: TRUE_POSE then if heard, else 0 0 0)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed of the particle filter (default 0)")
+    parser.add_argument("--map-period", type=positive_float, default=1.0, metavar="S",
+                        help="publish SLAM_MAP every S seconds (default 1)")
+    parser.add_argument("--autosave", metavar="PREFIX",
+                        help="save map and pose to PREFIX.map and PREFIX.pose now and then, and at exit")
+    parser.add_argument("--autosave-period", type=positive_float, default=5.0, metavar="S",
+                        help="autosave every S seconds (default 5)")
+    parser.add_argument("--resume", metavar="PREFIX", help="start from a state saved with --autosave PREFIX")
+    add_lcm_arguments(parser)
+
+
+def _mode(args: argparse.Namespace) -> str:
+    if args.mapping_only:
+        return MAPPING_ONLY
+    if args.map:
+        return LOCALIZATION_ONLY
+    return ACTION_ONLY if args.action_only else FULL
+
+
+def node_from_args(args: argparse.Namespace) -> SlamNode:
+    """The SLAM node the arguments describe (files read, UserError on a bad one)."""
+    mode = _mode(args)
+    slam_params = SlamParams(
+        mode=mode,
+        sensor=dataclasses.replace(SensorModelParams(), model=args.sensor_model, max_beams=args.beams),
+        filter=dataclasses.replace(ParticleFilterParams(), num_particles=args.particles))
+    grid = read_map(args.map) if args.map else None
+    resume = autosave.load(args.resume) if args.resume else None
+    params = SlamNodeParams(
+        slam=slam_params,
+        pose_source=args.pose_source if mode == MAPPING_ONLY else channels.ODOMETRY,
+        start_pose=Pose(*args.start_pose) if args.start_pose else None,
+        map_period_s=args.map_period,
+        autosave_prefix=args.autosave,
+        autosave_period_s=args.autosave_period,
+        record_trajectory=args.log is not None,
+        seed=args.seed)
+    return SlamNode(params, grid=grid, resume=resume)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.log is None and (args.record or args.no_progress):
+        raise UserError("--record and --no-progress only apply with --log")
+    node = node_from_args(args)
+    if args.log is None:
+        LiveRunner([node], args.lcm_url, args.channel_prefix).run()
+        return 0
+    bar = None if args.no_progress else ProgressBar(f"slam {args.log}")
+    try:
+        result = replay(args.log, node, progress=bar, record=args.record)
+    finally:
+        if bar is not None:
+            bar.close()
+    written = write_outputs(args.out, result)
+    counts = node.counts()
+    print(f"{args.log}: {result.log_s:.1f} s of log in {result.wall_s:.2f} s ({result.speedup:.0f}x real time); "
+          f"{counts['scans_processed']} scans, {counts.get('filter_updates', 0)} filter updates")
+    problems = {k: v for k, v in counts.items() if v and not k.startswith(("scans_processed", "scans_received",
+                                                                            "filter_updates", "beams_used"))}
+    if problems:
+        print("counted: " + ", ".join(f"{k} {v}" for k, v in problems.items()))
+    errors = result.errors()
+    if errors is not None:
+        print(errors.table())
+    print("wrote " + ", ".join(str(p) for p in written))
+    if counts["scans_processed"] == 0:
+        print(f"mbot slam: warning: no scan of {args.log} could be processed", file=sys.stderr)
+    return 0

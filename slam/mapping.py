@@ -1,0 +1,109 @@
+"""Occupancy-grid mapping: log-odds updates along Bresenham rays (SPEC section 3), growing the grid as needed."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mbot.geometry import Pose
+from mbot.grid import OccupancyGrid
+from mbot.scan import MIN_VALID_RANGE_M
+from slam import _kernels
+from slam.beams import Beams
+
+
+@dataclass(frozen=True)
+class MappingParams:
+    """How scans become log-odds (seed II.B.1) and how big the map is.
+
+    Beams longer than `max_range_m` (and ranges beyond it) clear free space up to `max_range_m` and mark no
+    obstacle: the lidar saw nothing nearer. Beams without a return (range 0) are skipped: a dark or glassy
+    surface returns nothing too, and clearing through it would erase a real obstacle.
+    """
+
+    hit_odds: int = 3                 # added to the cell a beam ends in
+    miss_odds: int = 1                # taken from every cell a beam passes
+    min_range_m: float = MIN_VALID_RANGE_M
+    max_range_m: float = 12.0         # the RPLidar A1's range
+    meters_per_cell: float = 0.05
+    width_m: float = 10.0
+    height_m: float = 10.0
+    origin_x_m: float | None = None   # None: the map is centred on the start pose
+    origin_y_m: float | None = None
+    grow: bool = True                 # grow the map when a beam leaves it (else beams are clipped)
+    grow_margin_m: float = 2.0        # extra room added beyond the beam that left the map
+    max_side_m: float = 200.0         # the map never grows beyond this (beams are then clipped)
+
+    def __post_init__(self) -> None:
+        if not (0 <= self.hit_odds <= 127 and 0 <= self.miss_odds <= 128):
+            raise ValueError(f"odds must lie in 0..127 (hit) and 0..128 (miss), got {self.hit_odds}, {self.miss_odds}")
+        if not 0 <= self.min_range_m < self.max_range_m:
+            raise ValueError(f"need 0 <= min_range_m < max_range_m, got {self.min_range_m}, {self.max_range_m}")
+        if not (self.meters_per_cell > 0 and self.width_m > 0 and self.height_m > 0):
+            raise ValueError("map cell size and extent must be positive")
+
+
+class Mapper:
+    """Owns the occupancy grid and integrates scans into it."""
+
+    def __init__(self, params: MappingParams = MappingParams(), grid: OccupancyGrid | None = None) -> None:
+        self.params = params
+        self.grid = grid
+        self.version = 0          # increases with every change of the grid (the sensor model caches on it)
+        self.times_grown = 0
+        self.beams_clipped = 0    # beams whose end lay outside a map that could not grow
+
+    def ensure_grid(self, start: Pose) -> OccupancyGrid:
+        """The grid, created around `start` (or at the configured origin) the first time."""
+        if self.grid is None:
+            p = self.params
+            width = max(1, round(p.width_m / p.meters_per_cell))
+            height = max(1, round(p.height_m / p.meters_per_cell))
+            ox = start.x - width * p.meters_per_cell / 2 if p.origin_x_m is None else p.origin_x_m
+            oy = start.y - height * p.meters_per_cell / 2 if p.origin_y_m is None else p.origin_y_m
+            self.grid = OccupancyGrid.unknown(width, height, p.meters_per_cell, ox, oy)
+            self.version += 1
+        return self.grid
+
+    def update(self, beams: Beams, pose: Pose) -> None:
+        """Integrate one scan seen from `pose` (the robot at the scan's reference time)."""
+        grid = self.ensure_grid(pose)
+        if len(beams) == 0:
+            return
+        starts, ends = beams.transformed(pose)
+        if self.params.grow:
+            grid = self._grow_to_cover(np.vstack((starts, ends)))
+        self.beams_clipped += _kernels.trace_rays(
+            grid.cells, grid.origin_x_m, grid.origin_y_m, grid.meters_per_cell, starts, ends,
+            beams.hits, self.params.hit_odds, self.params.miss_odds)
+        self.version += 1
+
+    def _grow_to_cover(self, points: np.ndarray) -> OccupancyGrid:
+        """Enlarge the grid (whole cells, keeping every cell where it is) so that it holds all `points`."""
+        grid = self.grid
+        assert grid is not None
+        mpc = grid.meters_per_cell
+        lo = points.min(axis=0)
+        hi = points.max(axis=0)
+        x0, y0 = grid.origin_x_m, grid.origin_y_m
+        if lo[0] >= x0 and lo[1] >= y0 and hi[0] < x0 + grid.width_m and hi[1] < y0 + grid.height_m:
+            return grid
+        margin = self.params.grow_margin_m
+        add_left = max(0, math.ceil((x0 - lo[0] + margin) / mpc)) if lo[0] < x0 else 0
+        add_bottom = max(0, math.ceil((y0 - lo[1] + margin) / mpc)) if lo[1] < y0 else 0
+        over_right = hi[0] - (x0 + grid.width_m)
+        over_top = hi[1] - (y0 + grid.height_m)
+        add_right = math.ceil((over_right + margin) / mpc) if over_right >= 0 else 0
+        add_top = math.ceil((over_top + margin) / mpc) if over_top >= 0 else 0
+        width = grid.width + add_left + add_right
+        height = grid.height + add_bottom + add_top
+        max_cells = self.params.max_side_m / mpc
+        if width > max_cells or height > max_cells:
+            return grid  # too big: the kernel clips what lies outside and counts it
+        cells = np.zeros((height, width), np.int8)
+        cells[add_bottom:add_bottom + grid.height, add_left:add_left + grid.width] = grid.cells
+        self.grid = OccupancyGrid(cells, x0 - add_left * mpc, y0 - add_bottom * mpc, mpc)
+        self.times_grown += 1
+        return self.grid

@@ -1,0 +1,255 @@
+"""The SLAM node: LIDAR and ODOMETRY in; SLAM_POSE, SLAM_MAP and SLAM_PARTICLES out."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections import deque
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+from lcmtypes import lidar_t, odometry_t, pose_xyt_t
+from mbot import channels
+from mbot.geometry import Pose
+from mbot.grid import OccupancyGrid
+from mbot.messages import MessageError, grid_to_msg, particles_encoded, pose_from_msg, pose_to_msg, scan_from_msg
+from mbot.runtime import Node, Subscription, Timer
+from mbot.scan import LidarScan
+from slam import autosave
+from slam.beams import reference_time_us
+from slam.pose_track import PoseTrack, PoseTrackParams
+from slam.slam import LOCALIZATION_ONLY, MAPPING_ONLY, Slam, SlamParams
+
+POSE_SOURCES = (channels.ODOMETRY, channels.TRUE_POSE, channels.SLAM_POSE)
+
+
+@dataclass(frozen=True)
+class SlamNodeParams:
+    """The node around `Slam`: where poses come from, what it publishes how often, what it saves."""
+
+    slam: SlamParams = SlamParams()
+    pose_source: str = channels.ODOMETRY   # mapping-only may map from TRUE_POSE or SLAM_POSE instead
+    start_pose: Pose | None = None         # None: the true pose at the first scan if TRUE_POSE is heard, else 0 0 0
+    map_period_s: float = 1.0
+    particles_published: int = 200         # at most this many particles in each SLAM_PARTICLES (0: none)
+    autosave_prefix: str | None = None     # save map and pose to PREFIX.map and PREFIX.pose ...
+    autosave_period_s: float = 5.0         # ... this often, and at stop
+    record_trajectory: bool = False        # keep every estimate and TRUE_POSE for evaluation (log replays)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.pose_source not in POSE_SOURCES:
+            raise ValueError(f"pose source must be one of {', '.join(POSE_SOURCES)}, got '{self.pose_source}'")
+        if self.pose_source != channels.ODOMETRY and self.slam.mode != MAPPING_ONLY:
+            raise ValueError("only mapping-only SLAM takes its poses from a source other than ODOMETRY")
+        if not (self.map_period_s > 0 and self.autosave_period_s > 0 and self.particles_published >= 0):
+            raise ValueError("map and autosave periods must be positive, particles_published non-negative")
+
+
+@dataclass
+class SlamNodeStats:
+    """What the node did with its input (running totals); the pose tracks and `Slam` count the rest."""
+
+    scans_received: int = 0
+    scans_malformed: int = 0         # num_ranges disagreeing with the arrays (also counted by the runtime)
+    scans_repeated: int = 0          # utime equal to the previous scan's: dropped
+    scans_out_of_order: int = 0      # utime older than the previous scan's: dropped
+    scans_without_pose: int = 0      # no pose from the source yet: dropped
+    scans_with_held_pose: int = 0    # the source had not reached the scan's time: its latest pose was used
+    scans_processed: int = 0
+
+
+class SlamNode(Node):
+    """Runs `Slam` on each scan with the source pose interpolated at the scan's reference time.
+
+    A scan waits until the pose source has a sample at or after its time (odometry usually lags the lidar
+    by a few milliseconds); if the next scan arrives first, the latest source pose is held.
+    """
+
+    name = "slam"
+
+    def __init__(self, params: SlamNodeParams = SlamNodeParams(), grid: OccupancyGrid | None = None,
+                 resume: autosave.SavedState | None = None) -> None:
+        super().__init__()
+        if params.slam.mode == LOCALIZATION_ONLY and grid is None and resume is None:
+            raise ValueError("localization-only SLAM needs a map")
+        self.params = params
+        self.map = grid
+        self.resume = resume
+        self.slam: Slam | None = None
+        self.stats = SlamNodeStats()
+        self.odometry = PoseTrack(PoseTrackParams(correct_jumps=True))
+        self.true_pose = PoseTrack()
+        self.slam_pose_in = PoseTrack()
+        self.source = {channels.ODOMETRY: self.odometry, channels.TRUE_POSE: self.true_pose,
+                       channels.SLAM_POSE: self.slam_pose_in}[params.pose_source]
+        self.trajectory: list[Pose] = []   # every estimate, with record_trajectory
+        self.truth: list[Pose] = []        # every TRUE_POSE, with record_trajectory
+        self._pending: deque[LidarScan] = deque()
+        self._last_scan_utime: int | None = None
+        self._published_updates = 0
+        self._warned: set[str] = set()
+
+    def subscriptions(self) -> Iterable[Subscription]:
+        subs = [Subscription(channels.LIDAR, lidar_t, self.on_lidar),
+                Subscription(channels.ODOMETRY, odometry_t, self.on_odometry),
+                Subscription(channels.TRUE_POSE, pose_xyt_t, self.on_true_pose)]
+        if self.params.pose_source == channels.SLAM_POSE:
+            subs.append(Subscription(channels.SLAM_POSE, pose_xyt_t, self.on_slam_pose))
+        return subs
+
+    def timers(self) -> Iterable[Timer]:
+        timers = [Timer(self.params.map_period_s, self.publish_map)]
+        if self.params.autosave_prefix:
+            timers.append(Timer(self.params.autosave_period_s, self.save))
+        return timers
+
+    def stop(self) -> None:
+        self._process(flush=True)
+        if self.params.autosave_prefix:
+            self.save()
+        problems = {k: v for k, v in self.counts().items() if v and k not in ("scans_received", "scans_processed",
+                                                                              "filter_updates", "beams_used")}
+        self.log.info("%d scans, %d processed%s", self.stats.scans_received, self.stats.scans_processed,
+                      "; " + ", ".join(f"{k} {v}" for k, v in problems.items()) if problems else "")
+
+    # input
+
+    def on_lidar(self, msg: lidar_t) -> None:
+        self.stats.scans_received += 1
+        try:
+            scan = scan_from_msg(msg)
+        except MessageError:
+            self.stats.scans_malformed += 1
+            raise  # the runtime counts and logs it as a malformed message
+        last = self._last_scan_utime
+        if last is not None and scan.utime <= last:
+            if scan.utime == last:
+                self.stats.scans_repeated += 1
+            else:
+                self.stats.scans_out_of_order += 1
+            self._warn_once("scan_order", "dropping scans whose utime does not increase")
+            return
+        self._last_scan_utime = scan.utime
+        self._pending.append(scan)
+        self._process()
+
+    def on_odometry(self, msg: odometry_t) -> None:
+        if not self.odometry.add(pose_from_msg(msg)):
+            self._warn_once("odometry_order", "dropping odometry whose utime does not increase")
+        elif self.odometry.stats.jumps and "odometry_jump" not in self._warned:
+            self._warn_once("odometry_jump", "odometry jumped (reset?); continuing from the pose before the jump")
+        if self.source is self.odometry:
+            self._process()
+
+    def on_true_pose(self, msg: pose_xyt_t) -> None:
+        pose = pose_from_msg(msg)
+        if self.true_pose.add(pose) and self.params.record_trajectory:
+            self.truth.append(pose)
+        if self.source is self.true_pose:
+            self._process()
+
+    def on_slam_pose(self, msg: pose_xyt_t) -> None:
+        self.slam_pose_in.add(pose_from_msg(msg))
+        self._process()
+
+    # processing
+
+    def _process(self, flush: bool = False) -> None:
+        while self._pending:
+            scan = self._pending[0]
+            t_ref = reference_time_us(scan)
+            pose = self.source.at(t_ref)
+            if pose is None:
+                if len(self._pending) == 1 and not flush:
+                    return  # wait for the source to pass this scan's time
+                pose = self.source.at(t_ref, hold=True)
+                if pose is None:
+                    self._pending.popleft()
+                    self.stats.scans_without_pose += 1
+                    self._warn_once("no_pose", f"no {self.params.pose_source} yet: dropping scans")
+                    continue
+                self.stats.scans_with_held_pose += 1
+            self._pending.popleft()
+            self._handle(scan, pose)
+
+    def _handle(self, scan: LidarScan, source_pose: Pose) -> None:
+        if self.slam is None:
+            self.slam = self._make_slam(source_pose, reference_time_us(scan))
+        before = dataclasses.replace(self.slam.stats.beams)
+        pose = self.slam.update(scan, source_pose)
+        self.stats.scans_processed += 1
+        self._warn_bad_beams(before)
+        if self.params.record_trajectory:
+            self.trajectory.append(pose)
+        if self.params.pose_source != channels.SLAM_POSE:
+            self.publish(channels.SLAM_POSE, pose_to_msg(pose))
+        if self.slam.stats.filter_updates != self._published_updates:
+            self._published_updates = self.slam.stats.filter_updates
+            self.publish_particles(pose.utime)
+
+    def _make_slam(self, source_pose: Pose, t_ref: int) -> Slam:
+        p = self.params
+        grid = self.map
+        if self.resume is not None:
+            start = self.resume.resume_pose(source_pose)
+            grid = self.resume.grid
+            self.log.info("resuming at (%.3f, %.3f, %.3f) on the saved map", start.x, start.y, start.theta)
+        elif p.start_pose is not None:
+            start = p.start_pose
+        else:
+            start = self.true_pose.at(t_ref, hold=True) or Pose(0.0, 0.0, 0.0)
+        return Slam(p.slam, start_pose=start, grid=grid, seed=p.seed)
+
+    # output
+
+    def publish_map(self) -> None:
+        if self.slam is not None and self.slam.grid is not None:
+            self.publish(channels.SLAM_MAP, grid_to_msg(self.slam.grid, self.now_us()))
+
+    def publish_particles(self, utime: int) -> None:
+        count = self.params.particles_published
+        if count == 0 or self.slam is None:
+            return
+        pf = self.slam.filter
+        stride = max(1, math.ceil(pf.poses.shape[0] / count))
+        self.publish(channels.SLAM_PARTICLES, particles_encoded(pf.poses[::stride], pf.weights[::stride], utime))
+
+    def save(self) -> None:
+        """Write the map and the latest pose (with its odometry) under the autosave prefix."""
+        slam = self.slam
+        if self.params.autosave_prefix and slam is not None and slam.grid is not None and slam.pose is not None:
+            odometry = slam.last_odometry
+            assert odometry is not None
+            try:
+                autosave.save(self.params.autosave_prefix, slam.grid, slam.pose, odometry)
+            except OSError as err:
+                self._warn_once("autosave", f"cannot autosave to {self.params.autosave_prefix}: {err}")
+
+    # accounting
+
+    def counts(self) -> dict[str, int]:
+        """Every counter of the node, its pose tracks and its Slam, by name."""
+        out = dataclasses.asdict(self.stats)
+        for label, track in (("odometry", self.odometry), ("true_pose", self.true_pose),
+                             ("slam_pose_in", self.slam_pose_in)):
+            for key, value in dataclasses.asdict(track.stats).items():
+                if key != "accepted":
+                    out[f"{label}_{key}"] = value
+        if self.slam is not None:
+            s = self.slam.stats
+            out.update(filter_updates=s.filter_updates, scans_without_beams=s.scans_without_beams,
+                       scans_with_bad_pose=s.scans_with_bad_pose, map_grown=self.slam.mapper.times_grown,
+                       beams_clipped=self.slam.mapper.beams_clipped)
+            out.update({f"beams_{k}": v for k, v in dataclasses.asdict(s.beams).items()})
+        return out
+
+    def _warn_bad_beams(self, before) -> None:
+        beams = self.slam.stats.beams if self.slam is not None else before
+        if beams.not_finite > before.not_finite or beams.negative > before.negative:
+            self._warn_once("bad_beams", "dropping beams with NaN, infinite or negative ranges")
+
+    def _warn_once(self, key: str, message: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self.log.warning("%s (counted; see the summary at exit)", message)

@@ -1,0 +1,110 @@
+"""A time series of poses from one source (odometry, true pose), interpolated at the times scans need."""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+from mbot.geometry import Pose
+from slam.frames import compose, interpolate, relative_pose
+
+IDENTITY = Pose(0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class PoseTrackParams:
+    """How much history to keep and what counts as a jump (odometry reset or glitch)."""
+
+    horizon_s: float = 10.0
+    correct_jumps: bool = False         # odometry: continue smoothly across a jump instead of following it
+    jump_min_m: float = 0.1             # a step this long ...
+    jump_speed_mps: float = 3.0         # ... faster than this (well above the MBot's ~1 m/s) is a jump
+    jump_min_rad: float = 0.5           # likewise for turns
+    jump_turn_rate_radps: float = 4 * math.pi
+
+
+@dataclass
+class PoseTrackStats:
+    accepted: int = 0
+    repeated: int = 0        # a utime already seen: dropped
+    out_of_order: int = 0    # a utime older than the latest: dropped
+    jumps: int = 0           # steps too large to be motion (corrected when correct_jumps)
+    not_finite: int = 0
+
+
+class PoseTrack:
+    """Poses in time order; `at(utime)` interpolates between the two around `utime`.
+
+    With `correct_jumps`, a step no robot can make (an odometry reset, say) is taken as no motion: later
+    poses are re-expressed so that the track continues from where it was.
+    """
+
+    def __init__(self, params: PoseTrackParams = PoseTrackParams()) -> None:
+        self.params = params
+        self.stats = PoseTrackStats()
+        self._utimes: list[int] = []
+        self._poses: list[Pose] = []
+        self._correction = IDENTITY   # corrected pose = correction composed with the raw pose
+        self._last_raw: Pose | None = None
+
+    def __len__(self) -> int:
+        return len(self._poses)
+
+    @property
+    def latest(self) -> Pose | None:
+        return self._poses[-1] if self._poses else None
+
+    def add(self, pose: Pose) -> bool:
+        """Append a pose (its `utime` is its time); False when it was dropped."""
+        if not pose.is_finite():
+            self.stats.not_finite += 1
+            return False
+        if self._utimes and pose.utime <= self._utimes[-1]:
+            if pose.utime == self._utimes[-1]:
+                self.stats.repeated += 1
+            else:
+                self.stats.out_of_order += 1
+            return False
+        if self._last_raw is not None and self._is_jump(self._last_raw, pose):
+            self.stats.jumps += 1
+            if self.params.correct_jumps:
+                # choose the correction that maps this raw pose onto the previous corrected one
+                self._correction = compose(self._poses[-1], relative_pose(pose, IDENTITY))
+        self._last_raw = pose
+        corrected = compose(self._correction, (pose.x, pose.y, pose.theta), pose.utime)
+        self._utimes.append(pose.utime)
+        self._poses.append(corrected)
+        self.stats.accepted += 1
+        self._trim()
+        return True
+
+    def at(self, utime: int, hold: bool = False) -> Pose | None:
+        """The pose at `utime`, interpolated; before the first sample, the first.
+
+        After the latest sample: None (not known yet), or with `hold` the latest (the robot assumed still).
+        """
+        if not self._poses:
+            return None
+        k = bisect.bisect_left(self._utimes, utime)
+        if k == len(self._utimes):
+            last = self._poses[-1]
+            return Pose(last.x, last.y, last.theta, int(utime)) if hold else None
+        if self._utimes[k] == utime or k == 0:
+            p = self._poses[k]
+            return Pose(p.x, p.y, p.theta, int(utime))
+        return interpolate(self._poses[k - 1], self._poses[k], utime)
+
+    def _is_jump(self, a: Pose, b: Pose) -> bool:
+        p = self.params
+        dt_s = (b.utime - a.utime) * 1e-6
+        step = math.hypot(b.x - a.x, b.y - a.y)
+        turn = abs(math.remainder(b.theta - a.theta, 2 * math.pi))
+        return ((step > p.jump_min_m and step > p.jump_speed_mps * dt_s)
+                or (turn > p.jump_min_rad and turn > p.jump_turn_rate_radps * dt_s))
+
+    def _trim(self) -> None:
+        horizon_us = round(self.params.horizon_s * 1e6)
+        cut = bisect.bisect_left(self._utimes, self._utimes[-1] - horizon_us)
+        if cut > 64:  # trim in batches: deleting one at a time from the front is quadratic
+            del self._utimes[:cut], self._poses[:cut]

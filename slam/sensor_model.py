@@ -1,0 +1,135 @@
+"""Sensor models: how well a scan fits the map from each particle, as log-weights."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from mbot.grid import OccupancyGrid
+from slam import _kernels
+from slam.beams import Beams
+
+SIMPLIFIED = "simplified"
+LIKELIHOOD_FIELD = "likelihood_field"
+MODELS = (LIKELIHOOD_FIELD, SIMPLIFIED)
+
+
+@dataclass(frozen=True)
+class SensorModelParams:
+    """Which model scores the scans and its constants.
+
+    `likelihood_field`: each beam end scores log(z_hit * N(d; 0, sigma_hit) + z_rand) unnormalised, d its
+    distance to the nearest occupied cell (capped at max_distance_m), precomputed per map change with an
+    exact distance transform. `simplified` (seed II.B.2.b): a beam ending in an occupied cell scores its
+    log-odds, else `neighbour_fraction` of the better of the cells just before and after the end.
+    A particle's log-weight is the sum over beams times `log_weight_per_score_*`: beams are not
+    independent, so a full weight of 1 per nat would make the filter overconfident.
+    """
+
+    model: str = LIKELIHOOD_FIELD
+    max_beams: int = 120                     # beams scored per particle, spread evenly over the scan
+    sigma_hit_m: float = 0.05
+    z_hit: float = 0.9
+    z_rand: float = 0.1
+    max_distance_m: float = 0.3
+    occupied_above_log_odds: int = 0         # a cell is an obstacle when its log-odds exceeds this
+    log_weight_per_score_field: float = 1.0
+    interpolate: bool = True                 # bilinear between cell centres (else the end's own cell)
+    neighbour_fraction: float = 1.0 / 3.0
+    log_weight_per_score_simplified: float = 0.02
+
+    def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ValueError(f"sensor model must be one of {', '.join(MODELS)}, got '{self.model}'")
+        if self.max_beams < 1:
+            raise ValueError(f"max_beams must be at least 1, got {self.max_beams}")
+        if not (self.sigma_hit_m > 0 and self.z_hit >= 0 and self.z_rand > 0 and self.max_distance_m > 0):
+            raise ValueError("likelihood field needs sigma_hit_m > 0, z_hit >= 0, z_rand > 0, max_distance_m > 0")
+
+
+class SensorModel(Protocol):
+    def log_weights(self, poses: np.ndarray, beams: Beams, grid: OccupancyGrid, grid_version: int) -> np.ndarray:
+        """(n,) log-weights of particles `poses` ((n, 3) float64) for `beams` on `grid`."""
+
+
+def subsample(beams: Beams, max_beams: int) -> np.ndarray:
+    """Indices of at most `max_beams` beams with a return, spread evenly over the scan."""
+    hit_indices = np.flatnonzero(beams.hits)
+    if hit_indices.size <= max_beams:
+        return hit_indices
+    picks = np.linspace(0, hit_indices.size - 1, max_beams).round().astype(np.int64)
+    return hit_indices[np.unique(picks)]
+
+
+def _check_poses(poses: np.ndarray) -> None:
+    if poses.dtype != np.float64 or poses.ndim != 2 or poses.shape[1] != 3:
+        raise ValueError(f"poses must be (n, 3) float64, got {poses.dtype} {poses.shape}")
+
+
+class LikelihoodField:
+    """Gaussian likelihood of each beam end's distance to the nearest obstacle."""
+
+    def __init__(self, params: SensorModelParams = SensorModelParams()) -> None:
+        self.params = params
+        self._table: np.ndarray | None = None
+        self._key: tuple | None = None
+
+    def table(self, grid: OccupancyGrid, grid_version: int) -> np.ndarray:
+        """Per-cell log-likelihood of a beam ending there, with a one-cell border of the far value around the
+        grid; recomputed when the grid changed."""
+        key = (grid_version, id(grid), grid.cells.shape, grid.origin_x_m, grid.origin_y_m)
+        if self._key != key or self._table is None:
+            p = self.params
+            squared = _kernels.squared_distance_transform(grid.cells > p.occupied_above_log_odds)
+            table = np.full((grid.height + 2, grid.width + 2), self.far_log_likelihood(), np.float32)
+            _kernels.lookup_by_squared_distance(squared, self.by_squared_distance(grid.meters_per_cell),
+                                                table[1:-1, 1:-1])
+            self._table, self._key = table, key
+        return self._table
+
+    def by_squared_distance(self, meters_per_cell: float) -> np.ndarray:
+        """Log-likelihood of a beam end at squared distance k (cells^2) from an obstacle, k = 0 .. cap^2."""
+        p = self.params
+        cap_sq = int(np.ceil((p.max_distance_m / meters_per_cell) ** 2))
+        d_m = np.minimum(np.sqrt(np.arange(cap_sq + 1)) * meters_per_cell, p.max_distance_m)
+        return np.log(p.z_hit * np.exp(-d_m ** 2 / (2 * p.sigma_hit_m ** 2)) + p.z_rand).astype(np.float32)
+
+    def far_log_likelihood(self) -> float:
+        """What a beam ending off the map (or far from every obstacle) scores."""
+        p = self.params
+        return float(np.log(p.z_hit * np.exp(-p.max_distance_m ** 2 / (2 * p.sigma_hit_m ** 2)) + p.z_rand))
+
+    def log_weights(self, poses: np.ndarray, beams: Beams, grid: OccupancyGrid, grid_version: int) -> np.ndarray:
+        _check_poses(poses)
+        table = self.table(grid, grid_version)
+        picked = subsample(beams, self.params.max_beams)
+        ends = np.ascontiguousarray(beams.ends[picked] / grid.meters_per_cell)
+        scores = np.empty(poses.shape[0], np.float64)
+        kernel = _kernels.score_table_bilinear if self.params.interpolate else _kernels.score_table
+        kernel(poses, ends, table, grid.origin_x_m - grid.meters_per_cell, grid.origin_y_m - grid.meters_per_cell,
+               grid.meters_per_cell, self.far_log_likelihood(), scores)
+        return scores * self.params.log_weight_per_score_field
+
+
+class SimplifiedLikelihoodField:
+    """The seed's model: log-odds at the beam end, or a fraction of the better neighbour along the beam."""
+
+    def __init__(self, params: SensorModelParams = SensorModelParams(model=SIMPLIFIED)) -> None:
+        self.params = params
+
+    def log_weights(self, poses: np.ndarray, beams: Beams, grid: OccupancyGrid, grid_version: int) -> np.ndarray:
+        _check_poses(poses)
+        picked = subsample(beams, self.params.max_beams)
+        ends = np.ascontiguousarray(beams.ends[picked] / grid.meters_per_cell)
+        directions = beams.ends[picked] - beams.starts[picked]
+        steps = np.ascontiguousarray(directions / beams.ranges[picked, None])  # one cell along the beam
+        scores = np.empty(poses.shape[0], np.float64)
+        _kernels.score_simplified(poses, ends, steps, grid.cells, grid.origin_x_m, grid.origin_y_m,
+                                  grid.meters_per_cell, self.params.neighbour_fraction, scores)
+        return scores * self.params.log_weight_per_score_simplified
+
+
+def make_sensor_model(params: SensorModelParams) -> SensorModel:
+    return LikelihoodField(params) if params.model == LIKELIHOOD_FIELD else SimplifiedLikelihoodField(params)
