@@ -6,8 +6,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from lcmtypes import (lidar_t, occupancy_grid_t, odometry_t, particle_t, particles_t, pose_xyt_t,
-                      robot_path_t)
+from lcmtypes import (lidar_t, occupancy_grid_t, odometry_t, particle_t, particles_t, planner_goal_t,
+                      pose_xyt_t, robot_path_t)
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
 from mbot.scan import LidarScan
@@ -84,6 +84,18 @@ def path_to_msg(poses: Sequence[Pose], utime: int) -> robot_path_t:
     msg.utime = int(utime)
     msg.path = [pose_to_msg(p) for p in poses]
     msg.path_length = len(msg.path)
+    return msg
+
+
+def goal_from_msg(msg: planner_goal_t) -> Pose:
+    """The goal pose a planner_goal_t asks for, stamped with the message's utime."""
+    return Pose(float(msg.goal.x), float(msg.goal.y), float(msg.goal.theta), int(msg.utime))
+
+
+def goal_to_msg(goal: Pose, utime: int) -> planner_goal_t:
+    msg = planner_goal_t()
+    msg.utime = int(utime)
+    msg.goal = pose_to_msg(goal, utime=utime)
     return msg
 
 

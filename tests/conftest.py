@@ -11,7 +11,9 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-BOTLAB = REPO.parent / "shared" / "botlab"
+# ../shared/botlab beside the repository, or beside a folder holding it (a git worktree under /work/wt/).
+BOTLAB = next((p / "shared" / "botlab" for p in REPO.parents if (p / "shared" / "botlab").is_dir()),
+              REPO.parent / "shared" / "botlab")
 
 
 @pytest.fixture
