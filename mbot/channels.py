@@ -15,5 +15,6 @@ CONTROLLER_PATH = "CONTROLLER_PATH"
 MSG_CONFIRM = "MSG_CONFIRM"
 EXPLORATION_STATUS = "EXPLORATION_STATUS"
 
-# added by this stack
+# Added by this stack
 CONTROLLER_STATUS = "CONTROLLER_STATUS"
+PLANNER_GOAL = "PLANNER_GOAL"  # planner_goal_t: a goal for `mbot planner`, which answers on CONTROLLER_PATH

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from lcmtypes import (lidar_t, mbot_encoder_t, mbot_imu_t, mbot_motor_command_t, occupancy_grid_t, odometry_t,
-                      particle_t, particles_t, pose_xyt_t, robot_path_t, timestamp_t)
+                      particle_t, particles_t, planner_goal_t, pose_xyt_t, robot_path_t, timestamp_t)
 from mbot.geometry import Pose
 from mbot.hardware import BoardReading
 from mbot.grid import OccupancyGrid
@@ -86,6 +86,18 @@ def path_to_msg(poses: Sequence[Pose], utime: int) -> robot_path_t:
     msg.utime = int(utime)
     msg.path = [pose_to_msg(p) for p in poses]
     msg.path_length = len(msg.path)
+    return msg
+
+
+def goal_from_msg(msg: planner_goal_t) -> Pose:
+    """The goal pose a planner_goal_t asks for, stamped with the message's utime."""
+    return Pose(float(msg.goal.x), float(msg.goal.y), float(msg.goal.theta), int(msg.utime))
+
+
+def goal_to_msg(goal: Pose, utime: int) -> planner_goal_t:
+    msg = planner_goal_t()
+    msg.utime = int(utime)
+    msg.goal = pose_to_msg(goal, utime=utime)
     return msg
 
 
