@@ -14,6 +14,7 @@ from .occupancy_grid_t import occupancy_grid_t as occupancy_grid_t
 from .odometry_t import odometry_t as odometry_t
 from .particle_t import particle_t as particle_t
 from .particles_t import particles_t as particles_t
+from .planner_goal_t import planner_goal_t as planner_goal_t
 from .pose_xyt_t import pose_xyt_t as pose_xyt_t
 from .reset_odometry_t import reset_odometry_t as reset_odometry_t
 from .robot_path_t import robot_path_t as robot_path_t

@@ -14,3 +14,6 @@ SLAM_PARTICLES = "SLAM_PARTICLES"
 CONTROLLER_PATH = "CONTROLLER_PATH"
 MSG_CONFIRM = "MSG_CONFIRM"
 EXPLORATION_STATUS = "EXPLORATION_STATUS"
+
+# Added by this stack (not in the original course):
+PLANNER_GOAL = "PLANNER_GOAL"  # planner_goal_t: ask the planner for a path to a point (BotGUI click)

@@ -6,8 +6,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from lcmtypes import (lidar_t, occupancy_grid_t, odometry_t, particle_t, particles_t, pose_xyt_t,
-                      robot_path_t)
+from lcmtypes import (exploration_status_t, lidar_t, mbot_motor_command_t, occupancy_grid_t, odometry_t,
+                      particle_t, particles_t, planner_goal_t, pose_xyt_t, robot_path_t)
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
 from mbot.scan import LidarScan
@@ -50,6 +50,12 @@ def scan_to_msg(scan: LidarScan) -> lidar_t:
     return msg
 
 
+def _from_float32(value: float) -> float:
+    """The shortest decimal that a float32 field stands for (0.05, not 0.05000000074505806), so that a grid
+    received over LCM writes the same .map header as the grid that was sent."""
+    return float(str(np.float32(value)))
+
+
 def grid_from_msg(msg: occupancy_grid_t) -> OccupancyGrid:
     """The grid a message carries; raises MessageError on inconsistent sizes."""
     w, h, n = int(msg.width), int(msg.height), int(msg.num_cells)
@@ -57,7 +63,8 @@ def grid_from_msg(msg: occupancy_grid_t) -> OccupancyGrid:
         raise MessageError(f"occupancy_grid_t {w} x {h} disagrees with num_cells={n} ({len(msg.cells)} cells)")
     cells = np.asarray(msg.cells, dtype=np.int8).reshape(h, w)
     try:
-        return OccupancyGrid(cells, float(msg.origin_x), float(msg.origin_y), float(msg.meters_per_cell))
+        return OccupancyGrid(cells, _from_float32(msg.origin_x), _from_float32(msg.origin_y),
+                             _from_float32(msg.meters_per_cell))
     except ValueError as err:
         raise MessageError(f"occupancy_grid_t: {err}") from None
 
@@ -112,3 +119,36 @@ def particles_from_msg(msg: particles_t) -> tuple[np.ndarray, np.ndarray]:
     poses = np.array([(p.pose.x, p.pose.y, p.pose.theta) for p in msg.particles], np.float64).reshape(-1, 3)
     weights = np.array([p.weight for p in msg.particles], np.float64)
     return poses, weights
+
+
+def motor_command_to_msg(trans_v_mps: float, angular_v_radps: float, utime: int) -> mbot_motor_command_t:
+    msg = mbot_motor_command_t()
+    msg.utime = int(utime)
+    msg.trans_v, msg.angular_v = float(trans_v_mps), float(angular_v_radps)
+    return msg
+
+
+def planner_goal_to_msg(goal: Pose, utime: int) -> planner_goal_t:
+    msg = planner_goal_t()
+    msg.utime = int(utime)
+    msg.goal = pose_to_msg(goal, utime=utime)
+    return msg
+
+
+def planner_goal_from_msg(msg: planner_goal_t) -> Pose:
+    return pose_from_msg(msg.goal)
+
+
+def _constant_names(prefix: str) -> dict[int, str]:
+    return {value: name[len(prefix):] for name, value in vars(exploration_status_t).items()
+            if name.startswith(prefix) and isinstance(value, int)}
+
+
+_EXPLORATION_STATES = _constant_names("STATE_")
+_EXPLORATION_STATUSES = _constant_names("STATUS_")
+
+
+def exploration_status_names(msg: exploration_status_t) -> tuple[str, str]:
+    """(state, status) names of an exploration status, e.g. ('EXPLORING_MAP', 'IN_PROGRESS')."""
+    return (_EXPLORATION_STATES.get(int(msg.state), f"STATE_{msg.state}"),
+            _EXPLORATION_STATUSES.get(int(msg.status), f"STATUS_{msg.status}"))

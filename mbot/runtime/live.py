@@ -45,6 +45,8 @@ class LiveRunner:
         self.dispatcher = Dispatcher()
         self._stop_requested = False
         self._lcm: lcm.LCM | None = None
+        self._schedule = TimerSchedule()
+        self._start_us = 0
 
     def publish(self, channel: str, msg) -> None:
         assert self._lcm is not None
@@ -55,24 +57,33 @@ class LiveRunner:
 
     def run(self, duration_s: float | None = None, handle_signals: bool = True) -> None:
         """Run until stopped (signal, `request_stop`) or for `duration_s` seconds."""
-        try:
-            self._lcm = lcm.LCM(self.url)
-        except Exception as err:  # lcm raises a bare RuntimeError/OSError for a bad URL or network
-            raise UserError(f"cannot open LCM at '{self.url}': {err}") from None
         previous = {}
         if handle_signals:
             for sig in (signal.SIGINT, signal.SIGTERM):
                 previous[sig] = signal.signal(sig, self.request_stop)
         try:
-            self._loop(duration_s)
+            self.open()
+            end_us = None if duration_s is None else self._start_us + round(duration_s * 1e6)
+            while not self._stop_requested:
+                now = wall_clock_us()
+                if end_us is not None and now >= end_us:
+                    break
+                self.step(_MAX_WAIT_S if end_us is None else min(_MAX_WAIT_S, (end_us - now) / 1e6))
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
-            for node in self.nodes:
-                node.stop()
-            self._lcm = None
+            self.close()
 
-    def _loop(self, duration_s: float | None) -> None:
+    def open(self) -> None:
+        """Open LCM, attach and subscribe the nodes, schedule their timers and start them.
+
+        `run` does this itself; a caller with its own event loop (a GUI timer) calls `open`, then `step`
+        repeatedly, then `close`.
+        """
+        try:
+            self._lcm = lcm.LCM(self.url)
+        except Exception as err:  # lcm raises a bare RuntimeError/OSError for a bad URL or network
+            raise UserError(f"cannot open LCM at '{self.url}': {err}") from None
         lc = self._lcm
         for node in self.nodes:
             node.attach(self.publish, wall_clock_us)
@@ -82,29 +93,37 @@ class LiveRunner:
             sub = lc.subscribe(re.escape(self.prefix + channel),
                                lambda ch, data: self.dispatcher.deliver(ch[prefix_len:], data, wall_clock_us()))
             sub.set_queue_capacity(1000)
-        schedule = TimerSchedule()
-        start_us = wall_clock_us()
+        self._schedule = TimerSchedule()
+        self._start_us = wall_clock_us()
         for node in self.nodes:
             for timer in node.timers():
-                schedule.add(timer, start_us)
+                self._schedule.add(timer, self._start_us)
         for node in self.nodes:
             node.start()
-        fd = lc.fileno()
-        end_us = None if duration_s is None else start_us + round(duration_s * 1e6)
         log.debug("live on %s with %d node(s), channels %s", self.url, len(self.nodes), self.dispatcher.channels())
-        while not self._stop_requested:
-            now = wall_clock_us()
-            if end_us is not None and now >= end_us:
-                break
-            callback = schedule.pop_due(now)
-            if callback is not None:
-                self.dispatcher.run_timer(callback, now)
-                continue
-            due = schedule.next_due_us()
-            wait_us = _MAX_WAIT_S * 1e6 if due is None else min(_MAX_WAIT_S * 1e6, due - now)
-            if end_us is not None:
-                wait_us = min(wait_us, end_us - now)
-            # select retries after a signal (PEP 475) where lcm's own handle_timeout fails with EINTR
-            readable, _, _ = select.select([fd], [], [], max(0.0, wait_us / 1e6))
-            if readable:
-                lc.handle()
+
+    def step(self, max_wait_s: float = 0.0) -> bool:
+        """One turn of the loop: fire the earliest due timer, or else wait at most `max_wait_s` (less when a
+        timer falls due sooner) for one message and handle it. True when a timer or a message was handled."""
+        assert self._lcm is not None, "step() before open()"
+        now = wall_clock_us()
+        callback = self._schedule.pop_due(now)
+        if callback is not None:
+            self.dispatcher.run_timer(callback, now)
+            return True
+        due = self._schedule.next_due_us()
+        wait_s = max_wait_s if due is None else min(max_wait_s, (due - now) / 1e6)
+        # select retries after a signal (PEP 475) where lcm's own handle_timeout fails with EINTR
+        readable, _, _ = select.select([self._lcm.fileno()], [], [], max(0.0, wait_s))
+        if readable:
+            self._lcm.handle()
+            return True
+        return False
+
+    def close(self) -> None:
+        """Stop the nodes and release LCM (after `open`; `run` calls it itself)."""
+        if self._lcm is None:
+            return
+        for node in self.nodes:
+            node.stop()
+        self._lcm = None

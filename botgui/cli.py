@@ -1,0 +1,124 @@
+"""`mbot botgui`: the live viewer window, or a headless snapshot of what arrives on LCM (`--snapshot`)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+from botgui.node import ViewerNode
+from botgui.render import RenderParams
+from botgui.state import ViewerState
+from botgui.viewer import KEY_ACTIONS, Viewer
+from mbot.cli import add_lcm_arguments, positive_float
+from mbot.errors import UserError
+from mbot.runtime import LiveRunner
+from mbot.runtime.live import wall_clock_us
+
+log = logging.getLogger("mbot.botgui")
+
+PUMP_PERIOD_S = 0.02     # the GUI timer handles LCM this often
+MAX_EVENTS_PER_PUMP = 500  # so that a flood of messages cannot freeze the window
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--snapshot", metavar="PNG",
+                        help="no window: listen, then write one frame to this PNG and exit")
+    parser.add_argument("--duration", type=positive_float, metavar="S",
+                        help="with --snapshot: listen this many seconds (default: until the first map)")
+    parser.add_argument("--timeout", type=positive_float, default=30.0, metavar="S",
+                        help="with --snapshot and no --duration: give up waiting for a map after S s (default 30)")
+    parser.add_argument("--fps", type=positive_float, default=10.0, help="window frames per second (default 10)")
+    parser.add_argument("--save-dir", default=".", help="where the save key writes the map (default .)")
+    add_lcm_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    node = ViewerNode(ViewerState())
+    runner = LiveRunner([node], args.lcm_url, args.channel_prefix)
+    if args.snapshot:
+        return _snapshot(runner, node, args)
+    return _window(runner, node, args)
+
+
+def pump(runner: LiveRunner) -> int:
+    """Handle what is due and waiting on LCM without blocking; returns how many events ran."""
+    count = 0
+    while count < MAX_EVENTS_PER_PUMP and runner.step(0.0):
+        count += 1
+    return count
+
+
+def _snapshot(runner: LiveRunner, node: ViewerNode, args: argparse.Namespace) -> int:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    params = RenderParams()
+    figure = Figure(figsize=params.figure_size_in, dpi=params.dpi)
+    FigureCanvasAgg(figure)
+    viewer = Viewer(figure, node, args.save_dir, params)
+    runner.open()
+    try:
+        start = wall_clock_us()
+        end = start + round((args.duration or args.timeout) * 1e6)
+        while (now := wall_clock_us()) < end:
+            if args.duration is None and node.state.grid is not None:
+                pump(runner)  # take what arrived with the map too
+                break
+            runner.step(min(0.05, (end - now) / 1e6))
+        if node.state.grid is None:
+            log.warning("no map arrived on SLAM_MAP; the snapshot shows no map")
+        viewer.update(wall_clock_us())
+        try:
+            Path(args.snapshot).parent.mkdir(parents=True, exist_ok=True)
+            figure.savefig(args.snapshot)
+        except (OSError, ValueError) as err:
+            raise UserError(f"cannot write {args.snapshot}: {err}") from None
+    finally:
+        runner.close()
+    counts = node.state.activity.counts
+    log.info("wrote %s after %s", args.snapshot, ", ".join(f"{n} {ch}" for ch, n in sorted(counts.items())) or
+             "no messages")
+    return 0
+
+
+def _window(runner: LiveRunner, node: ViewerNode, args: argparse.Namespace) -> int:
+    import matplotlib
+
+    if matplotlib.get_backend().lower() in ("agg", "pdf", "svg", "ps", "cairo", "template"):
+        raise UserError("no display for a window (is DISPLAY set?); use --snapshot PNG to render headlessly")
+    import matplotlib.pyplot as plt
+
+    _release_default_keys(matplotlib.rcParams)
+    params = RenderParams()
+    figure = plt.figure("BotGUI", figsize=params.figure_size_in, dpi=params.dpi)
+    viewer = Viewer(figure, node, args.save_dir, params)
+    viewer.connect()
+    frame_period_us = round(1e6 / args.fps)
+    last_frame_us = 0
+
+    def tick() -> None:
+        nonlocal last_frame_us
+        pump(runner)
+        now = wall_clock_us()
+        if now - last_frame_us >= frame_period_us:
+            last_frame_us = now
+            viewer.update(now)
+            figure.canvas.draw_idle()
+
+    runner.open()
+    try:
+        timer = figure.canvas.new_timer(interval=round(PUMP_PERIOD_S * 1000))
+        timer.add_callback(tick)
+        timer.start()
+        plt.show()
+    finally:
+        runner.close()
+    return 0
+
+
+def _release_default_keys(rc) -> None:
+    """Take the viewer's keys away from matplotlib's default shortcuts ('l' log scale, 's' save, ...)."""
+    ours = set(KEY_ACTIONS)
+    for name in [n for n in rc if n.startswith("keymap.")]:
+        rc[name] = [key for key in rc[name] if key not in ours]

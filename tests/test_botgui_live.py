@@ -1,0 +1,111 @@
+"""`mbot botgui` as an OS process on real LCM: a headless snapshot of what a publisher sends, and its errors."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import matplotlib.image
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from conftest import subprocess_env
+from livebus import Listener
+from botgui.node import ViewerNode
+from botgui.render import RenderParams
+from botgui.state import ViewerState
+from botgui.viewer import Viewer
+from mbot import channels
+from mbot.geometry import Pose
+from mbot.messages import grid_to_msg, path_to_msg, pose_to_msg
+from test_botgui import world_grid
+
+ROBOT = Pose(0.0, 0.5, 0.0)
+
+
+def _botgui(*args, env=None):
+    return subprocess.Popen([sys.executable, "-m", "mbot.cli", "botgui", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env or subprocess_env())
+
+
+def _expected_transform():
+    """Where the viewer draws world points, from an in-process viewer laid out with the same map."""
+    state = ViewerState()
+    state.set_map(world_grid())
+    params = RenderParams()
+    figure = Figure(figsize=params.figure_size_in, dpi=params.dpi)
+    FigureCanvasAgg(figure)
+    viewer = Viewer(figure, ViewerNode(state), ".", params)
+    viewer.renderer.update(0)
+    figure.canvas.draw()
+    return viewer.renderer.ax.transData
+
+
+def test_snapshot_renders_what_arrives_on_lcm(lcm_url, tmp_path):
+    out = tmp_path / "shot.png"
+    proc = _botgui("--snapshot", str(out), "--lcm-url", lcm_url, "--timeout", "60")
+    listener = Listener(lcm_url)
+    grid_msg = grid_to_msg(world_grid(), 0)
+
+    def publish():
+        listener.publish(channels.SLAM_POSE, pose_to_msg(ROBOT))
+        listener.publish(channels.CONTROLLER_PATH, path_to_msg([Pose(0.0, -0.5, 0), Pose(1.0, -0.5, 0)], 0))
+        listener.publish(channels.SLAM_MAP, grid_msg)
+
+    try:
+        listener.spin_until(lambda: proc.poll() is not None, 60, action=lambda: (publish(), listener.spin(0.1)))
+        _, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    image = matplotlib.image.imread(out)
+    transform = _expected_transform()
+
+    def rgb(x_m, y_m):
+        px, py = transform.transform((x_m, y_m))
+        return np.round(image[image.shape[0] - 1 - int(py), int(px), :3] * 255)
+
+    assert np.allclose(rgb(-1.5, -1.0), 128, atol=2) and np.allclose(rgb(-0.5, 1.0), 255, atol=2)
+    assert np.allclose(rgb(1.25, 0.0), 0, atol=2)
+    r, g, b = rgb(ROBOT.x + 0.08, ROBOT.y)  # SLAM heading line
+    assert r > 180 and g < 90 and b < 90
+    r, g, b = rgb(0.5, -0.5)  # the path
+    assert r > 200 and g < 80 and b > 200
+
+
+def test_snapshot_without_messages_still_writes_a_frame_and_says_so(lcm_url, tmp_path):
+    out = tmp_path / "empty.png"
+    proc = _botgui("--snapshot", str(out), "--lcm-url", lcm_url, "--duration", "0.3")
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert "no map arrived" in err
+    assert matplotlib.image.imread(out).shape[:2] == (850, 800)
+
+
+def test_window_without_a_display_is_one_line_and_status_2(lcm_url):
+    env = subprocess_env()
+    for name in ("DISPLAY", "WAYLAND_DISPLAY", "MPLBACKEND"):
+        env.pop(name, None)
+    proc = _botgui("--lcm-url", lcm_url, env=env)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert err.strip().count("\n") == 0 and "--snapshot" in err
+
+
+def test_unwritable_snapshot_is_one_line_and_status_2(lcm_url, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    proc = _botgui("--snapshot", str(blocker / "x.png"), "--lcm-url", lcm_url, "--duration", "0.1")
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    lines = [line for line in err.splitlines() if "WARNING" not in line]
+    assert len(lines) == 1 and "cannot write" in lines[0]
+
+
+def test_bad_arguments_are_refused(lcm_url):
+    proc = _botgui("--snapshot", "x.png", "--duration", "-1")
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and "--duration" in err and os.linesep not in err.strip()
