@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+from collections.abc import Callable
 from pathlib import Path
 
 from botgui.node import ViewerNode
@@ -47,6 +48,23 @@ def pump(runner: LiveRunner) -> int:
     while count < MAX_EVENTS_PER_PUMP and runner.step(0.0):
         count += 1
     return count
+
+
+def frame_ticker(runner: LiveRunner, viewer: Viewer, fps: float) -> Callable[[], None]:
+    """The GUI timer's callback: handle LCM (messages and node timers), then draw a frame if one is due."""
+    frame_period_us = round(1e6 / fps)
+    last_frame_us = 0
+
+    def tick() -> None:
+        nonlocal last_frame_us
+        pump(runner)
+        now = wall_clock_us()
+        if now - last_frame_us >= frame_period_us:
+            last_frame_us = now
+            viewer.update(now)
+            viewer.draw()
+
+    return tick
 
 
 def _snapshot(runner: LiveRunner, node: ViewerNode, args: argparse.Namespace) -> int:
@@ -94,18 +112,7 @@ def _window(runner: LiveRunner, node: ViewerNode, args: argparse.Namespace) -> i
     figure = plt.figure("BotGUI", figsize=params.figure_size_in, dpi=params.dpi)
     viewer = Viewer(figure, node, args.save_dir, params)
     viewer.connect()
-    frame_period_us = round(1e6 / args.fps)
-    last_frame_us = 0
-
-    def tick() -> None:
-        nonlocal last_frame_us
-        pump(runner)
-        now = wall_clock_us()
-        if now - last_frame_us >= frame_period_us:
-            last_frame_us = now
-            viewer.update(now)
-            figure.canvas.draw_idle()
-
+    tick = frame_ticker(runner, viewer, args.fps)
     runner.open()
     try:
         timer = figure.canvas.new_timer(interval=round(PUMP_PERIOD_S * 1000))

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 
+import numpy as np
+
 from lcmtypes import (exploration_status_t, lidar_t, occupancy_grid_t, odometry_t, particles_t, pose_xyt_t,
                       robot_path_t)
 from mbot import channels
@@ -25,6 +27,7 @@ class ViewerNode(Node):
         super().__init__()
         self.state = state
         self.teleop = teleop or Teleop()
+        self.nonfinite_particles = 0  # particles dropped for a NaN or infinite pose
 
     def subscriptions(self) -> Iterable[Subscription]:
         return [
@@ -33,7 +36,8 @@ class ViewerNode(Node):
             Subscription(channels.ODOMETRY, odometry_t, self._pose_handler(channels.ODOMETRY)),
             Subscription(channels.TRUE_POSE, pose_xyt_t, self._pose_handler(channels.TRUE_POSE)),
             Subscription(channels.LIDAR, lidar_t, self._on_lidar),
-            Subscription(channels.SLAM_PARTICLES, particles_t, self._on_particles),
+            # checked here with numpy: the runtime's per-field check costs ~20 ms for 1000 particles
+            Subscription(channels.SLAM_PARTICLES, particles_t, self._on_particles, check_finite=False),
             Subscription(channels.CONTROLLER_PATH, robot_path_t, self._on_path),
             Subscription(channels.EXPLORATION_STATUS, exploration_status_t, self._on_exploration),
         ]
@@ -86,7 +90,14 @@ class ViewerNode(Node):
         self.state.heard(channels.LIDAR, self.now_us())
 
     def _on_particles(self, msg: particles_t) -> None:
-        self.state.set_particles(particles_from_msg(msg)[0])
+        poses = particles_from_msg(msg)[0]
+        finite = np.isfinite(poses).all(axis=1)
+        if not finite.all():
+            if self.nonfinite_particles == 0:
+                self.log.warning("dropping particles with non-finite poses (counted from now on)")
+            self.nonfinite_particles += int((~finite).sum())
+            poses = poses[finite]
+        self.state.set_particles(poses)
         self.state.heard(channels.SLAM_PARTICLES, self.now_us())
 
     def _on_path(self, msg: robot_path_t) -> None:

@@ -9,6 +9,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from botgui.blit import Blitter
 from botgui.state import ViewerState
 from mbot import channels
 from mbot.geometry import Pose, wrap_angle
@@ -39,6 +40,8 @@ class RenderParams:
     empty_view_m: float = 4.0           # side of the view around the first pose while no map has come
     status_font_pt: float = 8.0
     outside_map_colour: str = "#9aa5b1"  # blue-grey, so that nothing off the map looks like free space
+    status_period_s: float = 0.5        # the status line is rewritten at most this often (text is slow to draw)
+    status_band: float = 0.055          # height of the status line's band at the bottom, figure fraction
 
 
 def ray_polyline(pose: Pose, scan: LidarScan) -> tuple[np.ndarray, np.ndarray]:
@@ -84,8 +87,9 @@ class Renderer:
                  help_text: str = "") -> None:
         self.figure, self.state, self.params = figure, state, params
         self.visible = {layer: layer != "help" for layer in LAYERS}
-        ax = self.ax = figure.add_axes((0.09, 0.11, 0.89, 0.86))
+        ax = self.ax = figure.add_axes((0.09, 0.11, 0.89, 0.84))
         ax.set_aspect("equal", adjustable="box")
+        ax.set_anchor("N")  # close under the legend; spare room goes below
         ax.set_facecolor(params.outside_map_colour)
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
@@ -108,24 +112,39 @@ class Renderer:
             body.set_visible(False)
             self.bodies[channel] = ax.add_patch(body)
             self.heading_lines[channel], = ax.plot([], [], "-", color=colour, lw=2, zorder=5.5, label=label)
-        ax.legend(loc="upper right", fontsize=7, markerscale=1.5, framealpha=0.8)
+        # above the axes, where the map (painted over the axes) never covers it
+        figure.legend(*ax.get_legend_handles_labels(), loc="upper center", ncols=8, fontsize=7, markerscale=1.5,
+                      frameon=False)
         self.status_text = figure.text(0.01, 0.005, "", family="monospace", fontsize=params.status_font_pt,
                                        va="bottom")
         self.help_text = ax.text(0.02, 0.98, help_text, transform=ax.transAxes, va="top", family="monospace",
                                  fontsize=8, zorder=10, bbox={"facecolor": "white", "alpha": 0.9})
         self._drawn: dict[str, object] = {}
         self._view: tuple[float, ...] | None = None
+        self._status_us: int | None = None
+        self._status_note = ""
+        self.blitter = Blitter(figure, ax, [self.map_image, self.frontier_line, self.help_text], self._moving(),
+                               self.status_text, (0.0, 0.0, 1.0, params.status_band))
+
+    def _moving(self) -> list:
+        """The artists that change between map updates, repainted every frame."""
+        return [self.ray_line, self.hit_line, self.path_line, self.particle_line, self.goal_marker,
+                *self.trail_lines.values(), *self.bodies.values(), *self.heading_lines.values()]
 
     def artists(self) -> list:
         """Every artist the renderer updates (for tests that check they are never replaced)."""
-        return [self.map_image, self.frontier_line, self.ray_line, self.hit_line, self.path_line, self.particle_line,
-                self.goal_marker, *self.trail_lines.values(), *self.bodies.values(), *self.heading_lines.values(),
-                self.status_text, self.help_text]
+        return [self.map_image, self.frontier_line, *self._moving(), self.status_text, self.help_text]
 
     def toggle(self, layer: str) -> bool:
         """Show or hide a layer; returns whether it is now visible."""
         self.visible[layer] = not self.visible[layer]
+        if layer in ("map", "frontiers", "help"):  # the slow layer
+            self.blitter.slow_changed()
         return self.visible[layer]
+
+    def draw(self) -> None:
+        """Put the updated artists on the canvas (only the moving parts, unless the background changed)."""
+        self.blitter.draw()
 
     def update(self, now_us: int, note: str = "") -> None:
         """Bring every artist up to date with the state; costly layers only when their data changed."""
@@ -138,6 +157,7 @@ class Renderer:
             frontiers = s.frontiers()
             self.frontier_line.set_data(frontiers[:, 0], frontiers[:, 1])
             self._frame(extent)
+            self.blitter.slow_changed()
         elif self._view is None and s.ray_pose() is not None:
             pose, half = s.ray_pose(), self.params.empty_view_m / 2
             self._frame((pose.x - half, pose.x + half, pose.y - half, pose.y + half))
@@ -153,10 +173,20 @@ class Renderer:
             self.path_line.set_data([p.x for p in s.path], [p.y for p in s.path])
         if self._changed("goal", s.goal) and s.goal is not None:
             self.goal_marker.set_data([s.goal.x], [s.goal.y])
-        text = status_lines(s, now_us, note)
-        if text != self.status_text.get_text():
-            self.status_text.set_text(text)
+        if self._status_due(now_us, note):
+            text = status_lines(s, now_us, note)
+            if text != self.status_text.get_text():
+                self.status_text.set_text(text)
+                self.blitter.overlay_changed()
         self._apply_visibility()
+
+    def _status_due(self, now_us: int, note: str) -> bool:
+        """Rewrite the status at most every `status_period_s`, but at once when the note (teleop) changes."""
+        last = self._status_us
+        if last is not None and note == self._status_note and 0 <= now_us - last < self.params.status_period_s * 1e6:
+            return False
+        self._status_us, self._status_note = now_us, note
+        return True
 
     def _update_pose_source(self, channel: str, now_us: int) -> None:
         pose = self.state.poses.get(channel)
@@ -195,6 +225,7 @@ class Renderer:
             self._view = extent
             self.ax.set_xlim(extent[0], extent[1])
             self.ax.set_ylim(extent[2], extent[3])
+            self.blitter.invalidate()
 
     def _changed(self, key: str, value: object) -> bool:
         """Whether `value` (a version number or the data object itself) differs from what was last drawn."""

@@ -95,10 +95,14 @@ class Viewer:
         return map_path, png_path
 
     def update(self, now_us: int) -> None:
-        """Update every artist for a new frame (the caller draws the canvas)."""
+        """Update every artist for a new frame."""
         speed, turn = self.node.teleop.command()
         note = f"teleop {speed:+.2f} m/s {turn:+.2f} rad/s" if self.node.teleop.active else "? for keys"
         self.renderer.update(now_us, note)
+
+    def draw(self) -> None:
+        """Show the updated frame on the canvas."""
+        self.renderer.draw()
 
     def _on_click(self, event) -> None:
         toolbar = getattr(self.figure.canvas, "toolbar", None)

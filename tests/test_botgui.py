@@ -224,6 +224,32 @@ def test_artists_are_updated_in_place_across_frames(rig):
     assert np.nanmax(renderer.ray_line.get_xdata()) == pytest.approx(0.2 + 3.0, abs=1e-5)
 
 
+def test_fast_frames_blit_the_same_picture_as_a_full_draw(rig):
+    rig.sim.publish(channels.SLAM_MAP, grid_to_msg(world_grid(), 0))
+    rig.sim.publish(channels.SLAM_POSE, pose_to_msg(Pose(-0.5, 0.0, 0.0)))
+    rig.sim.run_for(0.01)
+    rig.frame()  # full draw: captures the background
+    rig.sim.publish(channels.SLAM_POSE, pose_to_msg(Pose(0.5, 0.5, 1.0)))
+    rig.sim.publish(channels.LIDAR, scan_to_msg(full_scan(range_m=0.6)))
+    rig.sim.publish(channels.CONTROLLER_PATH, path_to_msg([Pose(0.5, 0.5, 0), Pose(0.5, -1.0, 0)], 0))
+    rig.sim.run_for(1.0)
+    rig.viewer.update(rig.sim.now_us())
+    rig.viewer.draw()  # fast path: background restored, moving artists and status repainted
+    fast = np.asarray(rig.canvas.buffer_rgba()).copy()
+    rig.canvas.draw()
+    full = np.asarray(rig.canvas.buffer_rgba())
+    assert np.array_equal(fast, full)
+    px, py = rig.pixel_of(-0.5, 0.07)  # inside the circle where the robot was (off its trail): background again
+    assert np.allclose(fast[fast.shape[0] - 1 - int(py), int(px), :3], 255, atol=2)
+
+
+def test_particles_with_nan_are_dropped_and_counted(rig):
+    poses = np.array([[0.0, 0.0, 0.0], [np.nan, 1.0, 0.0], [1.0, 1.0, np.inf]])
+    rig.sim.publish(channels.SLAM_PARTICLES, particles_to_msg(poses, np.ones(3), 0))
+    rig.sim.run_for(0.01)
+    assert rig.state.particles.tolist() == [[0.0, 0.0, 0.0]] and rig.node.nonfinite_particles == 2
+
+
 # --- keys and clicks ---
 
 def test_layer_keys_toggle_visibility(rig):

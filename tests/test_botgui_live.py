@@ -109,3 +109,37 @@ def test_bad_arguments_are_refused(lcm_url):
     proc = _botgui("--snapshot", "x.png", "--duration", "-1")
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 2 and "--duration" in err and os.linesep not in err.strip()
+
+
+def test_gui_ticks_pump_real_lcm_and_repeat_teleop_until_stopped(lcm_url):
+    """What the window's timer does, on an Agg figure: messages in, frames drawn, teleop out on LCM."""
+    from lcmtypes import mbot_motor_command_t
+    from mbot.runtime import LiveRunner
+    from botgui.cli import frame_ticker
+
+    node = ViewerNode(ViewerState())
+    params = RenderParams()
+    figure = Figure(figsize=params.figure_size_in, dpi=params.dpi)
+    FigureCanvasAgg(figure)
+    viewer = Viewer(figure, node, ".", params)
+    runner = LiveRunner([node], lcm_url)
+    tick = frame_ticker(runner, viewer, fps=50)
+    listener = Listener(lcm_url, "MBOT_MOTOR_COMMAND")
+    runner.open()
+    try:
+        listener.publish(channels.SLAM_POSE, pose_to_msg(ROBOT))
+        assert listener.spin_until(lambda: channels.SLAM_POSE in node.state.poses, 10, action=tick)
+        assert viewer.renderer.bodies[channels.SLAM_POSE].get_center() == (ROBOT.x, ROBOT.y)
+        viewer.handle_key("w")
+        commands = lambda: [mbot_motor_command_t.decode(d) for d in listener.on("MBOT_MOTOR_COMMAND")]  # noqa: E731
+        assert listener.spin_until(lambda: len(commands()) >= 5, 10, action=tick)  # sent, then repeated
+        assert all(abs(c.trans_v - 0.1) < 1e-6 and c.angular_v == 0 for c in commands())
+        viewer.handle_key(" ")
+        assert listener.spin_until(lambda: commands()[-1].trans_v == 0.0, 10, action=tick)
+        count = len(commands())
+        for _ in range(20):
+            tick()
+            listener.spin(0.01)
+        assert len(commands()) == count  # stopped: nothing more
+    finally:
+        runner.close()
