@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 from collections.abc import Callable
 from pathlib import Path
 
@@ -113,14 +114,27 @@ def _window(runner: LiveRunner, node: ViewerNode, args: argparse.Namespace) -> i
     viewer = Viewer(figure, node, args.save_dir, params)
     viewer.connect()
     tick = frame_ticker(runner, viewer, args.fps)
+    # GUI main loops swallow exceptions from callbacks, so Ctrl-C and SIGTERM close the window instead
+    stop_requested = []
+    previous = {sig: signal.signal(sig, lambda *_: stop_requested.append(True))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def on_timer() -> None:
+        if stop_requested:
+            plt.close(figure)
+        else:
+            tick()
+
     runner.open()
     try:
         timer = figure.canvas.new_timer(interval=round(PUMP_PERIOD_S * 1000))
-        timer.add_callback(tick)
+        timer.add_callback(on_timer)
         timer.start()
         plt.show()
     finally:
-        runner.close()
+        runner.close()  # a stop command goes out if the keyboard was driving
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0
 
 

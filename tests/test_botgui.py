@@ -349,3 +349,14 @@ def test_save_key_writes_the_map_and_png(rig, tmp_path):
     assert read_map(saved[0]) == world_grid()
     image = matplotlib.image.imread(saved[1])
     assert image.shape[:2] == (120, 160)
+
+
+def test_every_key_is_documented():
+    from conftest import REPO
+    from botgui.viewer import KEY_ACTIONS
+
+    doc = (REPO / "docs" / "BOTGUI.md").read_text()
+    for key in KEY_ACTIONS:
+        spelled = {" ": "| space |", "up": "up arrow", "down": "down arrow", "left": "left arrow",
+                   "right": "right arrow"}.get(key, f"`{key}`")
+        assert spelled in doc, key
