@@ -47,3 +47,11 @@ def subprocess_env(**extra: str) -> dict[str, str]:
     env["PYTHONUNBUFFERED"] = "1"
     env.update(extra)
     return env
+
+
+# Property tests draw the same examples on every run (a CI failure can always be reproduced), and no
+# per-example deadline (numba compiles on first call; the machine is shared).
+from hypothesis import settings  # noqa: E402
+
+settings.register_profile("deterministic", derandomize=True, deadline=None)
+settings.load_profile("deterministic")
