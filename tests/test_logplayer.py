@@ -8,6 +8,7 @@ import pty
 import subprocess
 import sys
 import termios
+import time
 
 import lcm
 import pytest
@@ -142,7 +143,7 @@ def _receive_from(command, lcm_url):
     """What a real subscriber receives while `command` replays: (channel, payload, arrival s) in order."""
     listener = Listener(lcm_url)
     arrivals = []
-    listener.lc.subscribe(".*", lambda ch, data: arrivals.append(__import__("time").monotonic()))
+    listener.lc.subscribe(".*", lambda ch, data: arrivals.append(time.monotonic()))
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             env=subprocess_env())
     try:
