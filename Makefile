@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/python scripts/runtime_smoke.py out
+	$(BIN)/python -m mbot.cli mission --map logs/obstacle_slam_10mx10m_5cm.map --out out/mission
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

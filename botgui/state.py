@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from botgui.frontiers import frontier_points
+from explore.frontiers import frontier_points
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid

@@ -209,6 +209,15 @@ def timestamp_to_msg(utime: int) -> timestamp_t:
     return msg
 
 
+def exploration_status_to_msg(state: int, status: int, utime: int, team_number: int = 0) -> exploration_status_t:
+    """An exploration status: `state` and `status` are exploration_status_t's STATE_ and STATUS_ values."""
+    msg = exploration_status_t()
+    msg.utime = int(utime)
+    msg.team_number = int(team_number)
+    msg.state, msg.status = int(state), int(status)
+    return msg
+
+
 def _constant_names(prefix: str) -> dict[int, str]:
     return {value: name[len(prefix):] for name, value in vars(exploration_status_t).items()
             if name.startswith(prefix) and isinstance(value, int)}

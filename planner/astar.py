@@ -284,6 +284,33 @@ def plan_path(grid: OccupancyGrid, start: Pose, goal: Pose, params: AStarParams 
     return PlanResult(path, True, float(cost), length, "", None, int(expanded))
 
 
+def reachable_cells(grid: OccupancyGrid, start: Pose, params: AStarParams = AStarParams(),
+                    distances: DistanceGrid | None = None) -> np.ndarray:
+    """Boolean (height, width) mask of the safe cells `plan_path` can reach from `start`: the connected
+    region of safe cells holding the start (moved to the nearest safe cell within `snap_radius_m` first,
+    as `plan_path` does). All False when the start is outside the map, not finite, or unsafe beyond rescue."""
+    if distances is None:
+        distances = DistanceGrid.from_grid(grid, params.unknown_is_obstacle)
+    elif not distances.grid.same_geometry(grid):
+        raise ValueError("distances were computed for a grid of another size, origin or resolution")
+    none = np.zeros(grid.cells.shape, bool)
+    if grid.width == 0 or grid.height == 0 or not (math.isfinite(start.x) and math.isfinite(start.y)):
+        return none
+    i, j = _cell_of(grid, start)
+    if not grid.contains_cell(i, j):
+        return none
+    surface = _surface(distances, params)
+    wp = surface.width_p
+    label = int(surface.labels[(j + 1) * wp + i + 1])
+    if label < 0:
+        moved = _snap(surface, distances, i, j, params.snap_radius_m, None)
+        if moved is None:
+            return none
+        label = int(surface.labels[(moved[1] + 1) * wp + moved[0] + 1])
+    labels = surface.labels.reshape(grid.height + 2, wp)[1:-1, 1:-1]
+    return labels == label
+
+
 def warm_up() -> None:
     """Load every compiled kernel (numba's cache) with two small plans, so no timed query pays for it."""
     cells = np.full((12, 12), -100, np.int8)

@@ -12,7 +12,7 @@ from matplotlib.backend_bases import KeyEvent, MouseEvent
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from botgui.frontiers import frontier_mask, frontier_points
+from explore.frontiers import frontier_points
 from botgui.node import ViewerNode
 from botgui.render import RenderParams, ray_polyline
 from botgui.state import ChannelActivity, ViewerState
@@ -87,27 +87,6 @@ def rig(tmp_path):
 
 
 # --- frontiers ---
-
-def _frontiers_slowly(cells):
-    h, w = cells.shape
-    out = np.zeros_like(cells, bool)
-    for r in range(h):
-        for c in range(w):
-            if cells[r, c] < 0:
-                out[r, c] = any(0 <= r + dr < h and 0 <= c + dc < w and cells[r + dr, c + dc] == 0
-                                for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)))
-    return out
-
-
-@pytest.mark.parametrize("shape", [(1, 1), (1, 7), (5, 1), (13, 17), (40, 31)])
-def test_frontier_mask_matches_a_slow_reference(shape):
-    rng = np.random.default_rng(shape[0] * 100 + shape[1])
-    for _ in range(5):
-        cells = rng.choice(np.array([-128, -3, 0, 0, 5, 127], np.int8), size=shape)
-        assert np.array_equal(frontier_mask(cells), _frontiers_slowly(cells))
-    assert not frontier_mask(np.full(shape, -1, np.int8)).any()  # all free: the edge is no frontier
-    assert not frontier_mask(np.zeros(shape, np.int8)).any()
-
 
 def test_frontier_points_are_centres_of_free_cells_beside_unknown():
     grid = world_grid()

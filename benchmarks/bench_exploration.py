@@ -1,0 +1,85 @@
+"""Autonomous exploration over seeded worlds (rooms with boxes, mazes, corridor loops): success, collisions,
+explored fraction, return-home error, simulated and wall time, against the seed report's ~50 % success.
+
+Run: nice .venv/bin/python benchmarks/bench_exploration.py [--seeds 8] [--kinds boxes maze loop]
+                                                           [--particles 300] [--json out/bench_exploration.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+from explore.mission import MissionParams, run_mission
+from mbot.sim.worlds import make_world
+
+SEED_SUCCESS = 0.5   # seed report III.C.2: "exploration failed after partial exploration for half of the tests"
+TARGETS = "success 100 %, collisions 0, explored >= 95 %, home error <= 0.1 m, >= 10x real time"
+
+
+def _row(kind: str, seed: int, r) -> dict:
+    return {"world": kind, "seed": seed, "result": r.result, "reason": r.reason, "sim_s": r.sim_s,
+            "wall_s": r.wall_s, "speedup": r.speedup, "collisions": r.collisions,
+            "explored": r.map.explored_fraction, "home_error_m": r.home_error_m, "cell_accuracy": r.map.cell_accuracy,
+            "walls_mapped": r.map.walls_mapped, "slam_rms_m": r.slam_rms_m, "unsafe_paths": r.stats.unsafe_paths,
+            "no_progress": r.stats.no_progress, "blacklisted": r.stats.frontier_failures}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=8, help="worlds of each kind (seeds 0..N-1; default 8)")
+    parser.add_argument("--kinds", nargs="+", default=["boxes", "maze", "loop"], help="world generators")
+    parser.add_argument("--particles", type=int, default=MissionParams.particles, help="SLAM particles")
+    parser.add_argument("--max-time", type=float, default=MissionParams.max_sim_s, help="simulated s per mission")
+    parser.add_argument("--json", help="also write every mission's figures to this file")
+    args = parser.parse_args()
+
+    rows = []
+    print(f"{'world':8} {'seed':>4} {'result':10} {'sim s':>7} {'wall s':>7} {'x rt':>6} {'coll':>4} "
+          f"{'explored':>8} {'home m':>7} {'cells ok':>8} {'walls':>6} {'slam m':>7} {'unsafe':>6} {'stuck':>5}")
+    for kind in args.kinds:
+        for seed in range(args.seeds):
+            world, start = make_world(kind, seed)
+            params = MissionParams(seed=seed, particles=args.particles, max_sim_s=args.max_time)
+            r = run_mission(world, start, params)
+            row = _row(kind, seed, r)
+            rows.append(row)
+            print(f"{kind:8} {seed:4d} {r.result:10} {r.sim_s:7.1f} {r.wall_s:7.1f} {r.speedup:6.1f} "
+                  f"{r.collisions:4d} {100 * r.map.explored_fraction:7.1f}% {r.home_error_m:7.3f} "
+                  f"{100 * r.map.cell_accuracy:7.2f}% {100 * r.map.walls_mapped:5.1f}% {r.slam_rms_m:7.3f} "
+                  f"{r.stats.unsafe_paths:6d} {r.stats.no_progress:5d}" + (f"  {r.reason}" if r.reason else ""),
+                  flush=True)
+
+    n = len(rows)
+    ok = [r for r in rows if r["result"] == "completed"]
+    sim, wall = sum(r["sim_s"] for r in rows), sum(r["wall_s"] for r in rows)
+    print()
+    print(f"{n} missions ({', '.join(args.kinds)}; {args.seeds} seeds each; {args.particles} particles)")
+    print(f"{'':28} {'this stack':>14} {'seed report':>12}")
+    print(f"{'success rate':28} {100 * len(ok) / n:13.0f}% {100 * SEED_SUCCESS:11.0f}%")
+    print(f"{'missions with a collision':28} {sum(r['collisions'] > 0 for r in rows):14d} {'(crashed)':>12}")
+    print(f"{'explored, min / mean':28} {100 * min(r['explored'] for r in rows):6.1f}/"
+          f"{100 * statistics.mean(r['explored'] for r in rows):5.1f}% {'partial':>12}")
+    if ok:
+        homes = [r["home_error_m"] for r in ok]
+        print(f"{'home error, max / mean (m)':28} {max(homes):6.3f}/{statistics.mean(homes):.3f}")
+    print(f"{'cell accuracy, min / mean':28} {100 * min(r['cell_accuracy'] for r in rows):6.2f}/"
+          f"{100 * statistics.mean(r['cell_accuracy'] for r in rows):5.2f}%")
+    print(f"{'sim s per mission, mean/max':28} {sim / n:6.1f}/{max(r['sim_s'] for r in rows):.1f}")
+    print(f"{'wall s per mission, mean/max':28} {wall / n:6.1f}/{max(r['wall_s'] for r in rows):.1f}")
+    print(f"{'speed, whole stack':28} {sim / wall:12.1f}x (slowest mission "
+          f"{min(r['speedup'] for r in rows):.1f}x)")
+    print(f"targets: {TARGETS}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps({"rows": rows, "particles": args.particles,
+                                               "time": time.strftime("%Y-%m-%d %H:%M")}, indent=1) + "\n")
+    return 0 if len(ok) == n else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,63 @@
+"""Numba kernels of frontier detection, on plain arrays; `explore.frontiers` checks shapes and dtypes."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def frontier_mask(cells, out):
+    """out[r, c] = cells[r, c] < 0 (free) and one of its four side neighbours inside the grid is 0 (unknown)."""
+    h, w = cells.shape
+    for r in range(h):
+        for c in range(w):
+            out[r, c] = cells[r, c] < 0 and ((r > 0 and cells[r - 1, c] == 0) or (r < h - 1 and cells[r + 1, c] == 0)
+                                             or (c > 0 and cells[r, c - 1] == 0) or (c < w - 1 and cells[r, c + 1] == 0))
+
+
+@njit(cache=True)
+def label_8_connected(mask, labels):
+    """Label the 8-connected groups of True cells 0, 1, ... in row-major order of their first cell; other
+    cells get -1. Returns the number of groups."""
+    h, w = mask.shape
+    labels[:, :] = -1
+    stack = np.empty(h * w, np.int64)
+    count = 0
+    for r0 in range(h):
+        for c0 in range(w):
+            if not mask[r0, c0] or labels[r0, c0] >= 0:
+                continue
+            labels[r0, c0] = count
+            stack[0] = r0 * w + c0
+            top = 1
+            while top > 0:
+                top -= 1
+                r, c = divmod(stack[top], w)
+                for dr in range(-1, 2):
+                    for dc in range(-1, 2):
+                        rr, cc = r + dr, c + dc
+                        if 0 <= rr < h and 0 <= cc < w and mask[rr, cc] and labels[rr, cc] < 0:
+                            labels[rr, cc] = count
+                            stack[top] = rr * w + cc
+                            top += 1
+            count += 1
+    return count
+
+
+@njit(cache=True)
+def nearest_cell_to_point(mask, x_cells, y_cells, radius_cells):
+    """The True cell of `mask` whose centre is nearest the point (x_cells, y_cells) (cell units: cell (i, j)
+    covers [i, i+1) x [j, j+1)), among those within `radius_cells` of the point's own cell; ties go to the
+    lower row, then column. (-1, -1) if there is none."""
+    h, w = mask.shape
+    ci, cj = int(np.floor(x_cells)), int(np.floor(y_cells))
+    best_d2, best_i, best_j = np.inf, -1, -1
+    for j in range(max(cj - radius_cells, 0), min(cj + radius_cells + 1, h)):
+        for i in range(max(ci - radius_cells, 0), min(ci + radius_cells + 1, w)):
+            if not mask[j, i] or (i - ci) ** 2 + (j - cj) ** 2 > radius_cells * radius_cells:
+                continue
+            d2 = (i + 0.5 - x_cells) ** 2 + (j + 0.5 - y_cells) ** 2
+            if d2 < best_d2:
+                best_d2, best_i, best_j = d2, i, j
+    return best_i, best_j

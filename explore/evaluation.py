@@ -1,0 +1,60 @@
+"""How well a map built by exploration agrees with the simulated world it was built in."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mbot.geometry import Pose
+from mbot.grid import OccupancyGrid
+from mbot.sim.world import World
+
+
+@dataclass(frozen=True)
+class MapAgreement:
+    """`explored_fraction`: share of the reachable free space (world floor the robot's body can cover from
+    the start) that the map knows (free or occupied: a wall's hits may land in the floor cell before it); `cell_accuracy`: share of the map's known cells over the world
+    whose occupied/free call matches the world; `walls_mapped`: share of the wall cells facing that free
+    space with an occupied map cell within one cell."""
+
+    explored_fraction: float
+    cell_accuracy: float
+    walls_mapped: float
+    reachable_free_cells: int
+    known_cells: int
+
+
+def map_on_world(grid: OccupancyGrid, world: World) -> np.ndarray:
+    """The map's log-odds at each world cell's centre (int8, world shape; 0 where the map does not reach)."""
+    mpc = world.meters_per_cell
+    cols = (world.origin_x_m + (np.arange(world.width) + 0.5) * mpc - grid.origin_x_m) / grid.meters_per_cell
+    rows = (world.origin_y_m + (np.arange(world.height) + 0.5) * mpc - grid.origin_y_m) / grid.meters_per_cell
+    i, j = np.floor(cols).astype(np.int64), np.floor(rows).astype(np.int64)
+    ok_i, ok_j = (i >= 0) & (i < grid.width), (j >= 0) & (j < grid.height)
+    out = np.zeros(world.walls.shape, np.int8)
+    out[np.ix_(ok_j, ok_i)] = grid.cells[np.ix_(j[ok_j], i[ok_i])]
+    return out
+
+
+def _dilate(mask: np.ndarray) -> np.ndarray:
+    """Each cell or any of its eight neighbours."""
+    padded = np.pad(mask, 1)
+    h, w = mask.shape
+    return np.logical_or.reduce([padded[1 + dj:1 + dj + h, 1 + di:1 + di + w]
+                                 for dj in (-1, 0, 1) for di in (-1, 0, 1)])
+
+
+def agreement(grid: OccupancyGrid, world: World, start: Pose, robot_radius_m: float) -> MapAgreement:
+    """Compare `grid` with `world` (see `MapAgreement`); `start` is where the robot began."""
+    cells = map_on_world(grid, world)
+    walls = world.walls != 0
+    reachable_free = world.swept(world.reachable(start, robot_radius_m), robot_radius_m) & ~walls
+    known = cells != 0
+    facing = walls & _dilate(reachable_free)
+    n_free, n_known, n_facing = int(reachable_free.sum()), int(known.sum()), int(facing.sum())
+    return MapAgreement(
+        explored_fraction=float(known[reachable_free].sum() / n_free) if n_free else 1.0,
+        cell_accuracy=float(((cells > 0) == walls)[known].sum() / n_known) if n_known else 1.0,
+        walls_mapped=float((_dilate(cells > 0)[facing]).sum() / n_facing) if n_facing else 1.0,
+        reachable_free_cells=n_free, known_cells=n_known)

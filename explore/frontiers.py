@@ -1,0 +1,123 @@
+"""Frontiers of an occupancy grid (seed II.C.2.a): groups of free cells beside unknown space, each with a goal.
+
+    from explore.frontiers import FrontierParams, find_frontiers
+    frontiers = find_frontiers(grid, reachable, FrontierParams())   # reachable: planner.astar.reachable_cells
+    for f in frontiers: f.cells, f.centroid_m, f.span_m, f.goal_m (None: no reachable goal, blacklisted)
+
+A frontier cell is a free cell (log-odds < 0) with an unknown cell (0) among its four side neighbours;
+cells beyond the grid's edge are not unknown. Frontier cells are grouped by 8-connectivity. A group counts
+as a frontier when it spans at least `min_span_m`: the diagonal of the rectangle its cells cover (so a
+straight run of n cells spans about n cells). Its goal is the reachable cell (a safe cell the robot can
+drive to, from the planner) whose centre is nearest to the group's centroid, searching up to
+`goal_search_cells` cells from the centroid's cell; a frontier without one is blacklisted.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from explore import _kernels
+from mbot.grid import OccupancyGrid
+
+
+@dataclass(frozen=True)
+class FrontierParams:
+    """Seed II.C.2.a: frontiers span at least 30 cm; goals are searched for up to 20 cells around the centre."""
+
+    min_span_m: float = 0.3
+    goal_search_cells: int = 20
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.min_span_m) and self.min_span_m >= 0):
+            raise ValueError(f"min_span_m must be a finite number >= 0, got {self.min_span_m}")
+        if self.goal_search_cells < 0:
+            raise ValueError(f"goal_search_cells must be >= 0, got {self.goal_search_cells}")
+
+
+@dataclass(frozen=True, eq=False)
+class Frontier:
+    """One frontier: its cells ((n, 2) int column, row), centroid and span in metres, and its goal (the centre
+    of a reachable cell, metres) or None when no reachable cell is near enough (blacklisted)."""
+
+    cells: np.ndarray
+    centroid_m: tuple[float, float]
+    span_m: float
+    goal_m: tuple[float, float] | None
+
+    @property
+    def blacklisted(self) -> bool:
+        return self.goal_m is None
+
+    def distance_to(self, x_m: float, y_m: float, grid: OccupancyGrid) -> float:
+        """Metres from (x, y) to the nearest centre of this frontier's cells on `grid`."""
+        xs = grid.origin_x_m + (self.cells[:, 0] + 0.5) * grid.meters_per_cell
+        ys = grid.origin_y_m + (self.cells[:, 1] + 0.5) * grid.meters_per_cell
+        return float(np.sqrt(np.min((xs - x_m) ** 2 + (ys - y_m) ** 2)))
+
+
+def _check_cells(cells: np.ndarray) -> np.ndarray:
+    if not (isinstance(cells, np.ndarray) and cells.ndim == 2 and cells.dtype == np.int8):
+        raise ValueError(f"cells must be a 2-D int8 array, got {getattr(cells, 'dtype', type(cells))} "
+                         f"with shape {getattr(cells, 'shape', None)}")
+    return np.ascontiguousarray(cells)
+
+
+def frontier_mask(cells: np.ndarray) -> np.ndarray:
+    """Boolean mask of the frontier cells of an int8 log-odds grid (free, beside unknown, 4-connected)."""
+    cells = _check_cells(cells)
+    out = np.empty(cells.shape, np.bool_)
+    _kernels.frontier_mask(cells, out)
+    return out
+
+
+def frontier_groups(cells: np.ndarray) -> list[np.ndarray]:
+    """The 8-connected groups of frontier cells, each an (n, 2) int array of column, row, in row-major order
+    of their cells; groups ordered by their first cell."""
+    mask = frontier_mask(cells)
+    labels = np.empty(mask.shape, np.int32)
+    count = _kernels.label_8_connected(mask, labels)
+    rows, cols = np.nonzero(labels >= 0)
+    order = np.argsort(labels[rows, cols], kind="stable")
+    rows, cols = rows[order], cols[order]
+    splits = np.cumsum(np.bincount(labels[rows, cols], minlength=count))[:-1]
+    return [np.column_stack((c, r)) for c, r in zip(np.split(cols, splits), np.split(rows, splits))] if count else []
+
+
+def span_cells(cells: np.ndarray) -> float:
+    """Diagonal, in cells, of the rectangle an (n, 2) column-row group of cells covers."""
+    lo, hi = cells.min(axis=0), cells.max(axis=0)
+    return float(math.hypot(hi[0] - lo[0] + 1, hi[1] - lo[1] + 1))
+
+
+def find_frontiers(grid: OccupancyGrid, reachable: np.ndarray, params: FrontierParams = FrontierParams()) -> list[Frontier]:
+    """Every frontier of `grid` spanning at least `min_span_m`, with its goal among the `reachable` cells
+    ((height, width) bool, e.g. `planner.astar.reachable_cells`); see the module docstring."""
+    if reachable.shape != grid.cells.shape or reachable.dtype != np.bool_:
+        raise ValueError(f"reachable must be a bool mask of the grid's shape {grid.cells.shape}, "
+                         f"got {reachable.dtype} {reachable.shape}")
+    reachable = np.ascontiguousarray(reachable)
+    mpc = grid.meters_per_cell
+    frontiers = []
+    for cells in frontier_groups(grid.cells):
+        span = span_cells(cells) * mpc
+        if span < params.min_span_m:
+            continue
+        cx, cy = cells.mean(axis=0) + 0.5          # centroid in cell units
+        i, j = _kernels.nearest_cell_to_point(reachable, float(cx), float(cy), params.goal_search_cells)
+        goal = None if i < 0 else grid.cell_center(int(i), int(j))
+        frontiers.append(Frontier(cells, (grid.origin_x_m + cx * mpc, grid.origin_y_m + cy * mpc), span, goal))
+    return frontiers
+
+
+def frontier_points(grid: OccupancyGrid, params: FrontierParams = FrontierParams()) -> np.ndarray:
+    """(n, 2) x, y centres in metres of the cells of every frontier spanning at least `min_span_m` (what the
+    viewer draws)."""
+    groups = [cells for cells in frontier_groups(grid.cells) if span_cells(cells) * grid.meters_per_cell >= params.min_span_m]
+    if not groups:
+        return np.zeros((0, 2))
+    cells = np.concatenate(groups)
+    mpc = grid.meters_per_cell
+    return np.column_stack((grid.origin_x_m + (cells[:, 0] + 0.5) * mpc, grid.origin_y_m + (cells[:, 1] + 0.5) * mpc))

@@ -1,0 +1,189 @@
+"""`mbot mission`: the whole stack on the simulated runner (simulated robot, firmware loop, lidar, SLAM, motion
+controller, exploration with the planner core in-process), headless, deterministic for a seed, faster than
+real time, recorded to an LCM log; prints a summary and writes the map, the log and the summary."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from explore.evaluation import MapAgreement, agreement
+from explore.explorer import TERMINAL, ExplorationParams, ExplorerStats, State
+from explore.node import ExplorationNode
+from mbot.cli import positive_float, positive_int
+from mbot.errors import UserError
+from mbot.geometry import Pose
+from mbot.grid import OccupancyGrid
+from mbot.headless import HeadlessParams, HeadlessRobot
+from mbot.mapfile import write_map
+from mbot.mapimage import save_png
+from mbot.motion.node import MotionNodeParams
+from mbot.sim.cli import load_world
+from mbot.sim.world import World
+from mbot.sim.worlds import GENERATORS
+from slam.evaluation import plot_against_truth, track_errors
+from slam.mapping import MappingParams
+from slam.node import SlamNode, SlamNodeParams
+from slam.particle_filter import ParticleFilterParams
+from slam.slam import SlamParams
+
+DEFAULT_WORLD = "maze"
+DEFAULT_SEED = 3
+WORLD_NAMES = {**{name: name for name in GENERATORS}, "corridor": "loop"}
+
+
+@dataclass(frozen=True)
+class MissionParams:
+    """`particles`: SLAM's particle count; `max_sim_s`: simulated time allowed before the mission times out;
+    `map_margin_m`: room the SLAM map leaves around the world (the map's cells are aligned with the world's,
+    so that the two compare cell for cell)."""
+
+    seed: int = 0
+    particles: int = 300
+    max_sim_s: float = 900.0
+    map_margin_m: float = 1.0
+    exploration: ExplorationParams = field(default_factory=ExplorationParams)
+    motion: MotionNodeParams = field(default_factory=MotionNodeParams)
+
+
+@dataclass
+class MissionResult:
+    """What a mission did. `result`: completed, failed (see `reason`) or timeout."""
+
+    result: str
+    reason: str
+    sim_s: float
+    wall_s: float
+    collisions: int
+    home_error_m: float
+    map: MapAgreement
+    slam_rms_m: float             # RMS position error of the SLAM pose against the true pose
+    slam_max_m: float
+    stats: ExplorerStats
+    grid: OccupancyGrid | None = field(repr=False, default=None)
+    trajectory: list[Pose] = field(repr=False, default_factory=list)   # every SLAM pose
+    truth: list[Pose] = field(repr=False, default_factory=list)        # every TRUE_POSE
+
+    @property
+    def speedup(self) -> float:
+        return self.sim_s / self.wall_s if self.wall_s > 0 else math.inf
+
+    def summary(self) -> dict:
+        out = {k: v for k, v in asdict(self).items() if k not in ("grid", "map", "stats", "trajectory", "truth")}
+        out["speedup"] = self.speedup
+        out.update(asdict(self.map))
+        out["explorer"] = asdict(self.stats)
+        return out
+
+    def text(self) -> str:
+        m = self.map
+        lines = [f"result            {self.result}" + (f" ({self.reason})" if self.reason else ""),
+                 f"simulated time    {self.sim_s:.1f} s in {self.wall_s:.1f} s of wall time "
+                 f"({self.speedup:.1f}x real time)",
+                 f"explored          {100 * m.explored_fraction:.1f}% of the reachable free space "
+                 f"({m.reachable_free_cells} cells)",
+                 f"collisions        {self.collisions}",
+                 f"home error        {self.home_error_m:.3f} m (true pose to the start)",
+                 f"map vs world      {100 * m.cell_accuracy:.2f}% of {m.known_cells} known cells right, "
+                 f"{100 * m.walls_mapped:.1f}% of the wall cells facing free space mapped",
+                 f"SLAM pose error   RMS {self.slam_rms_m:.3f} m, max {self.slam_max_m:.3f} m",
+                 "explorer          " + ", ".join(f"{k} {v}" for k, v in asdict(self.stats).items() if v)]
+        return "\n".join(lines)
+
+
+def aligned_mapping(world: World, margin_m: float) -> MappingParams:
+    """SLAM map settings covering the world and `margin_m` around it, on the world's own cell boundaries."""
+    c = world.meters_per_cell
+    margin = math.ceil(margin_m / c)
+    return MappingParams(meters_per_cell=c, width_m=(world.width + 2 * margin) * c,
+                         height_m=(world.height + 2 * margin) * c,
+                         origin_x_m=world.origin_x_m - margin * c, origin_y_m=world.origin_y_m - margin * c)
+
+
+def run_mission(world: World, start: Pose, params: MissionParams = MissionParams(),
+                record: str | Path | None = None) -> MissionResult:
+    """Explore `world` from `start` until exploration completes or fails, or `max_sim_s` passes."""
+    slam_params = SlamParams(mapping=aligned_mapping(world, params.map_margin_m),
+                             filter=ParticleFilterParams(num_particles=params.particles))
+    slam = SlamNode(SlamNodeParams(slam=slam_params, record_trajectory=True, seed=params.seed))
+    exploration = ExplorationNode(params.exploration)
+    explorer = exploration.explorer
+    headless = HeadlessParams(seed=params.seed, motion=params.motion)
+    wall = time.perf_counter()
+    with HeadlessRobot(world, start, headless, record=record, extra_nodes=[slam, exploration]) as robot:
+        t0 = robot.runner.now_us()
+        finished = robot.runner.run_while(lambda: explorer.state not in TERMINAL, params.max_sim_s, step_s=0.5)
+        robot.run_for(1.0)  # the last stop reaches the wheels
+        sim_s = (robot.runner.now_us() - t0) / 1e6
+        true_end = robot.true_pose
+        collisions = robot.robot.collisions
+    wall = time.perf_counter() - wall
+    grid = slam.slam.grid if slam.slam is not None else None
+    radius = params.exploration.astar.robot_radius_m
+    errors = track_errors(slam.trajectory, slam.truth)
+    position = (errors.errors[:, 0] ** 2 + errors.errors[:, 1] ** 2) ** 0.5 if errors.errors.size else None
+    if not finished:
+        result, reason = "timeout", f"still {explorer.state.name} after {params.max_sim_s:.0f} s"
+    elif explorer.state == State.COMPLETED_EXPLORATION:
+        result, reason = "completed", ""
+    else:
+        result, reason = "failed", explorer.reason
+    empty = OccupancyGrid.unknown(1, 1, world.meters_per_cell)
+    return MissionResult(
+        result=result, reason=reason, sim_s=sim_s, wall_s=wall, collisions=collisions,
+        home_error_m=true_end.distance_to(start), map=agreement(grid or empty, world, start, radius),
+        slam_rms_m=float((position ** 2).mean() ** 0.5) if position is not None else math.nan,
+        slam_max_m=float(position.max()) if position is not None else math.nan,
+        stats=explorer.stats, grid=grid, trajectory=slam.trajectory, truth=slam.truth)
+
+
+def write_outputs(out: Path, result: MissionResult) -> list[Path]:
+    """The map (.map and PNG), the trajectories over the map (PNG) and the summary (text and JSON) in `out`."""
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    if result.grid is not None:
+        write_map(result.grid, out / "map.map")
+        save_png(result.grid, out / "map.png", pixels_per_cell=4)
+        plot_against_truth(out / "trajectory.png", result.trajectory, result.truth, result.grid,
+                           title=f"exploration: {result.result}")
+        written += [out / "map.map", out / "map.png", out / "trajectory.png"]
+    (out / "summary.txt").write_text(result.text() + "\n")
+    (out / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
+    return written + [out / "summary.txt", out / "summary.json"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--world", choices=sorted(WORLD_NAMES), default=DEFAULT_WORLD,
+                        help=f"generated world (default {DEFAULT_WORLD})")
+    parser.add_argument("--seed", type=int, default=DEFAULT_SEED,
+                        help=f"world variation, robot and sensor noise (default {DEFAULT_SEED})")
+    parser.add_argument("--map", help="explore the world of this .map file instead (occupied cells are walls)")
+    parser.add_argument("--particles", type=positive_int, default=MissionParams.particles,
+                        help=f"SLAM particles (default {MissionParams.particles})")
+    parser.add_argument("--max-time", type=positive_float, default=MissionParams.max_sim_s,
+                        help=f"simulated seconds allowed (default {MissionParams.max_sim_s:.0f})")
+    parser.add_argument("--out", default="out/mission", help="folder for the map, log and summary (default out/mission)")
+    parser.add_argument("--no-log", action="store_true", help="do not record the LCM log")
+
+
+def run(args: argparse.Namespace) -> int:
+    world, start = load_world(WORLD_NAMES[args.world], args.map, args.seed, None)
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UserError(f"{out}: cannot create the output folder: {err.strerror or err}") from None
+    log_path = None if args.no_log else out / "mission.log"
+    source = args.map or f"{args.world} world, seed {args.seed}"
+    print(f"exploring the {source}: {world}", flush=True)
+    params = MissionParams(seed=args.seed, particles=args.particles, max_sim_s=args.max_time)
+    result = run_mission(world, start, params, record=log_path)
+    written = write_outputs(out, result)
+    print(result.text())
+    for path in ([log_path] if log_path else []) + written:
+        print(f"wrote {path}")
+    return 0 if result.result == "completed" else 1

@@ -1,0 +1,175 @@
+"""Frontiers against a slow, obvious reference on random and edge grids; goals, spans, the viewer's points."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from explore.frontiers import FrontierParams, find_frontiers, frontier_groups, frontier_mask, frontier_points
+from mbot.grid import OccupancyGrid
+
+SIDES = ((1, 0), (-1, 0), (0, 1), (0, -1))
+
+
+def slow_mask(cells):
+    h, w = cells.shape
+    return np.array([[cells[r, c] < 0 and any(0 <= r + dr < h and 0 <= c + dc < w and cells[r + dr, c + dc] == 0
+                                               for dr, dc in SIDES) for c in range(w)] for r in range(h)], bool)
+
+
+def slow_groups(cells):
+    """8-connected groups by breadth-first search over Python sets, as sorted lists of (col, row)."""
+    mask = slow_mask(cells)
+    left = {(c, r) for r, c in zip(*np.nonzero(mask))}
+    groups = []
+    while left:
+        seed = min(left, key=lambda cr: (cr[1], cr[0]))
+        group, todo = {seed}, [seed]
+        left.discard(seed)
+        while todo:
+            c, r = todo.pop()
+            for dc in (-1, 0, 1):
+                for dr in (-1, 0, 1):
+                    if (c + dc, r + dr) in left:
+                        left.discard((c + dc, r + dr))
+                        group.add((c + dc, r + dr))
+                        todo.append((c + dc, r + dr))
+        groups.append(sorted(group, key=lambda cr: (cr[1], cr[0])))
+    return groups
+
+
+def slow_frontiers(grid, reachable, min_span_m, search_cells):
+    """(centroid, span, goal) of each counted group, goal by brute force over every reachable cell."""
+    out = []
+    mpc = grid.meters_per_cell
+    for group in slow_groups(grid.cells):
+        cols = [c for c, _ in group]
+        rows = [r for _, r in group]
+        span = math.hypot(max(cols) - min(cols) + 1, max(rows) - min(rows) + 1) * mpc
+        if span < min_span_m:
+            continue
+        cx, cy = sum(cols) / len(cols) + 0.5, sum(rows) / len(rows) + 0.5
+        ci, cj = math.floor(cx), math.floor(cy)
+        best = None
+        for j in range(grid.height):
+            for i in range(grid.width):
+                if reachable[j, i] and (i - ci) ** 2 + (j - cj) ** 2 <= search_cells ** 2:
+                    d2 = (i + 0.5 - cx) ** 2 + (j + 0.5 - cy) ** 2
+                    if best is None or d2 < best[0]:
+                        best = (d2, i, j)
+        goal = None if best is None else grid.cell_center(best[1], best[2])
+        out.append(((grid.origin_x_m + cx * mpc, grid.origin_y_m + cy * mpc), span, goal))
+    return out
+
+
+def random_cells(rng, shape):
+    """Blobs of free, unknown and occupied cells (frontiers of every size), plus salt noise."""
+    h, w = shape
+    cells = np.zeros(shape, np.int8)
+    for _ in range(rng.integers(1, 6)):
+        r, c = rng.integers(0, h), rng.integers(0, w)
+        cells[max(0, r - rng.integers(0, 12)):r + rng.integers(1, 12),
+              max(0, c - rng.integers(0, 12)):c + rng.integers(1, 12)] = rng.choice([-128, -5, -1, 3, 127])
+    noise = rng.random(shape) < 0.05
+    cells[noise] = rng.choice(np.array([-20, 0, 20], np.int8), size=int(noise.sum()))
+    return cells
+
+
+EDGE_GRIDS = {
+    "one unknown cell": np.zeros((1, 1), np.int8),
+    "one free cell": np.full((1, 1), -1, np.int8),
+    "all free": np.full((5, 7), -10, np.int8),
+    "all occupied": np.full((5, 7), 10, np.int8),
+    "free row over unknown": np.vstack([np.full((1, 9), -1, np.int8), np.zeros((1, 9), np.int8)]),
+    "checkerboard": np.where((np.arange(8)[:, None] + np.arange(8)) % 2 == 0, -1, 0).astype(np.int8),
+    "extremes": np.array([[-128, 0, 127], [0, -128, 0], [127, 0, -128]], np.int8),
+}
+
+
+@pytest.mark.parametrize("name", sorted(EDGE_GRIDS))
+def test_edge_grids_match_the_reference(name):
+    cells = EDGE_GRIDS[name]
+    assert np.array_equal(frontier_mask(cells), slow_mask(cells))
+    assert [sorted(map(tuple, g.tolist()), key=lambda cr: (cr[1], cr[0])) for g in frontier_groups(cells)] == \
+        slow_groups(cells)
+
+
+def test_edge_grid_values():
+    assert not frontier_mask(EDGE_GRIDS["all free"]).any()           # the grid's edge is no frontier
+    assert len(frontier_groups(EDGE_GRIDS["checkerboard"])) == 1       # diagonal neighbours join (8-connected)
+    assert len(frontier_groups(EDGE_GRIDS["extremes"])) == 1
+    assert frontier_groups(np.zeros((0, 0), np.int8)) == []
+
+
+@pytest.mark.parametrize("shape", [(1, 40), (40, 1), (23, 31), (64, 48)])
+def test_random_grids_match_the_reference(shape):
+    rng = np.random.default_rng(shape[0] * 1000 + shape[1])
+    for _ in range(6):
+        cells = random_cells(rng, shape)
+        assert np.array_equal(frontier_mask(cells), slow_mask(cells))
+        groups = [sorted(map(tuple, g.tolist()), key=lambda cr: (cr[1], cr[0])) for g in frontier_groups(cells)]
+        assert groups == slow_groups(cells)
+        grid = OccupancyGrid(cells, -1.0, 0.5, 0.05)
+        reachable = rng.random(shape) < 0.1
+        for min_span, search in ((0.3, 20), (0.0, 3), (0.15, 0)):
+            got = find_frontiers(grid, reachable, FrontierParams(min_span, search))
+            want = slow_frontiers(grid, reachable, min_span, search)
+            assert len(got) == len(want)
+            for f, (centroid, span, goal) in zip(got, want):
+                assert f.centroid_m == pytest.approx(centroid) and f.span_m == pytest.approx(span)
+                assert f.goal_m == (None if goal is None else pytest.approx(goal))
+                assert f.blacklisted == (goal is None)
+
+
+def test_span_and_goal_of_a_straight_frontier():
+    """A room whose right part is unknown: one frontier along x = 1.0 m, 1 m long; its goal is the reachable
+    cell nearest its centre, and a frontier shorter than min_span does not count."""
+    cells = np.zeros((40, 60), np.int8)
+    cells[9:31, 4:21] = 100                      # walls on three sides ...
+    cells[10:30, 5:21] = -50                     # ... of a free room open to the right: frontier column 20
+    grid = OccupancyGrid(cells, 0.0, 0.0, 0.05)
+    reachable = np.zeros(cells.shape, bool)
+    reachable[12:28, 7:15] = True                # safe cells well inside the room
+    [f] = find_frontiers(grid, reachable)
+    assert sorted(f.cells[:, 1]) == list(range(10, 30)) and set(f.cells[:, 0]) == {20}
+    assert f.span_m == pytest.approx(math.hypot(1, 20) * 0.05)
+    assert f.centroid_m == pytest.approx((20.5 * 0.05, 20.0 * 0.05))
+    assert f.goal_m == pytest.approx(grid.cell_center(14, 19))  # nearest reachable; the tie goes to the lower row
+    assert not find_frontiers(grid, reachable, FrontierParams(min_span_m=1.1))
+    assert find_frontiers(grid, np.zeros(cells.shape, bool))[0].blacklisted   # nothing reachable: no goal
+
+
+def test_goal_search_radius_is_respected():
+    cells = np.zeros((50, 50), np.int8)
+    cells[:, 40:] = -1                                    # frontier: column 40
+    grid = OccupancyGrid(cells, 0.0, 0.0, 0.05)
+    reachable = np.zeros(cells.shape, bool)
+    reachable[25, 45] = True                              # 5 cells from the frontier's centre
+    assert find_frontiers(grid, reachable, FrontierParams(goal_search_cells=5))[0].goal_m == grid.cell_center(45, 25)
+    assert find_frontiers(grid, reachable, FrontierParams(goal_search_cells=4))[0].goal_m is None
+
+
+def test_bad_input_is_refused_clearly():
+    with pytest.raises(ValueError, match="int8"):
+        frontier_mask(np.zeros((3, 3), np.int32))
+    grid = OccupancyGrid(np.zeros((3, 3), np.int8), 0.0, 0.0, 0.05)
+    with pytest.raises(ValueError, match="bool mask"):
+        find_frontiers(grid, np.zeros((2, 2), bool))
+    with pytest.raises(ValueError):
+        FrontierParams(min_span_m=-1)
+
+
+def test_viewer_points_are_the_counted_frontiers_cells():
+    cells = np.zeros((30, 30), np.int8)
+    cells[5:25, 5:15] = -1          # a big frontier ring around this block
+    cells[2, 20:22] = -1            # a two-cell frontier: too small to count
+    grid = OccupancyGrid(cells, 1.0, 2.0, 0.1)
+    points = frontier_points(grid)
+    mask = frontier_mask(cells)
+    mask[2, 20:22] = False
+    rows, cols = np.nonzero(mask)
+    assert sorted(map(tuple, points.round(6).tolist())) == \
+        sorted(zip((1.0 + (cols + 0.5) * 0.1).round(6).tolist(), (2.0 + (rows + 0.5) * 0.1).round(6).tolist()))
+    assert frontier_points(OccupancyGrid(np.full((4, 4), -1, np.int8), 0.0, 0.0, 0.1)).shape == (0, 2)

@@ -1,0 +1,111 @@
+"""The whole stack on the simulated runner: a short mission that completes without a collision, its files,
+its determinism, its map evaluation; and `mbot explore` as an OS process on real LCM."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import lcm
+import numpy as np
+import pytest
+
+from conftest import subprocess_env
+from explore.evaluation import agreement, map_on_world
+from explore.mission import MissionParams, aligned_mapping, run_mission
+from lcmtypes import exploration_status_t, robot_path_t
+from livebus import Listener
+from mbot import channels
+from mbot.cli import main
+from mbot.geometry import Pose
+from mbot.grid import OccupancyGrid
+from mbot.mapfile import read_map, write_map
+from mbot.messages import grid_to_msg, pose_to_msg
+from mbot.sim.worlds import maze
+
+
+def small_maze():
+    return maze(1, rows=2, cols=3)   # 1.8 m x 1.2 m: a mission of about 25 simulated seconds
+
+
+def test_mission_command_explores_a_small_world_and_writes_everything(tmp_path):
+    world, _ = small_maze()
+    world_file = tmp_path / "small.map"
+    write_map(world.to_grid(), world_file)
+    out = tmp_path / "out"
+    assert main(["mission", "--map", str(world_file), "--particles", "100", "--out", str(out), "-q"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["result"] == "completed" and summary["reason"] == ""
+    assert summary["collisions"] == 0
+    assert summary["explored_fraction"] >= 0.95 and summary["home_error_m"] <= 0.1
+    assert summary["cell_accuracy"] > 0.8 and summary["walls_mapped"] > 0.95
+    assert summary["sim_s"] > 5 and summary["explorer"]["targets_chosen"] >= 1
+    assert "result            completed" in (out / "summary.txt").read_text()
+    assert read_map(out / "map.map").cells.any()
+    assert (out / "map.png").stat().st_size > 0 and (out / "trajectory.png").stat().st_size > 0
+    log = lcm.EventLog(str(out / "mission.log"), "r")
+    seen, states = set(), []
+    for event in log:
+        seen.add(event.channel)
+        if event.channel == channels.EXPLORATION_STATUS:
+            states.append(exploration_status_t.decode(event.data).state)
+    assert {channels.LIDAR, channels.SLAM_MAP, channels.SLAM_POSE, channels.CONTROLLER_PATH, channels.MSG_CONFIRM,
+            channels.TRUE_POSE} <= seen
+    assert states[0] == exploration_status_t.STATE_INITIALIZING
+    assert states[-1] == exploration_status_t.STATE_COMPLETED_EXPLORATION
+
+
+def test_a_mission_is_deterministic_for_a_seed():
+    world, start = small_maze()
+    params = MissionParams(seed=4, particles=50, max_sim_s=6.0)
+    a, b = run_mission(world, start, params), run_mission(world, start, params)
+    assert a.result == "timeout" and a.grid == b.grid
+    assert [(p.x, p.y, p.theta) for p in a.trajectory] == [(p.x, p.y, p.theta) for p in b.trajectory]
+
+
+def test_map_agreement_of_the_world_itself_is_perfect_and_of_nothing_is_zero():
+    world, start = small_maze()
+    perfect = world.to_grid()
+    m = agreement(perfect, world, start, 0.1)
+    assert (m.explored_fraction, m.cell_accuracy, m.walls_mapped) == (1.0, 1.0, 1.0)
+    mapping = aligned_mapping(world, 1.0)
+    empty = OccupancyGrid.unknown(round(mapping.width_m / 0.05), round(mapping.height_m / 0.05), 0.05,
+                                  mapping.origin_x_m, mapping.origin_y_m)
+    m = agreement(empty, world, start, 0.1)
+    assert m.explored_fraction == 0.0 and m.walls_mapped == 0.0 and m.known_cells == 0
+    shifted = OccupancyGrid(perfect.cells, perfect.origin_x_m + 0.05, perfect.origin_y_m, 0.05)
+    assert np.array_equal(map_on_world(shifted, world)[:, 1:], perfect.cells[:, :-1])
+
+
+def test_mission_command_refuses_a_missing_map_in_one_line(tmp_path, capsys):
+    assert main(["mission", "--map", str(tmp_path / "none.map"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mbot mission: error:") and "\n" not in err
+
+
+def test_explore_process_on_real_lcm_sends_a_path_and_its_status(lcm_url):
+    cells = np.full((40, 60), -100, np.int8)
+    cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = 100
+    cells[:, 30:] = 0
+    grid_msg = grid_to_msg(OccupancyGrid(cells, 0.0, 0.0, 0.05), 0)
+    proc = subprocess.Popen([sys.executable, "-m", "mbot.cli", "explore", "--lcm-url", lcm_url],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=subprocess_env())
+    listener = Listener(lcm_url, "CONTROLLER_PATH|EXPLORATION_STATUS")
+
+    def publish():
+        listener.publish(channels.SLAM_POSE, pose_to_msg(Pose(0.5, 1.0, 0.0)))
+        listener.publish(channels.SLAM_MAP, grid_msg)
+        listener.spin(0.2)
+
+    try:
+        got = listener.spin_until(lambda: listener.on(channels.CONTROLLER_PATH), 60, action=publish)
+    finally:
+        proc.terminate()
+        _, err = proc.communicate(timeout=20)
+    assert got, err
+    path = robot_path_t.decode(listener.on(channels.CONTROLLER_PATH)[0])
+    assert path.path_length >= 2 and path.path[-1].x == pytest.approx(1.375)
+    states = [exploration_status_t.decode(d).state for d in listener.on(channels.EXPLORATION_STATUS)]
+    assert exploration_status_t.STATE_EXPLORING_MAP in states
+    assert proc.returncode == 0
