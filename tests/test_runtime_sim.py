@@ -247,6 +247,19 @@ def test_nonfinite_check_covers_nested_structs_and_fixed_arrays():
     assert first_nonfinite_field(path) == "path[1].theta"
 
 
+def test_nonfinite_check_of_particles_and_sums_that_overflow():
+    import numpy as np
+
+    from lcmtypes import particles_t
+    from mbot.messages import particles_to_msg
+    from mbot.runtime.validate import first_nonfinite_field
+
+    msg = particles_t.decode(particles_to_msg(np.zeros((50, 3)), np.full(50, 1e308), 1).encode())
+    assert first_nonfinite_field(msg) is None  # the weights' sum overflows, yet every weight is finite
+    msg.particles[31].parent_pose.y = math.nan
+    assert first_nonfinite_field(msg) == "particles[31].parent_pose.y"
+
+
 def test_huge_declared_length_is_refused_without_allocating():
     from lcmtypes import lidar_t
     data = lidar_t._get_packed_fingerprint() + struct.pack(">qi", 0, 2**31 - 1) + b"\x00" * 16
