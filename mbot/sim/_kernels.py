@@ -14,6 +14,17 @@ from numba import njit
 
 
 @njit(cache=True)
+def _axis_start(g, cell, d):
+    """Along one axis from grid coordinate g in `cell`, direction component d: (cell step, distance to the
+    first cell boundary, distance between boundaries), in cells."""
+    if d > 0.0:
+        return 1, (cell + 1 - g) / d, 1.0 / d
+    if d < 0.0:
+        return -1, (g - cell) / -d, -1.0 / d
+    return 0, np.inf, np.inf
+
+
+@njit(cache=True)
 def _cast_one(walls, origin_x, origin_y, cell_m, x0, y0, angle, max_range):
     """Distance from (x0, y0) along `angle` to the first wall cell, or inf when none within max_range."""
     height, width = walls.shape
@@ -23,33 +34,9 @@ def _cast_one(walls, origin_x, origin_y, cell_m, x0, y0, angle, max_range):
     j = int(math.floor(gy))
     if 0 <= i < width and 0 <= j < height and walls[j, i] != 0:
         return 0.0
-    dx = math.cos(angle)
-    dy = math.sin(angle)
     # Amanatides-Woo traversal in cell units: t is the distance travelled, in cells.
-    if dx > 0.0:
-        step_i = 1
-        t_max_x = (i + 1 - gx) / dx
-        t_delta_x = 1.0 / dx
-    elif dx < 0.0:
-        step_i = -1
-        t_max_x = (gx - i) / -dx
-        t_delta_x = -1.0 / dx
-    else:
-        step_i = 0
-        t_max_x = np.inf
-        t_delta_x = np.inf
-    if dy > 0.0:
-        step_j = 1
-        t_max_y = (j + 1 - gy) / dy
-        t_delta_y = 1.0 / dy
-    elif dy < 0.0:
-        step_j = -1
-        t_max_y = (gy - j) / -dy
-        t_delta_y = -1.0 / dy
-    else:
-        step_j = 0
-        t_max_y = np.inf
-        t_delta_y = np.inf
+    step_i, t_max_x, t_delta_x = _axis_start(gx, i, math.cos(angle))
+    step_j, t_max_y, t_delta_y = _axis_start(gy, j, math.sin(angle))
     limit = max_range / cell_m
     while True:
         if t_max_x < t_max_y:

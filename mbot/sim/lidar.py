@@ -107,6 +107,16 @@ class LidarSimulator:
 
     def samples_until(self, end_us: int, poses_at: PosesAt) -> LidarSamples:
         """Every sample measured after the previous call, up to and including `end_us`."""
+        pieces = self._advance(end_us, poses_at)
+        if not pieces:
+            return _no_samples()
+        return pieces[0] if len(pieces) == 1 else _concat(pieces)
+
+    def skip_until(self, end_us: int) -> None:
+        """Let the head turn up to `end_us` without measuring (nobody listens, or the motor spins up)."""
+        self._advance(end_us, None)
+
+    def _advance(self, end_us: int, poses_at: PosesAt | None) -> list[LidarSamples]:
         if self._rotation is None:
             self._rotation = self._plan(float(end_us), float(end_us))
         pieces = []
@@ -114,15 +124,13 @@ class LidarSimulator:
             rot = self._rotation
             k = int(np.searchsorted(rot.times_us, end_us, side="right"))
             if k > self._next_index:
-                pieces.append(self._measure(rot, self._next_index, k, poses_at))
+                if poses_at is not None:
+                    pieces.append(self._measure(rot, self._next_index, k, poses_at))
                 self._next_index = k
             if k < rot.times_us.size or self._next_first_sample_us > end_us:
-                break
+                return pieces
             self._rotation = self._plan(rot.end_us, self._next_first_sample_us)
             self._next_index = 0
-        if not pieces:
-            return _no_samples()
-        return pieces[0] if len(pieces) == 1 else _concat(pieces)
 
     def _measure(self, rot: _Rotation, a: int, b: int, poses_at: PosesAt) -> LidarSamples:
         p = self.params

@@ -1,0 +1,229 @@
+"""The RPLidar driver against the simulated RPLidar on a real pseudo-terminal, through pyserial.
+
+Both ends run on one simulated clock: each step the device writes what its line carried, the test waits
+until the kernel has moved those bytes to the driver's side, then the driver polls. So the tests see the
+real byte stream (garbage, lost bytes, silences) without depending on wall-clock timing.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+
+import numpy as np
+import pytest
+import serial
+
+from mbot.geometry import Pose
+from mbot.lidar import protocol as rp
+from mbot.lidar.driver import RplidarDriver, RplidarDriverParams, State
+from mbot.ptyport import PtyPort
+from mbot.sim.lidar import LidarParams
+from mbot.sim.robot import SimRobot
+from mbot.sim.rplidar_device import RplidarDevice, RplidarDeviceParams
+from mbot.sim.worlds import make_world
+
+STEP_US = 10_000
+
+
+class CountingSerial:
+    """A pyserial port that counts what it has read, so the test knows when the line has drained."""
+
+    def __init__(self, path: str) -> None:
+        self.serial = serial.Serial(path, rp.BAUD, timeout=0)
+        self.bytes_read = 0
+
+    def read(self, n: int) -> bytes:
+        data = self.serial.read(n)
+        self.bytes_read += len(data)
+        return data
+
+    def __getattr__(self, name):
+        return getattr(self.serial, name)
+
+    def __setattr__(self, name, value):
+        if name in ("serial", "bytes_read"):
+            object.__setattr__(self, name, value)
+        else:
+            setattr(self.serial, name, value)
+
+
+class Bench:
+    """A simulated robot with its lidar on a pty and the driver on the other end, on one clock."""
+
+    def __init__(self, device_params=RplidarDeviceParams(), driver_params=RplidarDriverParams(), robot_duty=(0.0, 0.0),
+                 lidar_params=LidarParams()):
+        world, start = make_world("boxes", 3)
+        self.robot = SimRobot(world, start_pose=start, seed=0)
+        self.robot.set_duty(*robot_duty)
+        self.pty = PtyPort()
+        self.device = RplidarDevice(self.pty, self.robot, lidar_params, device_params, seed=1)
+        self.ports: list[CountingSerial] = []
+        self._written_at_open = 0
+        self.driver = RplidarDriver(self._open, driver_params)
+        self.now_us = 0
+        self.scans = []
+        self.driver.start(self.now_us)
+
+    def _open(self):
+        self.ports.append(CountingSerial(self.pty.path))
+        self._written_at_open = self.device.bytes_sent       # pyserial flushes what came before it opened
+        return self.ports[-1]
+
+    def _line_drained(self) -> bool:
+        """Everything the device wrote since the port opened has reached the driver's side."""
+        port = self.driver.port
+        return port.bytes_read + port.in_waiting >= self.device.bytes_sent - self._written_at_open
+
+    def run(self, seconds: float) -> list:
+        new = []
+        for _ in range(round(seconds * 1e6 / STEP_US)):
+            self.now_us += STEP_US
+            self.robot.step(STEP_US * 1e-6)
+            self.device.service(self.now_us)
+            deadline = time.monotonic() + 2.0
+            while self.driver.port is not None and not self._line_drained() and time.monotonic() < deadline:
+                time.sleep(0.0002)
+            new += self.driver.poll(self.now_us)
+        self.scans += new
+        return new
+
+    def close(self):
+        self.driver.close()
+        self.pty.close()
+
+
+@pytest.fixture
+def bench():
+    made = []
+
+    def make(**kwargs):
+        made.append(Bench(**kwargs))
+        return made[-1]
+
+    yield make
+    for b in made:
+        b.close()
+
+
+def _true_samples(device):
+    """All samples the device streamed: (times, angles in degrees as sent, ranges in mm as sent)."""
+    times = np.concatenate([s.times_us for s in device.sent_samples])
+    angles = np.concatenate([np.round(np.degrees(s.angles_rad) * 64) % 23040 / 64 for s in device.sent_samples])
+    ranges = np.concatenate([np.round(s.ranges_m * 4000) / 4 for s in device.sent_samples])
+    return times, angles, ranges
+
+
+def test_handshake_then_one_scan_per_rotation_matching_what_the_device_sent(bench):
+    b = bench()
+    b.run(2.5)
+    assert b.device.commands[:5] == [rp.CMD_SET_MOTOR_PWM, rp.CMD_STOP, rp.CMD_GET_INFO, rp.CMD_GET_HEALTH,
+                                     rp.CMD_SCAN]
+    assert b.driver.info == rp.DeviceInfo() and b.driver.health == rp.Health()
+    assert b.driver.state == State.SCANNING and b.device.motor_on
+    assert 13 <= len(b.scans) <= 16                           # 7 Hz after a 0.3 s spin-up
+    times, angles, ranges = _true_samples(b.device)
+    for scan in b.scans:
+        assert 290 <= len(scan) <= 345 and scan.utime == scan.times_us[-1]
+        assert np.all(np.diff(scan.thetas_rad) > 0) and scan.thetas_rad[0] < math.radians(3)
+        first = int(np.argmin(np.abs(times - scan.times_us[0])))
+        index = first + np.arange(len(scan))                     # no loss: the beams are the device's, in order
+        assert np.allclose(np.degrees(scan.thetas_rad), angles[index], atol=1e-3)
+        assert np.allclose(scan.ranges_m * 1000, ranges[index], atol=1e-3)
+        timing_error_us = scan.times_us - times[index]
+        assert np.max(np.abs(timing_error_us)) < 1500            # beam times from byte arrival: within 1.5 ms
+    assert b.driver.nodes.resyncs == 0
+
+
+def test_garbage_and_lost_bytes_cost_a_few_beams_not_the_scan(bench, caplog):
+    b = bench()
+    b.run(1.5)
+    before = len(b.scans)
+    b.device.inject_garbage(b"\x00\xff\xa5\x5a garbage \x13\x37" * 3)
+    b.run(0.3)
+    b.device.drop_bytes(1)
+    b.run(0.3)
+    b.device.drop_bytes(7)
+    b.run(0.6)
+    assert b.driver.nodes.resyncs >= 2
+    assert len(b.scans) - before >= 8                          # 1.2 s at 7 Hz: no rotation lost
+    lengths = [len(s) for s in b.scans[before:]]
+    assert min(lengths) >= 280
+    assert b.driver.stats.silences == 0
+
+
+def test_a_silent_lidar_is_reported_once_and_recovers_when_it_talks_again(bench, caplog):
+    caplog.set_level(logging.INFO, logger="mbot.lidar")
+    b = bench()
+    b.run(1.5)
+    b.device.go_silent(3.0)
+    b.run(2.9)
+    silent_scans = len(b.scans)
+    assert b.driver.state == State.WAIT_SCAN
+    assert [r.message for r in caplog.records].count(
+        "the lidar is silent (no data for 1.0 s while scanning); asking again every 1.0 s") == 1
+    assert b.device.commands.count(rp.CMD_SCAN) == 1            # the requests went unheard
+    b.run(1.5)
+    assert b.driver.state == State.SCANNING and len(b.scans) >= silent_scans + 8
+    assert any("talking again" in r.message for r in caplog.records)
+    assert b.driver.stats.silences == 1
+
+
+def test_a_lidar_that_comes_back_not_scanning_is_started_again(bench):
+    b = bench()
+    b.run(1.0)
+    b.device.go_silent(1.5, forget=True)
+    b.run(3.0)
+    assert b.device.commands.count(rp.CMD_SCAN) >= 2           # the driver re-sent SCAN after the silence
+    assert b.driver.state == State.SCANNING
+    assert b.scans[-1].utime > b.now_us - 300_000
+
+
+def test_a_health_error_resets_the_lidar(bench):
+    b = bench(device_params=RplidarDeviceParams(health=rp.Health(rp.HEALTH_ERROR, 7)))
+    b.run(0.3)
+    assert b.driver.health == rp.Health(rp.HEALTH_ERROR, 7) and rp.CMD_RESET in b.device.commands
+    b.device.health = rp.Health()
+    b.run(2.5)
+    assert b.driver.state == State.SCANNING and b.scans
+
+
+def test_the_motor_is_switched_by_request_on_a_port_without_dtr(bench):
+    b = bench(device_params=RplidarDeviceParams(motor_on_at_start=False))
+    b.run(1.5)
+    assert b.device.motor_on and b.scans
+    b.driver.close()
+    time.sleep(0.05)
+    b.device.service(b.now_us + STEP_US)
+    assert b.device.commands[-2:] == [rp.CMD_STOP, rp.CMD_SET_MOTOR_PWM]
+    assert not b.device.motor_on and not b.device.scanning
+
+
+def test_beams_follow_the_moving_robot(bench):
+    b = bench(robot_duty=(-0.6, 0.6))                          # spinning in place
+    b.run(1.5)
+    scan = b.scans[-1]
+    poses = b.robot.poses_at(scan.times_us)
+    for k in range(0, len(scan), 23):
+        if scan.ranges_m[k] == 0:
+            continue
+        x, y, theta = poses[k]
+        truth = b.robot.world.raycast(np.array([x]), np.array([y]), np.array([theta - scan.thetas_rad[k]]), 12.0)
+        # the beam's time is within 1.5 ms, the robot turns ~8 rad/s: allow the range change that makes
+        assert scan.ranges_m[k] == pytest.approx(truth[0], abs=0.02 + 0.03 * truth[0])
+
+
+def test_an_unopenable_port_is_retried(caplog):
+    attempts = []
+
+    def refuse():
+        attempts.append(1)
+        raise serial.SerialException("no such device")
+
+    driver = RplidarDriver(refuse, RplidarDriverParams(retry_period_s=0.5))
+    driver.start(0)
+    for t in range(0, 2_100_000, 10_000):
+        assert driver.poll(t) == []
+    assert len(attempts) == 5 and driver.state == State.CLOSED
+    assert sum("cannot open the lidar's port" in r.message for r in caplog.records) == 1
