@@ -124,3 +124,126 @@ def flood_fill(mask, start_i, start_j, out):
                 out[nj, ni] = 1
                 stack[top] = nj * width + ni
                 top += 1
+
+
+# ---- robot physics ----------------------------------------------------------------------------------------
+# The robot's state vector (float64), updated in place by `integrate_motion`:
+X, Y, THETA, SPEED_L, SPEED_R, ANGLE_L, ANGLE_R, BODY_V, BODY_W, ACCEL, DRIVING_S, IN_CONTACT, COLLISIONS, \
+    DUTY_L, DUTY_R = range(15)
+STATE_SIZE = 15
+# One row per wheel of `wheels`: steady-state duty = SLOPE * speed + INTERCEPT, lag TAU (s), effective rolling
+# DIAMETER (m), SLIP_FACTOR.
+SLOPE, INTERCEPT, TAU, DIAMETER, SLIP_FACTOR = range(5)
+# `body`: nominal wheel diameter (what the encoders assume), true wheel base, disc radius (m), battery sag
+# per second of driving, sag at full load, lowest battery gain.
+NOMINAL_DIAMETER, WHEEL_BASE, RADIUS, SAG_PER_S, LOAD_SAG, MIN_GAIN = range(6)
+# `slip`: slip per m/s^2 of wheel acceleration, slip at the reference turn rate, that rate (rad/s), maximum.
+ACCEL_SLIP, TURN_SLIP, TURN_REF, MAX_SLIP = range(4)
+# A surface row: motor gain, constant slip fraction, scale of the dynamic slip. Patches prepend their
+# rectangle x_min, y_min, x_max, y_max (m).
+GAIN, SLIP_FRACTION, SLIP_SCALE = range(3)
+
+
+@njit(cache=True)
+def motor_steady_speed(duty, slope, intercept, gain):
+    """Steady-state rim speed (m/s) for a duty cycle clipped to [-1, 1]; zero inside the dead band."""
+    magnitude = min(abs(duty), 1.0) - intercept
+    if magnitude <= 0.0:
+        return 0.0
+    return math.copysign(gain * magnitude / slope, duty)
+
+
+@njit(cache=True)
+def _surface_under(patches, base, x, y):
+    """Index of the last patch holding (x, y) in `patches`, or -1 for the base surface."""
+    for k in range(patches.shape[0] - 1, -1, -1):
+        if patches[k, 0] <= x < patches[k, 2] and patches[k, 1] <= y < patches[k, 3]:
+            return k
+    return -1
+
+
+@njit(cache=True)
+def _wheel_slip(slip, surface, factor, accel, turn_rate):
+    dynamic = slip[ACCEL_SLIP] * abs(accel) + slip[TURN_SLIP] * (turn_rate / slip[TURN_REF]) ** 2
+    s = factor * (surface[SLIP_FRACTION] + surface[SLIP_SCALE] * dynamic)
+    return min(max(s, 0.0), slip[MAX_SLIP])
+
+
+@njit(cache=True)
+def integrate_motion(state, wheels, body, slip, patches, base_surface, walls, origin_x, origin_y, cell_m, dts, poses):
+    """Advance the robot by one substep per entry of `dts` (s), writing x, y, unwrapped theta after each to
+    `poses`. Motors: exact first-order lag toward the steady speed. Slip: a share of each wheel's rolled
+    distance is lost. Kinematics: an exact arc per substep. Walls: the move stops where the disc touches."""
+    nominal = body[NOMINAL_DIAMETER]
+    base = body[WHEEL_BASE]
+    radius = body[RADIUS]
+    to_angle = 2.0 / nominal
+    ground = np.empty(2)
+    accel = np.empty(2)
+    for k in range(dts.shape[0]):
+        dt = dts[k]
+        x, y, theta = state[X], state[Y], state[THETA]
+        duty_l, duty_r = state[DUTY_L], state[DUTY_R]
+        gain = 1.0
+        if body[SAG_PER_S] > 0.0 or body[LOAD_SAG] > 0.0:
+            gain = max(body[MIN_GAIN], (1.0 - body[SAG_PER_S] * state[DRIVING_S])
+                       * (1.0 - body[LOAD_SAG] * 0.5 * (abs(duty_l) + abs(duty_r))))
+        if duty_l != 0.0 or duty_r != 0.0:
+            state[DRIVING_S] += dt
+        c, s = math.cos(theta), math.sin(theta)
+        # the floor under each wheel's contact point (the left wheel is on the robot's +y side)
+        k_l = _surface_under(patches, base_surface, x - 0.5 * s * base, y + 0.5 * c * base)
+        k_r = _surface_under(patches, base_surface, x + 0.5 * s * base, y - 0.5 * c * base)
+        surface_l = base_surface if k_l < 0 else patches[k_l, 4:]
+        surface_r = base_surface if k_r < 0 else patches[k_r, 4:]
+
+        for w in range(2):
+            surface = surface_l if w == 0 else surface_r
+            duty = duty_l if w == 0 else duty_r
+            speed = state[SPEED_L + w]
+            target = motor_steady_speed(duty, wheels[w, SLOPE], wheels[w, INTERCEPT], surface[GAIN] * gain)
+            decay = math.exp(-dt / wheels[w, TAU])
+            new_speed = target + (speed - target) * decay
+            rolled = target * dt + (speed - target) * wheels[w, TAU] * (1.0 - decay)
+            accel[w] = (new_speed - speed) / dt
+            state[SPEED_L + w] = new_speed
+            state[ANGLE_L + w] += rolled * to_angle
+            ground[w] = rolled * wheels[w, DIAMETER] / nominal
+        turn_rate = (ground[1] - ground[0]) / (base * dt)
+        ground[0] *= 1.0 - _wheel_slip(slip, surface_l, wheels[0, SLIP_FACTOR], accel[0], turn_rate)
+        ground[1] *= 1.0 - _wheel_slip(slip, surface_r, wheels[1, SLIP_FACTOR], accel[1], turn_rate)
+
+        distance = 0.5 * (ground[0] + ground[1])
+        dtheta = (ground[1] - ground[0]) / base
+        half = 0.5 * dtheta
+        chord = distance * (math.sin(half) / half if abs(half) > 1e-9 else 1.0 - half * half / 6.0)
+        nx = x + chord * math.cos(theta + half)
+        ny = y + chord * math.sin(theta + half)
+        share = 1.0
+        if disc_hits_wall(walls, origin_x, origin_y, cell_m, nx, ny, radius):
+            if state[IN_CONTACT] == 0.0:
+                state[COLLISIONS] += 1.0
+            state[IN_CONTACT] = 1.0
+            lo, hi = 0.0, 1.0 / 32.0          # pushing against the wall: usually not even 1/32 of the move fits
+            if not disc_hits_wall(walls, origin_x, origin_y, cell_m, x + hi * (nx - x), y + hi * (ny - y), radius):
+                lo, hi = hi, 1.0
+                for _ in range(8):            # bisect the largest free share of the move
+                    mid = 0.5 * (lo + hi)
+                    if disc_hits_wall(walls, origin_x, origin_y, cell_m, x + mid * (nx - x), y + mid * (ny - y),
+                                      radius):
+                        hi = mid
+                    else:
+                        lo = mid
+            share = lo
+        else:
+            state[IN_CONTACT] = 0.0
+        state[X] = x + share * (nx - x)
+        state[Y] = y + share * (ny - y)
+        speed_now = share * distance / dt
+        state[ACCEL] = (speed_now - state[BODY_V]) / dt
+        state[BODY_V] = speed_now
+        state[BODY_W] = dtheta / dt
+        state[THETA] = theta + dtheta
+        poses[k, 0] = state[X]
+        poses[k, 1] = state[Y]
+        poses[k, 2] = state[THETA]

@@ -17,7 +17,7 @@ GRAVITY_MPS2 = 9.80665
 class ImuParams:
     """Noise and bias of the IMU; the bias is what remains after the board's start-up gyro calibration."""
 
-    gyro_bias_sd_radps: float = 0.002            # per-axis bias drawn at power-up
+    gyro_bias_sd_radps: float = 0.001            # per-axis bias drawn at power-up (~0.06 deg/s)
     gyro_bias_walk_radps_per_sqrt_s: float = 2e-5  # bias random walk (drift)
     gyro_noise_sd_radps: float = 0.003           # white noise on each gyro sample
     heading_walk_rad_per_sqrt_s: float = 2e-4    # angle random walk of the integrated heading
@@ -49,7 +49,7 @@ class SimImu:
     def __init__(self, params: ImuParams, rng: np.random.Generator) -> None:
         self.params = params
         self._rng = rng
-        self.bias_radps = rng.normal(0.0, params.gyro_bias_sd_radps, 3)
+        self.bias_radps: tuple[float, float, float] = tuple(rng.normal(0.0, params.gyro_bias_sd_radps, 3).tolist())
         self._heading_error_rad = 0.0
         self._last_us: int | None = None
 
@@ -61,23 +61,25 @@ class SimImu:
     def sample(self, time_us: int, heading_change_rad: float, yaw_rate_radps: float, heading_rad: float,
                forward_accel_mps2: float, lateral_accel_mps2: float) -> ImuSample:
         """A reading at `time_us`; `heading_change_rad` is the true unwrapped rotation since power-up."""
-        p, rng = self.params, self._rng
+        p = self.params
+        z = self._rng.standard_normal(14).tolist()     # one draw for all of this sample's noise
+        bias = self.bias_radps
         if self._last_us is not None and time_us > self._last_us:
             dt = (time_us - self._last_us) * 1e-6
-            self._heading_error_rad += self.bias_radps[2] * dt + rng.normal(0.0, p.heading_walk_rad_per_sqrt_s
-                                                                             * math.sqrt(dt))
-            self.bias_radps = self.bias_radps + rng.normal(0.0, p.gyro_bias_walk_radps_per_sqrt_s * math.sqrt(dt), 3)
+            walk = p.gyro_bias_walk_radps_per_sqrt_s * math.sqrt(dt)
+            self._heading_error_rad += bias[2] * dt + p.heading_walk_rad_per_sqrt_s * math.sqrt(dt) * z[0]
+            bias = self.bias_radps = (bias[0] + walk * z[1], bias[1] + walk * z[2], bias[2] + walk * z[3])
         if self._last_us is None or time_us > self._last_us:
             self._last_us = time_us
-        gx, gy, gz = self.bias_radps + rng.normal(0.0, p.gyro_noise_sd_radps, 3)
-        ax, ay, az = rng.normal(0.0, p.accel_noise_sd_mps2, 3)
+        gx, gy, gz = (bias[k] + p.gyro_noise_sd_radps * z[4 + k] for k in range(3))
+        ax, ay, az = (p.accel_noise_sd_mps2 * v for v in z[7:10])
+        mx, my, mz = (p.mag_noise_sd_ut * v for v in z[10:13])
         bx, by, bz = p.mag_field_ut
         c, s = math.cos(heading_rad), math.sin(heading_rad)
-        mx, my, mz = rng.normal(0.0, p.mag_noise_sd_ut, 3)
         return ImuSample(
-            gyro_radps=(float(gx), float(gy), float(gz + yaw_rate_radps)),
-            accel_mps2=(float(ax + forward_accel_mps2), float(ay + lateral_accel_mps2), float(az + GRAVITY_MPS2)),
-            mag_ut=(float(mx + c * bx + s * by), float(my - s * bx + c * by), float(mz + bz)),
+            gyro_radps=(gx, gy, gz + yaw_rate_radps),
+            accel_mps2=(ax + forward_accel_mps2, ay + lateral_accel_mps2, az + GRAVITY_MPS2),
+            mag_ut=(mx + c * bx + s * by, my - s * bx + c * by, mz + bz),
             tb_angles_rad=(0.0, 0.0, wrap_angle(heading_change_rad + self._heading_error_rad)),
-            temp_c=float(p.temp_c + rng.normal(0.0, p.temp_noise_sd_c)),
+            temp_c=p.temp_c + p.temp_noise_sd_c * z[13],
         )

@@ -1,12 +1,14 @@
 """Simulated DC gear motors (SPEC section 4): duty = m * speed + b at steady state, a first-order lag, a dead
-band below |duty| = b, saturation at |duty| = 1, and an optional sagging battery."""
+band below |duty| = b, saturation at |duty| = 1, and an optional sagging battery (the response itself is
+integrated in `_kernels.integrate_motion`)."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from mbot.sim._kernels import motor_steady_speed
 
 
 @dataclass(frozen=True)
@@ -38,18 +40,7 @@ class MotorTruth:
 
     def steady_speed_mps(self, duty: float, gain: float = 1.0) -> float:
         """Steady-state rim speed for a duty cycle (clipped to [-1, 1]); zero inside the dead band."""
-        magnitude = min(abs(duty), 1.0) - self.intercept_duty
-        if magnitude <= 0.0:
-            return 0.0
-        return math.copysign(gain * magnitude / self.slope_duty_per_mps, duty)
-
-    def advance(self, speed_mps: float, duty: float, gain: float, dt_s: float) -> tuple[float, float]:
-        """Exact first-order response over dt_s at constant duty: (new speed, distance rolled in m)."""
-        target = self.steady_speed_mps(duty, gain)
-        decay = math.exp(-dt_s / self.time_constant_s)
-        new_speed = target + (speed_mps - target) * decay
-        distance = target * dt_s + (speed_mps - target) * self.time_constant_s * (1.0 - decay)
-        return new_speed, distance
+        return motor_steady_speed(float(duty), self.slope_duty_per_mps, self.intercept_duty, float(gain))
 
 
 def draw_motors(params: MotorParams, rng: np.random.Generator) -> tuple[MotorTruth, MotorTruth]:
@@ -64,8 +55,3 @@ def draw_motors(params: MotorParams, rng: np.random.Generator) -> tuple[MotorTru
 
     return one(), one()
 
-
-def battery_gain(params: MotorParams, driving_time_s: float, mean_abs_duty: float) -> float:
-    """Share of full motor speed the battery still gives."""
-    gain = (1.0 - params.battery_sag_per_s * driving_time_s) * (1.0 - params.battery_load_sag * mean_abs_duty)
-    return max(params.min_battery_gain, gain)

@@ -13,9 +13,9 @@ from mbot.robot import RobotParams
 from mbot.sim import _kernels
 from mbot.sim.encoders import EncoderParams, ticks
 from mbot.sim.imu import ImuParams, ImuSample, SimImu
-from mbot.sim.motors import MotorParams, MotorTruth, battery_gain, draw_motors
-from mbot.sim.slip import SlipParams, slip_fraction
-from mbot.sim.world import World
+from mbot.sim.motors import MotorParams, MotorTruth, draw_motors
+from mbot.sim.slip import SlipParams
+from mbot.sim.world import Surface, World
 
 
 @dataclass(frozen=True)
@@ -46,7 +46,8 @@ class SimRobot:
     """A two-wheel differential-drive robot (a disc of `robot_radius_m`) moving in a World.
 
     Call `set_duty` and `step(dt_s)`; read `pose` (ground truth), `encoder_ticks`, `imu_sample()`,
-    `collisions`. Time is integer microseconds since `start_time_us`.
+    `collisions`. Time is integer microseconds since `start_time_us`. The physics runs in a numba kernel
+    (`_kernels.integrate_motion`) on a state vector; this class holds the robot's truths and its history.
     """
 
     def __init__(self, world: World, params: SimRobotParams = SimRobotParams(), start_pose: Pose = Pose(0.0, 0.0, 0.0),
@@ -67,26 +68,28 @@ class SimRobot:
         self.wheel_base_m = geometry.wheel_base_m * float(1.0 + params.wheel_base_spread * rng.standard_normal())
         self.imu = SimImu(params.imu, np.random.default_rng(imu_seed))
 
-        self._x, self._y = float(start_pose.x), float(start_pose.y)
-        self._theta = float(start_pose.theta)          # unwrapped
-        self._start_theta = self._theta
+        # the kernel's inputs, as plain arrays
+        self._wheels = np.array([[w.motor.slope_duty_per_mps, w.motor.intercept_duty, w.motor.time_constant_s,
+                                  w.diameter_m, w.slip_factor] for w in (self.left, self.right)])
+        m = params.motors
+        self._body = np.array([geometry.wheel_diameter_m, self.wheel_base_m, geometry.robot_radius_m,
+                               m.battery_sag_per_s, m.battery_load_sag, m.min_battery_gain])
+        sp = params.slip
+        self._slip = np.array([sp.accel_slip_per_mps2, sp.turn_slip_at_ref, sp.turn_ref_radps, sp.max_slip])
+        self._patches = np.array([[p.x_min_m, p.y_min_m, p.x_max_m, p.y_max_m, *_surface_row(p.surface)]
+                                  for p in world.patches]).reshape(-1, 7)
+        self._base_surface = np.array(_surface_row(world.base_surface))
+        self._state = np.zeros(_kernels.STATE_SIZE)
+        self._state[[_kernels.X, _kernels.Y, _kernels.THETA]] = start_pose.x, start_pose.y, start_pose.theta
+        self._start_theta = float(start_pose.theta)
         self._time_us = int(start_time_us)
-        self._duty = (0.0, 0.0)
-        self._rim_speed = [0.0, 0.0]                   # m/s at the nominal radius, left and right
-        self._wheel_angle = [0.0, 0.0]                 # rad since power-up
-        self._body_speed = (0.0, 0.0)                  # true (forward m/s, yaw rad/s) over the last substep
-        self._forward_accel = 0.0
-        self._driving_s = 0.0
-        self.collisions = 0
-        self.in_contact = False
         self.stepped = False
-        self._radius_m = geometry.robot_radius_m
-        self._battery_sags = params.motors.battery_sag_per_s > 0 or params.motors.battery_load_sag > 0
+        self._one_substep, self._one_pose = np.zeros(1), np.zeros((1, 3))
         # Pose history in a linear buffer of twice the kept length, compacted when full: rows are time (us),
         # x, y and unwrapped theta; columns [_history_start, _history_end) are in time order.
         self._history = np.zeros((4, 2 * params.pose_history_len))
         self._history_start = self._history_end = 0
-        self._record()
+        self._record(np.array([float(self._time_us)]), self._state[None, [_kernels.X, _kernels.Y, _kernels.THETA]])
 
     # ---- state -------------------------------------------------------------------------------------------
     @property
@@ -96,32 +99,43 @@ class SimRobot:
     @property
     def pose(self) -> Pose:
         """The true pose, theta wrapped to (-pi, pi], stamped with the robot's time."""
-        return Pose(self._x, self._y, wrap_angle(self._theta), self._time_us)
+        s = self._state
+        return Pose(float(s[_kernels.X]), float(s[_kernels.Y]), wrap_angle(float(s[_kernels.THETA])), self._time_us)
 
     @property
     def heading_change_rad(self) -> float:
         """True rotation since power-up, unwrapped (what a perfect gyro would integrate)."""
-        return self._theta - self._start_theta
+        return float(self._state[_kernels.THETA]) - self._start_theta
 
     @property
     def duty(self) -> tuple[float, float]:
-        return self._duty
+        return float(self._state[_kernels.DUTY_L]), float(self._state[_kernels.DUTY_R])
 
     @property
     def wheel_speeds_mps(self) -> tuple[float, float]:
         """(left, right) rim speeds at the nominal wheel radius, as the encoders see them."""
-        return self._rim_speed[0], self._rim_speed[1]
+        return float(self._state[_kernels.SPEED_L]), float(self._state[_kernels.SPEED_R])
 
     @property
     def body_velocity(self) -> tuple[float, float]:
         """True (forward m/s, counter-clockwise rad/s) over the floor, slip and walls included."""
-        return self._body_speed
+        return float(self._state[_kernels.BODY_V]), float(self._state[_kernels.BODY_W])
+
+    @property
+    def collisions(self) -> int:
+        """Contacts with a wall so far (pushing against one for a while counts once)."""
+        return int(self._state[_kernels.COLLISIONS])
+
+    @property
+    def in_contact(self) -> bool:
+        """Whether the last substep's move was stopped by a wall."""
+        return bool(self._state[_kernels.IN_CONTACT])
 
     @property
     def encoder_ticks(self) -> tuple[int, int]:
         """(left, right) cumulative integer ticks, positive when that wheel drives the robot forward."""
         enc = self.params.encoders
-        return ticks(enc, self._wheel_angle[0]), ticks(enc, self._wheel_angle[1])
+        return ticks(enc, float(self._state[_kernels.ANGLE_L])), ticks(enc, float(self._state[_kernels.ANGLE_R]))
 
     def true_calibration(self) -> tuple[tuple[float, float], tuple[float, float]]:
         """((slope, intercept) left, (slope, intercept) right) that a perfect duty-speed calibration finds
@@ -132,8 +146,10 @@ class SimRobot:
 
     def imu_sample(self) -> ImuSample:
         """A reading of the IMU now."""
-        v, w = self._body_speed
-        return self.imu.sample(self._time_us, self.heading_change_rad, w, self._theta, self._forward_accel, v * w)
+        s = self._state
+        v, w = float(s[_kernels.BODY_V]), float(s[_kernels.BODY_W])
+        return self.imu.sample(self._time_us, self.heading_change_rad, w, float(s[_kernels.THETA]),
+                               float(s[_kernels.ACCEL]), v * w)
 
     # ---- commands ----------------------------------------------------------------------------------------
     def set_duty(self, left: float, right: float) -> None:
@@ -141,22 +157,37 @@ class SimRobot:
         def clean(d: float) -> float:
             d = float(d)
             return min(1.0, max(-1.0, d)) if math.isfinite(d) else 0.0
-        self._duty = (clean(left), clean(right))
+        self._state[_kernels.DUTY_L] = clean(left)
+        self._state[_kernels.DUTY_R] = clean(right)
 
     def step(self, dt_s: float) -> None:
-        """Advance the physics by dt_s seconds (rounded to whole microseconds) in substeps."""
+        """Advance the physics by dt_s seconds (rounded to whole microseconds) in equal substeps."""
         dt_us = round(dt_s * 1e6)
         if dt_us <= 0:
             return
         self.stepped = True
         max_us = max(1, round(self.params.max_substep_s * 1e6))
         n = -(-dt_us // max_us)
-        base, extra = divmod(dt_us, n)
-        for k in range(n):
-            sub_us = base + (1 if k < extra else 0)
-            self._substep(sub_us * 1e-6)
-            self._time_us += sub_us
-            self._record()
+        if n == 1:                                    # the usual case: reuse the buffers
+            sub_s, poses = self._one_substep, self._one_pose
+            sub_s[0] = dt_us * 1e-6
+        else:
+            base, extra = divmod(dt_us, n)
+            sub_s = np.full(n, base * 1e-6)
+            sub_s[:extra] += 1e-6
+            poses = np.empty((n, 3))
+        world = self.world
+        _kernels.integrate_motion(self._state, self._wheels, self._body, self._slip, self._patches,
+                                  self._base_surface, world.walls, world.origin_x_m, world.origin_y_m,
+                                  world.meters_per_cell, sub_s, poses)
+        if n == 1:
+            self._time_us += dt_us
+            self._record_one(poses[0])
+        else:
+            base, extra = divmod(dt_us, n)
+            ends = self._time_us + base * np.arange(1, n + 1) + np.minimum(np.arange(1, n + 1), extra)
+            self._record(ends.astype(np.float64), poses)
+            self._time_us += dt_us
 
     def restart_clock(self, time_us: int) -> None:
         """Set the robot's clock before its first step (so its times match the runner hosting it)."""
@@ -164,7 +195,7 @@ class SimRobot:
             raise RuntimeError("the robot's clock can only be set before its first step")
         self._time_us = int(time_us)
         self._history_start = self._history_end = 0
-        self._record()
+        self._record(np.array([float(self._time_us)]), self._state[None, [_kernels.X, _kernels.Y, _kernels.THETA]])
 
     # ---- pose history ------------------------------------------------------------------------------------
     def poses_at(self, times_us: np.ndarray) -> np.ndarray:
@@ -179,86 +210,35 @@ class SimRobot:
         window = h[:, lo:hi]
         return np.stack([np.interp(t, window[0], window[k]) for k in (1, 2, 3)], axis=1)
 
-    def _record(self) -> None:
+    def _record_one(self, pose: np.ndarray) -> None:
+        """Append the pose at the current time (the common one-substep step, without array slicing)."""
         h = self._history
         if self._history_end == h.shape[1]:
-            keep = self.params.pose_history_len - 1
-            h[:, :keep] = h[:, self._history_end - keep:self._history_end]
-            self._history_start, self._history_end = 0, keep
-        i = self._history_end
-        h[0, i] = self._time_us
-        h[1, i] = self._x
-        h[2, i] = self._y
-        h[3, i] = self._theta
-        self._history_end = i + 1
-        if self._history_end - self._history_start > self.params.pose_history_len:
+            self._record(np.array([float(self._time_us)]), pose[None, :])
+            return
+        end = self._history_end
+        h[0, end] = self._time_us
+        h[1, end] = pose[0]
+        h[2, end] = pose[1]
+        h[3, end] = pose[2]
+        self._history_end = end + 1
+        if end + 1 - self._history_start > self.params.pose_history_len:
             self._history_start += 1
 
-    # ---- physics -----------------------------------------------------------------------------------------
-    def _substep(self, dt: float) -> None:
-        params, world = self.params, self.world
-        x, y, theta = self._x, self._y, self._theta
-        base = self.wheel_base_m
-        duty_l, duty_r = self._duty
-        gain = 1.0
-        if self._battery_sags:
-            gain = battery_gain(params.motors, self._driving_s, 0.5 * (abs(duty_l) + abs(duty_r)))
-        if duty_l or duty_r:
-            self._driving_s += dt
-        if world.patches:   # the floor under each wheel's contact point (left wheel on the robot's +y side)
-            c, s = math.cos(theta), math.sin(theta)
-            surface_l = world.surface_at(x - 0.5 * s * base, y + 0.5 * c * base)
-            surface_r = world.surface_at(x + 0.5 * s * base, y - 0.5 * c * base)
-        else:
-            surface_l = surface_r = world.base_surface
+    def _record(self, times_us: np.ndarray, poses: np.ndarray) -> None:
+        h, keep = self._history, self.params.pose_history_len
+        n = min(len(times_us), keep)
+        times_us, poses = times_us[-n:], poses[-n:]
+        if self._history_end + n > h.shape[1]:
+            kept = min(keep - n, self._history_end - self._history_start)
+            h[:, :kept] = h[:, self._history_end - kept:self._history_end]
+            self._history_start, self._history_end = 0, kept
+        end = self._history_end
+        h[0, end:end + n] = times_us
+        h[1:, end:end + n] = poses.T
+        self._history_end = end + n
+        self._history_start = max(self._history_start, self._history_end - keep)
 
-        left, right, speed = self.left, self.right, self._rim_speed
-        new_l, rolled_l = left.motor.advance(speed[0], duty_l, surface_l.motor_gain * gain, dt)
-        new_r, rolled_r = right.motor.advance(speed[1], duty_r, surface_r.motor_gain * gain, dt)
-        accel_l, accel_r = (new_l - speed[0]) / dt, (new_r - speed[1]) / dt
-        speed[0], speed[1] = new_l, new_r
-        to_angle = 2.0 / params.robot.wheel_diameter_m
-        self._wheel_angle[0] += rolled_l * to_angle
-        self._wheel_angle[1] += rolled_r * to_angle
-        ground_l = rolled_l * left.diameter_m * to_angle * 0.5
-        ground_r = rolled_r * right.diameter_m * to_angle * 0.5
-        turn_rate = (ground_r - ground_l) / (base * dt)
-        ground_l *= 1.0 - slip_fraction(params.slip, surface_l, left.slip_factor, accel_l, turn_rate)
-        ground_r *= 1.0 - slip_fraction(params.slip, surface_r, right.slip_factor, accel_r, turn_rate)
 
-        distance = 0.5 * (ground_l + ground_r)
-        dtheta = (ground_r - ground_l) / base
-        half = 0.5 * dtheta
-        chord = distance * (math.sin(half) / half if abs(half) > 1e-9 else 1.0 - half * half / 6.0)
-        moved = self._move_to(x + chord * math.cos(theta + half), y + chord * math.sin(theta + half))
-        speed_now = (moved if distance >= 0 else -moved) / dt
-        self._forward_accel = (speed_now - self._body_speed[0]) / dt
-        self._body_speed = (speed_now, dtheta / dt)
-        self._theta = theta + dtheta
-
-    def _move_to(self, nx: float, ny: float) -> float:
-        """Translate toward (nx, ny), stopping at the first wall in the way; returns the distance moved."""
-        x, y = self._x, self._y
-        if self._disc_is_free(nx, ny):
-            self._x, self._y = nx, ny
-            self.in_contact = False
-            return math.hypot(nx - x, ny - y)
-        if not self.in_contact:
-            self.collisions += 1
-            self.in_contact = True
-        lo, hi = 0.0, 1.0 / 32                # pushing against the wall: usually not even 1/32 of the move fits
-        if self._disc_is_free(x + hi * (nx - x), y + hi * (ny - y)):
-            lo, hi = hi, 1.0
-            for _ in range(8):                # bisect the largest free share of the move
-                mid = 0.5 * (lo + hi)
-                if self._disc_is_free(x + mid * (nx - x), y + mid * (ny - y)):
-                    lo = mid
-                else:
-                    hi = mid
-        self._x, self._y = x + lo * (nx - x), y + lo * (ny - y)
-        return lo * math.hypot(nx - x, ny - y)
-
-    def _disc_is_free(self, x: float, y: float) -> bool:
-        world = self.world
-        return not _kernels.disc_hits_wall(world.walls, world.origin_x_m, world.origin_y_m, world.meters_per_cell,
-                                           x, y, self._radius_m)
+def _surface_row(surface: Surface) -> tuple[float, float, float]:
+    return surface.motor_gain, surface.slip_fraction, surface.slip_scale

@@ -73,7 +73,7 @@ class RplidarDevice:
         self._drop_next = 0
         self._now_us: int | None = None
         self.bytes_sent = 0
-        self.nodes_sent = 0
+        self.nodes_queued = 0
         self.overflow_bytes = 0
         self.commands: list[int] = []                        # every request received, in order
         self.sent_samples: deque[LidarSamples] = deque(maxlen=4096)  # the true samples streamed, newest last
@@ -161,7 +161,7 @@ class RplidarDevice:
         for k, t in enumerate(samples.times_us.tolist()):
             self._queue.append((t, data[k * rp.NODE_SIZE:(k + 1) * rp.NODE_SIZE]))
         self.sent_samples.append(samples)
-        self.nodes_sent += len(samples)
+        self.nodes_queued += len(samples)
 
     def _transmit(self, now_us: int) -> None:
         """Write what the line could have carried by now: nothing before it was ready, no faster than the baud."""

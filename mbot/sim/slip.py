@@ -4,15 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from mbot.sim.world import Surface
-
 
 @dataclass(frozen=True)
 class SlipParams:
     """Slip grows with wheel acceleration and, quadratically, with the turn rate (casters scrub in fast turns).
 
     On a surface, slip = surface.slip_fraction + surface.slip_scale * (accel term + turn term), times a
-    per-wheel factor drawn once per robot (tyres and load differ), clipped to [0, max_slip].
+    per-wheel factor drawn once per robot (tyres and load differ), clipped to [0, max_slip]
+    (`_kernels.integrate_motion` applies it each substep).
     """
 
     accel_slip_per_mps2: float = 0.004      # slip per m/s^2 of wheel acceleration
@@ -21,11 +20,3 @@ class SlipParams:
     wheel_spread: float = 0.1               # relative standard deviation of the per-wheel factor
     max_slip: float = 0.6
 
-
-def slip_fraction(params: SlipParams, surface: Surface, wheel_factor: float, accel_mps2: float,
-                  turn_rate_radps: float) -> float:
-    """Share in [0, max_slip] of this step's rolled distance lost to slip."""
-    dynamic = (params.accel_slip_per_mps2 * abs(accel_mps2)
-               + params.turn_slip_at_ref * (turn_rate_radps / params.turn_ref_radps) ** 2)
-    slip = wheel_factor * (surface.slip_fraction + surface.slip_scale * dynamic)
-    return min(max(slip, 0.0), params.max_slip)
