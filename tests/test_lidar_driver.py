@@ -28,13 +28,20 @@ STEP_US = 10_000
 
 
 class CountingSerial:
-    """A pyserial port that counts what it has read, so the test knows when the line has drained."""
+    """A pyserial port that counts what it has read, so the test knows when the line has drained; `unplug`
+    makes it fail as pyserial does when a USB adapter is pulled out."""
 
     def __init__(self, path: str) -> None:
         self.serial = serial.Serial(path, rp.BAUD, timeout=0)
         self.bytes_read = 0
+        self.unplugged = False
+
+    def unplug(self) -> None:
+        self.unplugged = True
 
     def read(self, n: int) -> bytes:
+        if self.unplugged:
+            raise serial.SerialException("device reports readiness to read but returned no data")
         data = self.serial.read(n)
         self.bytes_read += len(data)
         return data
@@ -43,7 +50,7 @@ class CountingSerial:
         return getattr(self.serial, name)
 
     def __setattr__(self, name, value):
-        if name in ("serial", "bytes_read"):
+        if name in ("serial", "bytes_read", "unplugged"):
             object.__setattr__(self, name, value)
         else:
             setattr(self.serial, name, value)
@@ -227,3 +234,23 @@ def test_an_unopenable_port_is_retried(caplog):
         assert driver.poll(t) == []
     assert len(attempts) == 5 and driver.state == State.CLOSED
     assert sum("cannot open the lidar's port" in r.message for r in caplog.records) == 1
+
+
+def test_a_slow_motor_spin_up_is_not_taken_for_silence(bench):
+    b = bench(device_params=RplidarDeviceParams(spin_up_s=2.0))
+    b.run(3.0)
+    assert b.driver.stats.silences == 0 and b.device.commands.count(rp.CMD_SCAN) == 1
+    assert b.scans and b.scans[0].times_us[0] > 2_000_000
+
+
+def test_a_failed_port_is_reopened_and_the_scan_restarted(bench, caplog):
+    b = bench()
+    b.run(1.0)
+    b.ports[-1].unplug()
+    b.run(0.5)
+    assert b.driver.state == State.CLOSED and b.driver.stats.port_failures == 1
+    failed_at = len(b.scans)
+    b.run(2.0)
+    assert len(b.ports) == 2 and b.driver.state == State.SCANNING and len(b.scans) >= failed_at + 8
+    assert b.device.commands.count(rp.CMD_SCAN) == 2
+    assert sum("port failed" in r.message for r in caplog.records) == 1

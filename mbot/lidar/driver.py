@@ -30,6 +30,7 @@ class RplidarDriverParams:
     baud: int = rp.BAUD
     response_timeout_s: float = 0.5        # for the answer to GET_INFO, GET_HEALTH, SCAN
     silence_timeout_s: float = 1.0         # no byte for this long while scanning: the lidar is silent
+    spin_up_s: float = 3.0                 # after the SCAN descriptor, the first nodes may wait this long
     retry_period_s: float = 1.0            # how often a silent lidar is asked again, a lost port reopened
     motor_control: str = "auto"            # DTR (A1 on a USB adapter), falling back to SET_MOTOR_PWM
     motor_pwm: int = 660
@@ -78,6 +79,7 @@ class RplidarDriver:
         self._buffer = bytearray()                 # bytes of a pending response (not scanning)
         self._deadline_us = 0
         self._last_byte_us = 0
+        self._spinning_up_until_us = 0
         self._silent_since_us: int | None = None
         self._next_open_us = 0
         self._now_us = 0
@@ -124,6 +126,8 @@ class RplidarDriver:
         self._buffer.clear()
         self.nodes.reset()
         self._send(rp.encode_request(command))
+        if self.port is None:        # the write found the port gone
+            return
         self.state = state
         self._deadline_us = now_us + round(self.params.response_timeout_s * 1e6)
 
@@ -204,7 +208,8 @@ class RplidarDriver:
     def _check_timeouts(self, now_us: int) -> None:
         retry_us = round(self.params.retry_period_s * 1e6)
         if self.state == State.SCANNING:
-            if now_us - self._last_byte_us >= self.params.silence_timeout_s * 1e6:
+            quiet_us = now_us - self._last_byte_us
+            if quiet_us >= self.params.silence_timeout_s * 1e6 and now_us >= self._spinning_up_until_us:
                 self._went_silent(now_us, f"no data for {self.params.silence_timeout_s:.1f} s while scanning")
                 self._rotation = None
                 self._request(rp.CMD_SCAN, State.WAIT_SCAN, now_us)
@@ -250,16 +255,18 @@ class RplidarDriver:
 
     def _scan_bytes(self, data: bytes, now_us: int) -> list[LidarScan]:
         if self.state == State.WAIT_SCAN:
-            # the descriptor confirms the scan; nodes without one (it was scanning already) do too
+            # the descriptor confirms the scan (the motor may still be spinning up); nodes without one do too
             self._buffer += data
             if rp.find_descriptor(self._buffer, rp.TYPE_SCAN) >= 0:
                 self._start_scanning()
+                self._spinning_up_until_us = now_us + round(self.params.spin_up_s * 1e6)
             else:
                 del self._buffer[:max(0, len(self._buffer) - rp.DESCRIPTOR_SIZE)]
         scans = []
         for node, last_index in self.nodes.feed(data):
             if self.state == State.WAIT_SCAN:
                 self._start_scanning()
+            self._spinning_up_until_us = 0
             # it arrived no later than the bytes after it in this read would have needed on the line
             scan = self._add_node(node, now_us - (len(data) - 1 - last_index) * self._byte_us)
             if scan is not None:
