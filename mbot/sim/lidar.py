@@ -151,13 +151,19 @@ class LidarSimulator:
         return LidarSamples(times, angles, ranges, qualities, starts)
 
 
+_FIELDS = ("times_us", "angles_rad", "ranges_m", "qualities", "starts")
+
+
 def _no_samples() -> LidarSamples:
     return LidarSamples(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, np.uint8), np.zeros(0, bool))
 
 
 def _concat(pieces: list[LidarSamples]) -> LidarSamples:
-    return LidarSamples(*(np.concatenate([getattr(piece, name) for piece in pieces])
-                          for name in ("times_us", "angles_rad", "ranges_m", "qualities", "starts")))
+    return LidarSamples(*(np.concatenate([getattr(piece, name) for piece in pieces]) for name in _FIELDS))
+
+
+def _slice(samples: LidarSamples, a: int, b: int) -> LidarSamples:
+    return LidarSamples(*(getattr(samples, name)[a:b] for name in _FIELDS))
 
 
 class RotationAssembler:
@@ -182,15 +188,8 @@ class RotationAssembler:
         return scans
 
 
-def _slice(samples: LidarSamples, a: int, b: int) -> LidarSamples:
-    return LidarSamples(samples.times_us[a:b], samples.angles_rad[a:b], samples.ranges_m[a:b],
-                        samples.qualities[a:b], samples.starts[a:b])
-
-
 def _to_scan(parts: list[LidarSamples]) -> LidarScan:
-    times = np.concatenate([p.times_us for p in parts])
-    return LidarScan(int(times[-1]),
-                     np.concatenate([p.ranges_m for p in parts]).astype(np.float32),
-                     np.concatenate([p.angles_rad for p in parts]).astype(np.float32),
-                     times.astype(np.int64),
-                     np.concatenate([p.qualities for p in parts]).astype(np.float32))
+    rotation = _concat(parts)
+    return LidarScan(int(rotation.times_us[-1]), rotation.ranges_m.astype(np.float32),
+                     rotation.angles_rad.astype(np.float32), rotation.times_us.astype(np.int64),
+                     rotation.qualities.astype(np.float32))
