@@ -21,7 +21,7 @@ GEOMETRY = RobotParams()
 IDEAL = SimRobotParams(
     motors=MotorParams(slope_spread=0.0, intercept_spread=0.0, time_constant_spread=0.0),
     slip=SlipParams(accel_slip_per_mps2=0.0, turn_slip_at_ref=0.0, wheel_spread=0.0),
-    wheel_diameter_spread=0.0, wheel_base_spread=0.0)
+    wheel_diameter_bias=0.0, wheel_diameter_spread=0.0, wheel_base_spread=0.0)
 M, B, TAU = 0.95, 0.05, 0.08
 
 

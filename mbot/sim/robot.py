@@ -27,7 +27,9 @@ class SimRobotParams:
     encoders: EncoderParams = EncoderParams()
     slip: SlipParams = SlipParams()
     imu: ImuParams = ImuParams()
-    wheel_diameter_spread: float = 0.003   # relative sd of each wheel's effective rolling diameter
+    wheel_diameter_bias: float = 0.008     # relative sd of the robot's effective rolling diameter (both wheels:
+                                           # tyres under load, worn treads), what odometry distances err by
+    wheel_diameter_spread: float = 0.001   # relative sd of the difference between its two wheels (what veers)
     wheel_base_spread: float = 0.005       # relative sd of the effective wheel base (contact patch width)
     max_substep_s: float = 0.002           # physics integration step; `step` splits longer intervals
     pose_history_len: int = 8192           # poses kept for the lidar (one per substep: 16 s at 2 ms)
@@ -61,7 +63,8 @@ class SimRobot:
         body_seed, imu_seed = np.random.SeedSequence(seed).spawn(2)
         rng = np.random.default_rng(body_seed)
         motor_left, motor_right = draw_motors(params.motors, rng)
-        diameters = geometry.wheel_diameter_m * (1.0 + params.wheel_diameter_spread * rng.standard_normal(2))
+        common = 1.0 + params.wheel_diameter_bias * rng.standard_normal()
+        diameters = geometry.wheel_diameter_m * common * (1.0 + params.wheel_diameter_spread * rng.standard_normal(2))
         slip_factors = np.clip(rng.normal(1.0, params.slip.wheel_spread, 2), 0.3, 2.0)
         self.left = WheelTruth(motor_left, float(diameters[0]), float(slip_factors[0]))
         self.right = WheelTruth(motor_right, float(diameters[1]), float(slip_factors[1]))

@@ -17,6 +17,6 @@ class SlipParams:
     accel_slip_per_mps2: float = 0.004      # slip per m/s^2 of wheel acceleration
     turn_slip_at_ref: float = 0.07          # slip at turn_ref_radps (Table VIII: odometry over-reads ~7.5%)
     turn_ref_radps: float = 3.141592653589793
-    wheel_spread: float = 0.1               # relative standard deviation of the per-wheel factor
+    wheel_spread: float = 0.05              # relative standard deviation of the per-wheel factor
     max_slip: float = 0.6
 
