@@ -1,0 +1,172 @@
+"""`mbot launch`: start the whole live stack as separate OS processes, one command, one Ctrl-C to stop."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from mbot.cli import add_lcm_arguments
+from mbot.errors import UserError
+
+log = logging.getLogger("mbot.launch")
+
+PORTS_TIMEOUT_S = 60.0   # how long the simulator may take to announce its pseudo-terminals
+STOP_GRACE_S = 8.0       # how long children get to stop after SIGINT before they are killed
+PROCESS_NAMES = ("sim", "firmware", "lidar", "slam", "planner", "motion", "explore", "botgui")
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    """One child: its name (the prefix of its output lines) and its `mbot` subcommand with options."""
+
+    name: str
+    command: tuple[str, ...]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_lcm_arguments(parser)
+    parser.add_argument("--profile", choices=("sim", "robot"), default="sim",
+                        help="sim: a simulated MBot stands in (default); robot: a real one on serial ports")
+    parser.add_argument("--world", default="convex", help="sim profile: built-in world (see mbot sim --help)")
+    parser.add_argument("--map", help="sim profile: world from a .map file instead")
+    parser.add_argument("--seed", type=int, default=0, help="sim profile: world and robot variation")
+    parser.add_argument("--board-port", default="/dev/ttyS1", help="robot profile: the board's serial port")
+    parser.add_argument("--lidar-port", default="/dev/ttyUSB0", help="robot profile: the lidar's serial port")
+    parser.add_argument("--without", action="append", default=[], choices=PROCESS_NAMES, metavar="NAME",
+                        help=f"leave a process out (repeatable): {', '.join(PROCESS_NAMES)}")
+    parser.add_argument("--no-gui", action="store_true", help="same as --without botgui")
+
+
+def plan(args: argparse.Namespace, ports: dict[str, str] | None) -> list[ProcessSpec]:
+    """The processes after the simulator, in start order, for the chosen profile."""
+    if args.profile == "sim":
+        assert ports is not None
+        board, lidar = ports["board"], ports["lidar"]
+    else:
+        board, lidar = args.board_port, args.lidar_port
+    specs = [
+        ProcessSpec("firmware", ("firmware", "--port", board)),
+        ProcessSpec("lidar", ("lidar", "--port", lidar)),
+        ProcessSpec("slam", ("slam",)),
+        ProcessSpec("planner", ("planner",)),
+        ProcessSpec("motion", ("motion",)),
+        ProcessSpec("explore", ("explore",)),
+        ProcessSpec("botgui", ("botgui",)),
+    ]
+    return [s for s in specs if s.name not in _left_out(args)]
+
+
+def _left_out(args: argparse.Namespace) -> set[str]:
+    return set(args.without) | ({"botgui"} if args.no_gui else set())
+
+
+class Stack:
+    """The running children: started in order, their output prefixed with their names, stopped together."""
+
+    def __init__(self, lcm_args: list[str]) -> None:
+        self.lcm_args = lcm_args
+        self.children: list[tuple[ProcessSpec, subprocess.Popen]] = []
+        self._print_lock = threading.Lock()
+        self.width = max(len(n) for n in PROCESS_NAMES)
+
+    def start(self, spec: ProcessSpec) -> subprocess.Popen:
+        command = [sys.executable, "-m", "mbot.cli", *spec.command, *self.lcm_args]
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        # A session of its own: Ctrl-C in the terminal reaches the launcher only, which stops the
+        # children in order instead of all of them racing each other.
+        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                env=env, start_new_session=True, errors="replace")
+        self.children.append((spec, proc))
+        threading.Thread(target=self._relay, args=(spec.name, proc), daemon=True).start()
+        log.info("started %s (pid %d): mbot %s", spec.name, proc.pid, " ".join(spec.command))
+        return proc
+
+    def _relay(self, name: str, proc: subprocess.Popen) -> None:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            with self._print_lock:
+                sys.stdout.write(f"{name:>{self.width}} | {line}")
+                sys.stdout.flush()
+
+    def first_dead(self) -> tuple[ProcessSpec, int] | None:
+        for spec, proc in self.children:
+            code = proc.poll()
+            if code is not None:
+                return spec, code
+        return None
+
+    def stop(self) -> None:
+        """SIGINT to every child, last started first; SIGKILL to those still running after the grace time."""
+        for _spec, proc in reversed(self.children):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + STOP_GRACE_S
+        for spec, proc in reversed(self.children):
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                log.warning("%s did not stop within %.0f s; killing it", spec.name, STOP_GRACE_S)
+                proc.kill()
+                proc.wait()
+
+
+def _wait_for_ports(path: Path, sim: subprocess.Popen, stop: threading.Event) -> dict[str, str]:
+    deadline = time.monotonic() + PORTS_TIMEOUT_S
+    while time.monotonic() < deadline and not stop.is_set():
+        if sim.poll() is not None:
+            raise UserError(f"the simulator exited with status {sim.returncode} before announcing its ports")
+        try:
+            ports = json.loads(path.read_text())
+            if {"board", "lidar"} <= set(ports):
+                return ports
+        except (OSError, ValueError):
+            pass
+        time.sleep(0.05)
+    raise UserError("the simulator did not announce its ports" + ("" if not stop.is_set() else " before stop"))
+
+
+def run(args: argparse.Namespace) -> int:
+    lcm_args = [*(["--lcm-url", args.lcm_url] if args.lcm_url else []),
+                *(["--channel-prefix", args.channel_prefix] if args.channel_prefix else [])]
+    stack = Stack(lcm_args)
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    failed: tuple[ProcessSpec, int] | None = None
+    try:
+        with tempfile.TemporaryDirectory(prefix="mbot-launch-") as tmp:
+            ports = None
+            if args.profile == "sim":
+                if "sim" in _left_out(args):
+                    raise UserError("the sim profile needs its simulator; use --profile robot without one")
+                ports_file = Path(tmp) / "ports.json"
+                world = ("--map", args.map) if args.map else ("--world", args.world)
+                sim = stack.start(ProcessSpec("sim", ("sim", *world, "--seed", str(args.seed),
+                                                      "--ports-file", str(ports_file))))
+                ports = _wait_for_ports(ports_file, sim, stop)
+            for spec in plan(args, ports):
+                if not stop.is_set():
+                    stack.start(spec)
+            while not stop.is_set():
+                failed = stack.first_dead()
+                if failed is not None:
+                    break
+                stop.wait(0.1)
+    finally:
+        stack.stop()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if failed is not None:
+        spec, code = failed
+        print(f"mbot launch: {spec.name} exited with status {code}; stopped the stack", file=sys.stderr)
+        return 1
+    return 0
