@@ -18,7 +18,6 @@ BASE = RobotParams().wheel_base_m
 def test_lowpass_reaches_63_percent_after_one_time_constant():
     lp = LowPass(cutoff_hz=1.0)
     dt = 1e-4
-    lp.update(0.0, dt)
     steps = round(lp.tau_s / dt)
     for _ in range(steps):
         value = lp.update(1.0, dt)

@@ -33,8 +33,8 @@ class MotionParams:
     max_speed_mps: float = 0.25
     lookahead_m: float = 0.15
     interval_m: float = 0.01
-    goal_tolerance_m: float = 0.02
-    corner_tolerance_m: float = 0.03
+    goal_tolerance_m: float = 0.015
+    corner_tolerance_m: float = 0.015
     heading_tolerance_rad: float = 0.02
     corner_stop_rad: float = 1.0
     rtr_corner_stop_rad: float = 0.05

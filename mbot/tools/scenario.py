@@ -190,3 +190,13 @@ def run(args: argparse.Namespace) -> int:
     if args.log:
         print(f"wrote {args.log} ({Path(args.log).stat().st_size / 1e6:.1f} MB)")
     return 0 if result.reached is not False else 1
+
+
+def open_hall(length_m: float = 12.0, width_m: float = 4.0) -> tuple[World, Pose]:
+    """An empty walled hall for straight-line experiments; the robot starts 1 m from its west wall, facing
+    east along its middle, at (0, 0)."""
+    c = 0.05
+    walls = np.zeros((round(width_m / c), round(length_m / c)), np.uint8)
+    t = round(WALL_M / c)
+    walls[:t, :] = walls[-t:, :] = walls[:, :t] = walls[:, -t:] = 1
+    return World(walls, -1.0, -width_m / 2, c), Pose(0.0, 0.0, 0.0)

@@ -7,23 +7,20 @@ from dataclasses import dataclass
 
 
 class LowPass:
-    """First-order low-pass filter with a cut-off in Hz; the first sample passes through unchanged."""
+    """First-order low-pass filter with a cut-off in Hz, starting (and reset) at 0: the wheels are at rest."""
 
     def __init__(self, cutoff_hz: float) -> None:
         if not cutoff_hz > 0:
             raise ValueError(f"low-pass cut-off must be positive, got {cutoff_hz} Hz")
         self.tau_s = 1.0 / (2.0 * math.pi * cutoff_hz)
-        self.value: float | None = None
+        self.value = 0.0
 
     def update(self, sample: float, dt_s: float) -> float:
-        if self.value is None:
-            self.value = sample
-        else:
-            self.value += (sample - self.value) * dt_s / (self.tau_s + dt_s)
+        self.value += (sample - self.value) * dt_s / (self.tau_s + dt_s)
         return self.value
 
     def reset(self) -> None:
-        self.value = None
+        self.value = 0.0
 
 
 @dataclass(frozen=True)
