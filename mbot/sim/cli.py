@@ -20,6 +20,7 @@ from mbot.runtime import LiveRunner
 from mbot.sim.board import SimBoard
 from mbot.sim.nodes import SimRobotNode
 from mbot.sim.robot import SimRobot
+from mbot.sim.rplidar_device import RplidarDevice, RplidarDeviceNode
 from mbot.sim.world import World
 from mbot.sim.worlds import GENERATORS, make_world
 
@@ -75,11 +76,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     world, start = load_world(args.world, args.map, args.seed, args.start)
     robot = SimRobot(world, start_pose=start, seed=args.seed)
-    with PtyPort() as board_port:
+    with PtyPort() as board_port, PtyPort() as lidar_port:
+        lidar = RplidarDevice(lidar_port, robot, seed=args.seed)
         nodes = [SimRobotNode(robot, physics_rate_hz=args.physics_rate_hz),
-                 BoardServerNode(SimBoard(robot), board_port, rate_hz=args.board_rate_hz)]
-        ports = {"board": board_port.path}
-        print(f"board: {board_port.path}", flush=True)
+                 BoardServerNode(SimBoard(robot), board_port, rate_hz=args.board_rate_hz),
+                 RplidarDeviceNode(lidar)]
+        ports = {"board": board_port.path, "lidar": lidar_port.path}
+        print(f"board: {board_port.path}\nlidar: {lidar_port.path}", flush=True)
         if args.ports_file:
             try:
                 Path(args.ports_file).write_text(json.dumps(ports) + "\n")
