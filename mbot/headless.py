@@ -4,12 +4,12 @@ controller (and, added by callers, anything else: SLAM, planner, exploration). D
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from lcmtypes import controller_status_t
 from mbot import channels
-from mbot.firmware.calibration import MotorCalibration, WheelCalibration
+from mbot.firmware.calibration import MotorCalibration, OdometryCalibration, RobotCalibration, WheelCalibration
 from mbot.firmware.controllers import make_controller
 from mbot.firmware.node import FirmwareNode, FirmwareParams
 from mbot.geometry import Pose
@@ -26,13 +26,14 @@ from mbot.timesync import TimesyncNode
 
 @dataclass(frozen=True)
 class HeadlessParams:
-    """What to put together. `calibration` None means the robot's true calibration (as if `mbot calibrate`
-    had been run on it); `motion` None leaves the motion controller out (drive with MBOT_MOTOR_COMMAND);
-    `lidar` None leaves the lidar out."""
+    """What to put together. `calibration` None means the robot's true motor lines (what `mbot calibrate`'s
+    sweep finds) with the nominal odometry geometry (the seed did no odometry calibration); a
+    `RobotCalibration` (e.g. loaded from `mbot calibrate`'s file) gives both. `motion` None leaves the motion
+    controller out (drive with MBOT_MOTOR_COMMAND); `lidar` None leaves the lidar out."""
 
     seed: int = 0
     controller: str = "ff-pid"
-    calibration: MotorCalibration | None = None
+    calibration: RobotCalibration | None = None
     firmware: FirmwareParams = field(default_factory=FirmwareParams)
     motion: MotionNodeParams | None = field(default_factory=MotionNodeParams)
     lidar: LidarParams | None = field(default_factory=LidarParams)
@@ -41,9 +42,18 @@ class HeadlessParams:
 
 
 def true_calibration(robot: SimRobot) -> MotorCalibration:
-    """The calibration a perfect sweep of this simulated robot finds."""
+    """The motor lines a perfect sweep of this simulated robot finds."""
     (ml, bl), (mr, br) = robot.true_calibration()
     return MotorCalibration(WheelCalibration(ml, bl), WheelCalibration(mr, br))
+
+
+def true_odometry(robot: SimRobot) -> OdometryCalibration:
+    """This robot's true wheel scales (normalised to mean 1, as a gyro-referenced calibration finds them)
+    and effective wheel base (slip-free), for comparison with `mbot calibrate`'s estimate."""
+    nominal = robot.params.robot.wheel_diameter_m
+    left, right = robot.left.diameter_m / nominal, robot.right.diameter_m / nominal
+    mean = (left + right) / 2
+    return OdometryCalibration(left / mean, right / mean, robot.wheel_base_m / mean)
 
 
 class HeadlessRobot:
@@ -57,10 +67,17 @@ class HeadlessRobot:
         self.params = params
         self.robot = SimRobot(world, params.robot, start_pose=start_pose, seed=params.seed)
         self.board = SimBoard(self.robot)
-        calibration = params.calibration or true_calibration(self.robot)
-        controller = make_controller(params.controller, calibration, params.firmware.odometry.robot)
+        firmware_params = params.firmware
+        if params.calibration is None:
+            motors = true_calibration(self.robot)
+        else:
+            motors = params.calibration.motors
+            if params.calibration.odometry is not None:
+                odometry = params.calibration.odometry.applied_to(firmware_params.odometry)
+                firmware_params = replace(firmware_params, odometry=odometry)
+        controller = make_controller(params.controller, motors, firmware_params.odometry.robot)
         self.robot_node = SimRobotNode(self.robot, physics_rate_hz=params.physics_rate_hz)
-        self.firmware = FirmwareNode(self.board, controller, params.firmware)
+        self.firmware = FirmwareNode(self.board, controller, firmware_params)
         nodes: list[Node] = [self.robot_node, self.firmware, TimesyncNode()]
         self.lidar = None
         if params.lidar is not None:

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from mbot.errors import UserError
-from mbot.firmware.calibration import MotorCalibration, WheelCalibration
+from mbot.firmware.calibration import MotorCalibration, OdometryCalibration, RobotCalibration, WheelCalibration
 
 
 def test_duty_is_the_line_signed_and_zero_at_rest():
@@ -20,10 +20,11 @@ def test_duty_is_the_line_signed_and_zero_at_rest():
 
 
 def test_file_round_trip_keeps_values_and_sweep(tmp_path):
-    cal = MotorCalibration(WheelCalibration(0.9428, 0.0476), WheelCalibration(0.9229, 0.0556))
+    motors = MotorCalibration(WheelCalibration(0.9428, 0.0476), WheelCalibration(0.9229, 0.0556))
     path = tmp_path / "cal.json"
-    cal.save(path, sweep={"duty": [0.1, 0.2]})
-    assert MotorCalibration.load(path) == cal
+    for cal in (RobotCalibration(motors), RobotCalibration(motors, OdometryCalibration(0.998, 1.002, 0.1571))):
+        cal.save(path, sweep={"duty": [0.1, 0.2]})
+        assert RobotCalibration.load(path) == cal
     assert json.loads(path.read_text())["sweep"] == {"duty": [0.1, 0.2]}
 
 
@@ -35,19 +36,22 @@ def test_file_round_trip_keeps_values_and_sweep(tmp_path):
     ('{"format": "mbot-motor-calibration", "version": 1, "left": {"slope_duty_per_mps": -1, "intercept_duty": 0},'
      ' "right": {"slope_duty_per_mps": 1, "intercept_duty": 0}}', "must be positive"),
     ('{"format": "mbot-motor-calibration", "version": 1, "left": {"slope_duty_per_mps": 1, "intercept_duty": 0}}',
-     'no "right" wheel'),
+     'no "right" section'),
     ('{"format": "mbot-motor-calibration", "version": 1, "left": {"slope_duty_per_mps": 1, "intercept_duty": 1.5},'
      ' "right": {"slope_duty_per_mps": 1, "intercept_duty": 0}}', "intercept_duty must be in [0, 1)"),
+    ('{"format": "mbot-motor-calibration", "version": 1, "left": {"slope_duty_per_mps": 1, "intercept_duty": 0},'
+     ' "right": {"slope_duty_per_mps": 1, "intercept_duty": 0},'
+     ' "odometry": {"left_scale": 1.5, "right_scale": 1, "wheel_base_m": 0.15}}', "odometry.left_scale = 1.5"),
 ])
 def test_bad_file_is_one_line_error_naming_it(tmp_path, text, words):
     path = tmp_path / "bad.json"
     path.write_text(text)
     with pytest.raises(UserError) as err:
-        MotorCalibration.load(path)
+        RobotCalibration.load(path)
     message = str(err.value)
     assert words in message and str(path) in message and "\n" not in message
 
 
 def test_missing_file_is_one_line_error(tmp_path):
     with pytest.raises(UserError, match="cannot read calibration file"):
-        MotorCalibration.load(tmp_path / "absent.json")
+        RobotCalibration.load(tmp_path / "absent.json")

@@ -12,7 +12,7 @@ import lcm
 import pytest
 
 from conftest import subprocess_env
-from mbot.firmware.calibration import MotorCalibration
+from mbot.firmware.calibration import RobotCalibration
 from mbot.motion.follower import MotionParams
 from mbot.tools.calibrate import calibrate_simulated
 from mbot.tools.drive_square import drive_simulated, distance_to_polyline
@@ -29,7 +29,7 @@ def _mbot(*args):
 
 @pytest.mark.parametrize("seed", [0, 3])
 def test_calibration_fit_recovers_the_simulated_robots_true_lines(seed):
-    cal = calibrate_simulated(seed)
+    cal = calibrate_simulated(seed, odometry=False)
     assert len(cal.result.duty) == 21 and cal.result.duty[-1] == 1.0
     for side in ("left", "right"):
         fit, true = getattr(cal.fit, side), getattr(cal.truth, side)
@@ -38,13 +38,23 @@ def test_calibration_fit_recovers_the_simulated_robots_true_lines(seed):
     assert cal.fit.left != cal.fit.right  # each wheel is measured on its own
 
 
+def test_odometry_calibration_recovers_the_wheel_ratio_and_base():
+    cal = calibrate_simulated(1)
+    odo, true = cal.odometry, cal.odometry_truth
+    assert odo.right_scale / odo.left_scale == pytest.approx(true.right_scale / true.left_scale, abs=3e-4)
+    assert true.right_scale / true.left_scale == pytest.approx(1.0046, abs=1e-4)  # robot 1's wheels differ
+    # the effective base is a little wider than the slip-free one: it includes the slip of 1 rad/s turns
+    assert 1.0 < odo.wheel_base_m / true.wheel_base_m < 1.015
+
+
 def test_calibrate_command_writes_a_file_the_firmware_loads(tmp_path):
     out, png = tmp_path / "cal.json", tmp_path / "fig5.png"
     result = _mbot("calibrate", "--seed", "1", "--out", str(out), "--png", str(png), "-q")
     assert result.returncode == 0, result.stderr
     assert "true slope" in result.stdout and png.stat().st_size > 10_000
-    loaded = MotorCalibration.load(out)
-    assert 0.8 < loaded.left.slope_duty_per_mps < 1.2 and 0.02 < loaded.right.intercept_duty < 0.08
+    loaded = RobotCalibration.load(out)
+    assert 0.8 < loaded.motors.left.slope_duty_per_mps < 1.2 and 0.02 < loaded.motors.right.intercept_duty < 0.08
+    assert loaded.odometry is not None and 0.15 < loaded.odometry.wheel_base_m < 0.16
     bad = tmp_path / "bad.json"
     bad.write_text("{")
     result = _mbot("firmware", "--calibration", str(bad))

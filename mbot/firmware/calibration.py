@@ -1,13 +1,15 @@
-"""Motor calibration: per-wheel duty = slope * speed + intercept (seed Table II), stored as a JSON file."""
+"""The robot's calibration file: per-wheel motor lines duty = slope * speed + intercept (seed Table II) and,
+optionally, the odometry's wheel scales and effective wheel base (a gyro-referenced UMBmark), as JSON."""
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from mbot.errors import UserError
+from mbot.firmware.odometry import OdometryParams
 
 FILE_FORMAT = "mbot-motor-calibration"
 FILE_VERSION = 1
@@ -39,10 +41,34 @@ class MotorCalibration:
     left: WheelCalibration = field(default_factory=WheelCalibration)
     right: WheelCalibration = field(default_factory=WheelCalibration)
 
+
+@dataclass(frozen=True)
+class OdometryCalibration:
+    """Each wheel's rolling distance per nominal tick distance (their mean is 1: a gyro cannot see scale)
+    and the effective wheel base, which absorbs the slip of turns in place at the rate it was measured."""
+
+    left_scale: float = 1.0
+    right_scale: float = 1.0
+    wheel_base_m: float = 0.156
+
+    def applied_to(self, params: OdometryParams) -> OdometryParams:
+        return replace(params, left_scale=self.left_scale, right_scale=self.right_scale,
+                       wheel_base_m=self.wheel_base_m)
+
+
+@dataclass(frozen=True)
+class RobotCalibration:
+    """What `mbot calibrate` writes and `mbot firmware --calibration` loads."""
+
+    motors: MotorCalibration = field(default_factory=MotorCalibration)
+    odometry: OdometryCalibration | None = None
+
     def to_json(self, sweep: dict | None = None) -> str:
         """The file's text; `sweep` (measured points) is stored beside the lines for plotting."""
-        body = {"format": FILE_FORMAT, "version": FILE_VERSION,
-                "left": asdict(self.left), "right": asdict(self.right)}
+        body: dict = {"format": FILE_FORMAT, "version": FILE_VERSION,
+                      "left": asdict(self.motors.left), "right": asdict(self.motors.right)}
+        if self.odometry is not None:
+            body["odometry"] = asdict(self.odometry)
         if sweep is not None:
             body["sweep"] = sweep
         return json.dumps(body, indent=2) + "\n"
@@ -54,7 +80,7 @@ class MotorCalibration:
             raise UserError(f"{path}: cannot write calibration file: {err.strerror or err}") from None
 
     @classmethod
-    def load(cls, path: str | Path) -> MotorCalibration:
+    def load(cls, path: str | Path) -> RobotCalibration:
         """Read a calibration file; anything wrong with it is a one-line `UserError` naming the file."""
         try:
             body = json.loads(Path(path).read_text())
@@ -66,21 +92,34 @@ class MotorCalibration:
             raise UserError(f"{path}: not a motor calibration file (expected \"format\": \"{FILE_FORMAT}\")")
         if body.get("version") != FILE_VERSION:
             raise UserError(f"{path}: calibration file version {body.get('version')!r}, expected {FILE_VERSION}")
-        return cls(left=_wheel(path, body, "left"), right=_wheel(path, body, "right"))
+        motors = MotorCalibration(
+            left=WheelCalibration(**_numbers(path, body, "left", ("slope_duty_per_mps", "intercept_duty"))),
+            right=WheelCalibration(**_numbers(path, body, "right", ("slope_duty_per_mps", "intercept_duty"))))
+        for side in ("left", "right"):
+            wheel = getattr(motors, side)
+            if wheel.slope_duty_per_mps <= 0:
+                raise UserError(f"{path}: {side}.slope_duty_per_mps must be positive, got {wheel.slope_duty_per_mps}")
+            if not 0 <= wheel.intercept_duty < 1:
+                raise UserError(f"{path}: {side}.intercept_duty must be in [0, 1), got {wheel.intercept_duty}")
+        odometry = None
+        if "odometry" in body:
+            odometry = OdometryCalibration(**_numbers(path, body, "odometry",
+                                                      ("left_scale", "right_scale", "wheel_base_m")))
+            for name, value in asdict(odometry).items():
+                low, high = (0.05, 0.5) if name == "wheel_base_m" else (0.8, 1.2)
+                if not low <= value <= high:
+                    raise UserError(f"{path}: odometry.{name} = {value} is outside {low}..{high}")
+        return cls(motors, odometry)
 
 
-def _wheel(path: str | Path, body: dict, side: str) -> WheelCalibration:
-    entry = body.get(side)
+def _numbers(path: str | Path, body: dict, section: str, names: tuple[str, ...]) -> dict[str, float]:
+    entry = body.get(section)
     if not isinstance(entry, dict):
-        raise UserError(f"{path}: calibration file has no \"{side}\" wheel")
+        raise UserError(f"{path}: calibration file has no \"{section}\" section")
     values = {}
-    for name in ("slope_duty_per_mps", "intercept_duty"):
+    for name in names:
         value = entry.get(name)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise UserError(f"{path}: {side}.{name} is {value!r}, expected a finite number")
+            raise UserError(f"{path}: {section}.{name} is {value!r}, expected a finite number")
         values[name] = float(value)
-    if values["slope_duty_per_mps"] <= 0:
-        raise UserError(f"{path}: {side}.slope_duty_per_mps must be positive, got {values['slope_duty_per_mps']}")
-    if not 0 <= values["intercept_duty"] < 1:
-        raise UserError(f"{path}: {side}.intercept_duty must be in [0, 1), got {values['intercept_duty']}")
-    return WheelCalibration(**values)
+    return values

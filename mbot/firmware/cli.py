@@ -6,7 +6,7 @@ import argparse
 
 from mbot.cli import add_lcm_arguments, positive_float, positive_int
 from mbot.errors import UserError
-from mbot.firmware.calibration import MotorCalibration
+from mbot.firmware.calibration import RobotCalibration
 from mbot.firmware.controllers import CONTROLLER_NAMES, make_controller
 from mbot.firmware.node import FirmwareNode, FirmwareParams
 from mbot.firmware.odometry import OdometryParams
@@ -19,8 +19,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--baud", type=positive_int, default=115200, help="serial baud rate (default 115200)")
     parser.add_argument("--controller", choices=CONTROLLER_NAMES, default="ff-pid",
                         help="wheel controller (default ff-pid: feed-forward plus PID with low-pass filters)")
-    parser.add_argument("--calibration", help="motor calibration file from `mbot calibrate` "
-                                              "(default: the nominal duty = 0.95 v + 0.05)")
+    parser.add_argument("--calibration", help="calibration file from `mbot calibrate` (default: the nominal "
+                                              "duty = 0.95 v + 0.05 and nominal odometry geometry)")
     parser.add_argument("--rate-hz", type=positive_float, default=50.0, help="loop rate, 50 to 100 Hz (default 50)")
     parser.add_argument("--gyro-threshold", type=positive_float, default=0.003,
                         help="gyrodometry threshold in rad per step (eq 10; default 0.003)")
@@ -32,10 +32,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if not 50.0 <= args.rate_hz <= 100.0:
         raise UserError(f"--rate-hz {args.rate_hz} is outside 50..100 Hz")
-    calibration = MotorCalibration.load(args.calibration) if args.calibration else MotorCalibration()
-    params = FirmwareParams(rate_hz=args.rate_hz,
-                            odometry=OdometryParams(gyro_threshold_rad=None if args.no_gyro else args.gyro_threshold))
-    controller = make_controller(args.controller, calibration, params.odometry.robot)
+    calibration = RobotCalibration.load(args.calibration) if args.calibration else RobotCalibration()
+    odometry = OdometryParams(gyro_threshold_rad=None if args.no_gyro else args.gyro_threshold)
+    if calibration.odometry is not None:
+        odometry = calibration.odometry.applied_to(odometry)
+    params = FirmwareParams(rate_hz=args.rate_hz, odometry=odometry)
+    controller = make_controller(args.controller, calibration.motors, params.odometry.robot)
     nodes = []
     if args.port:
         from mbot.firmware.serial_board import SerialBoard

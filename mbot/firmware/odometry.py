@@ -12,10 +12,20 @@ from mbot.robot import RobotParams
 @dataclass(frozen=True)
 class OdometryParams:
     """`gyro_threshold_rad`: per-step disagreement between gyro and wheels above which the gyro's heading
-    change is used (eq 10; the seed's best was 0.003 rad); None disables gyrodometry (plain odometry)."""
+    change is used (eq 10; the seed's best was 0.003 rad); None disables gyrodometry (plain odometry).
+    `left_scale`, `right_scale` (each wheel's true rolling distance per nominal tick distance) and
+    `wheel_base_m` (the effective wheel base; None: the robot's nominal one) come from an odometry
+    calibration, when one was made."""
 
     robot: RobotParams = field(default_factory=RobotParams)
     gyro_threshold_rad: float | None = 0.003
+    left_scale: float = 1.0
+    right_scale: float = 1.0
+    wheel_base_m: float | None = None
+
+    @property
+    def effective_wheel_base_m(self) -> float:
+        return self.robot.wheel_base_m if self.wheel_base_m is None else self.wheel_base_m
 
 
 def odometry_step(pose: Pose, left_m: float, right_m: float, wheel_base_m: float,
@@ -44,15 +54,16 @@ class Odometry:
     def update(self, left_ticks: int, right_ticks: int, dtheta_gyro_rad: float | None = None) -> Pose:
         """Advance by one step's tick deltas (eqs 4-5) and, when given, the gyro's heading change: eq 10
         takes the gyro's where it disagrees with the wheels' by at least the threshold."""
-        robot = self.params.robot
-        left_m = left_ticks * robot.meters_per_tick
-        right_m = right_ticks * robot.meters_per_tick
+        p = self.params
+        left_m = left_ticks * p.robot.meters_per_tick * p.left_scale
+        right_m = right_ticks * p.robot.meters_per_tick * p.right_scale
+        base = p.effective_wheel_base_m
         dtheta = None
-        threshold = self.params.gyro_threshold_rad
+        threshold = p.gyro_threshold_rad
         if threshold is not None and dtheta_gyro_rad is not None:
-            dtheta_odom = (right_m - left_m) / robot.wheel_base_m
+            dtheta_odom = (right_m - left_m) / base
             if abs(dtheta_gyro_rad - dtheta_odom) >= threshold:
                 dtheta = dtheta_gyro_rad
                 self.gyro_steps += 1
-        self.pose = odometry_step(self.pose, left_m, right_m, robot.wheel_base_m, dtheta)
+        self.pose = odometry_step(self.pose, left_m, right_m, base, dtheta)
         return self.pose

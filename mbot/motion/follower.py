@@ -25,7 +25,9 @@ class MotionParams:
     k_rho it sets the cruise speed: 1.67 * 0.15 = 0.25 m/s). `goal_tolerance_m` is tighter than Table X's
     0.1 m final-target threshold, because the robot slows down smoothly anyway. `corner_stop_rad`: in
     smooth mode, turns sharper than this are taken by stopping and turning in place (in rtr mode every
-    vertex that turns by more than `rtr_corner_stop_rad` is).
+    vertex that turns by more than `rtr_corner_stop_rad` is). `max_turn_rate_radps` caps turns in place:
+    wheel slip grows with the square of the turn rate, and odometry cannot see it (1 rad/s halves the
+    final error of a square against pi/2 rad/s, for a second more per corner).
     """
 
     mode: str = "smooth"
@@ -41,7 +43,7 @@ class MotionParams:
     start_turn_rad: float = 0.5
     k_turn_per_s: float = 3.0
     k_heading_per_s: float = 3.0
-    max_turn_rate_radps: float = math.pi / 2
+    max_turn_rate_radps: float = 1.0
     min_turn_rate_radps: float = 0.25
     min_speed_mps: float = 0.03
     max_accel_mps2: float = 1.0

@@ -1,5 +1,6 @@
-"""`mbot calibrate`: the motor calibration sweep on the simulated robot (default) or a serial board, written to
-the calibration file `mbot firmware --calibration` loads, with a plot like seed Fig. 5."""
+"""`mbot calibrate`: the motor calibration sweep and the gyro-referenced odometry calibration, on the
+simulated robot (default) or a serial board, written to the calibration file `mbot firmware --calibration`
+loads, with a plot like seed Fig. 5."""
 
 from __future__ import annotations
 
@@ -10,53 +11,88 @@ from pathlib import Path
 
 from mbot.cli import positive_int
 from mbot.errors import UserError
-from mbot.firmware.calibration import MotorCalibration
+from mbot.firmware.calibration import MotorCalibration, OdometryCalibration, RobotCalibration
+from mbot.hardware import Board
+from mbot.runtime import Node
+from mbot.tools.odometry_calibration import OdometryCalibrationNode
 from mbot.tools.sweep import SweepNode, SweepParams, SweepResult, fit_sweep
 
 
 @dataclass
 class Calibration:
-    """A sweep, its fit, and (on the simulator) the robot's true lines."""
+    """A sweep, its fit, the odometry calibration when made, and (on the simulator) the robot's truth."""
 
     result: SweepResult
     fit: MotorCalibration
+    odometry: OdometryCalibration | None = None
     truth: MotorCalibration | None = None
+    odometry_truth: OdometryCalibration | None = None
+
+    @property
+    def file(self) -> RobotCalibration:
+        return RobotCalibration(self.fit, self.odometry)
 
 
-def calibrate_simulated(seed: int = 0, params: SweepParams = SweepParams()) -> Calibration:
-    """Sweep a simulated robot (drawn from `seed`) in an open room, on the simulated clock."""
-    from mbot.headless import true_calibration
+def _procedure(board: Board, odometry: bool, run_nodes) -> Calibration:
+    """The sweep, then (with `odometry`) the odometry calibration driven by the sweep's own lines;
+    `run_nodes(node)` runs one node until it is done."""
+    params = SweepParams()
+    sweep = SweepNode(board, params)
+    run_nodes(sweep)
+    if not sweep.done:
+        raise UserError("calibration interrupted before the sweep finished; nothing written")
+    fit = fit_sweep(sweep.result, params.min_speed_mps)
+    result = Calibration(sweep.result, fit)
+    if odometry:
+        node = OdometryCalibrationNode(board, fit)
+        run_nodes(node)
+        if not node.done:
+            raise UserError("calibration interrupted during the odometry runs; nothing written")
+        result.odometry = node.result
+    return result
+
+
+def calibrate_simulated(seed: int = 0, odometry: bool = True) -> Calibration:
+    """Calibrate a simulated robot (drawn from `seed`) in an open hall, on the simulated clock."""
+    from mbot.headless import true_calibration, true_odometry
     from mbot.runtime import SimRunner
     from mbot.sim.board import SimBoard
     from mbot.sim.nodes import SimRobotNode
     from mbot.sim.robot import SimRobot
-    from mbot.sim.worlds import make_world
+    from mbot.tools.scenario import open_hall
 
-    world, start = make_world("convex", seed)
+    world, start = open_hall()
     robot = SimRobot(world, start_pose=start, seed=seed)
-    sweep = SweepNode(SimBoard(robot), params)
-    with SimRunner([SimRobotNode(robot), sweep]) as sim:
-        sim.run_while(lambda: not sweep.done, max_seconds=10_000, step_s=1.0)
-    return Calibration(sweep.result, fit_sweep(sweep.result, params.min_speed_mps), true_calibration(robot))
+    sim = SimRunner([SimRobotNode(robot)])
+
+    def run_nodes(node: Node) -> None:
+        sim.add(node)
+        sim.run_while(lambda: not node.done, max_seconds=10_000, step_s=1.0)
+
+    with sim:
+        result = _procedure(SimBoard(robot), odometry, run_nodes)
+    result.truth = true_calibration(robot)
+    result.odometry_truth = true_odometry(robot)
+    return result
 
 
-def calibrate_live(port: str, baudrate: int, params: SweepParams = SweepParams()) -> Calibration:
-    """Sweep the board behind a serial port (e.g. `mbot sim`'s board pty) in real time."""
+def calibrate_live(port: str, baudrate: int, odometry: bool = True) -> Calibration:
+    """Calibrate the board behind a serial port (e.g. `mbot sim`'s board pty) in real time."""
     from mbot.firmware.serial_board import SerialBoard
     from mbot.runtime import LiveRunner
 
     board = SerialBoard(port, baudrate)
-    runner: LiveRunner
-    sweep = SweepNode(board, params, on_done=lambda: runner.request_stop())
-    runner = LiveRunner([sweep])
-    try:
+
+    def run_nodes(node: Node) -> None:
+        runner = LiveRunner([node])
+        node.on_done = runner.request_stop
         runner.run()
+
+    try:
+        return _procedure(board, odometry, run_nodes)
     finally:
         board.set_duty(0.0, 0.0)
         board.close()
-    if not sweep.done:
-        raise UserError("calibration interrupted before the sweep finished; nothing written")
-    return Calibration(sweep.result, fit_sweep(sweep.result, params.min_speed_mps))
 
 
 def plot(cal: Calibration, path: str | Path) -> None:
@@ -98,6 +134,14 @@ def report(cal: Calibration) -> str:
             true = getattr(cal.truth, side)
             row += f" {true.slope_duty_per_mps:>12.4f} {true.intercept_duty:>15.4f}"
         lines.append(row)
+    if cal.odometry is not None:
+        o = cal.odometry
+        lines.append(f"odometry: left scale {o.left_scale:.4f}, right scale {o.right_scale:.4f}, "
+                     f"wheel base {o.wheel_base_m:.4f} m")
+    if cal.odometry_truth is not None:
+        t = cal.odometry_truth
+        lines.append(f"   truth: left scale {t.left_scale:.4f}, right scale {t.right_scale:.4f}, "
+                     f"wheel base {t.wheel_base_m:.4f} m (scales normalised to mean 1)")
     return "\n".join(lines)
 
 
@@ -106,6 +150,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                        "default: sweep a simulated robot in-process")
     parser.add_argument("--baud", type=positive_int, default=115200, help="serial baud rate (default 115200)")
     parser.add_argument("--seed", type=int, default=0, help="simulated robot to calibrate (default 0)")
+    parser.add_argument("--no-odometry", action="store_true",
+                        help="only the motor sweep; skip the odometry calibration (1 m straight, 2 turns each way)")
     parser.add_argument("--out", default="mbot_calibration.json", help="calibration file to write "
                                                                        "(default mbot_calibration.json)")
     parser.add_argument("--png", help="also save the plot (seed Fig. 5) to this PNG")
@@ -113,10 +159,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.port:
-        cal = calibrate_live(args.port, args.baud)
+        cal = calibrate_live(args.port, args.baud, odometry=not args.no_odometry)
     else:
-        cal = calibrate_simulated(args.seed)
-    cal.fit.save(args.out, sweep=cal.result.as_dict())
+        cal = calibrate_simulated(args.seed, odometry=not args.no_odometry)
+    cal.file.save(args.out, sweep=cal.result.as_dict())
     print(report(cal))
     print(f"wrote {args.out}")
     if args.png:

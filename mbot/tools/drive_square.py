@@ -14,6 +14,7 @@ import numpy as np
 from lcmtypes import controller_status_t, mbot_motor_command_t, odometry_t, pose_xyt_t
 from mbot import channels
 from mbot.cli import positive_float, positive_int
+from mbot.firmware.calibration import RobotCalibration
 from mbot.geometry import Pose
 from mbot.messages import path_to_msg, pose_from_msg
 from mbot.motion.follower import MODES, MotionParams
@@ -161,9 +162,9 @@ def evaluate(run: SquareRun) -> SquareResult:
     return SquareResult(trace, odo, truth, track)
 
 
-def drive_simulated(side_m: float, loops: int, params: MotionParams, seed: int = 0,
-                    controller: str = "ff-pid") -> SquareResult:
-    """The square in a convex room, on the simulated clock."""
+def drive_simulated(side_m: float, loops: int, params: MotionParams, seed: int = 0, controller: str = "ff-pid",
+                    calibration: RobotCalibration | None = None) -> SquareResult:
+    """The square in a convex room, on the simulated clock; `calibration` as in `HeadlessParams`."""
     from mbot.headless import HeadlessParams, HeadlessRobot
     from mbot.motion.node import MotionNodeParams
     from mbot.sim.worlds import make_world
@@ -171,7 +172,8 @@ def drive_simulated(side_m: float, loops: int, params: MotionParams, seed: int =
 
     world, start = make_world("convex", seed)
     world, start = centred_world(world, Pose(start.x - side_m / 2, start.y - side_m / 2, 0.0))
-    hp = HeadlessParams(seed=seed, controller=controller, motion=MotionNodeParams(follower=params), lidar=None)
+    hp = HeadlessParams(seed=seed, controller=controller, calibration=calibration,
+                        motion=MotionNodeParams(follower=params), lidar=None)
     with HeadlessRobot(world, start, hp) as robot:
         run = robot.add(SquareRun(side_m, loops))
         robot.runner.run_while(lambda: not run.done, max_seconds=60.0 + 40.0 * loops * side_m)
@@ -263,6 +265,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--side", type=positive_float, default=1.0, help="side in m (default 1)")
     parser.add_argument("--loops", type=positive_int, default=1, help="times round (seed Fig. 10: 4)")
     parser.add_argument("--seed", type=int, default=0, help="simulated robot and room (default 0)")
+    parser.add_argument("--calibration", help="simulated robot's calibration file from `mbot calibrate --seed` "
+                                              "(default: true motor lines, nominal odometry)")
     parser.add_argument("--live", action="store_true",
                         help="drive the live robot through `mbot motion` on LCM instead of simulating")
     parser.add_argument("--timeout", type=positive_float, default=120.0, help="live: give up after (s)")
@@ -276,7 +280,8 @@ def run(args: argparse.Namespace) -> int:
     if args.live:
         result = drive_live(args.side, args.loops, args.lcm_url, args.channel_prefix, args.timeout)
     else:
-        result = drive_simulated(args.side, args.loops, params, args.seed)
+        calibration = RobotCalibration.load(args.calibration) if args.calibration else None
+        result = drive_simulated(args.side, args.loops, params, args.seed, calibration=calibration)
     print(report(result))
     if args.png:
         speed = f"{params.max_speed_mps:.2f} m/s" if not args.live else "live"

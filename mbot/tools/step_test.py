@@ -13,7 +13,7 @@ import numpy as np
 
 from mbot import channels
 from mbot.cli import positive_int
-from mbot.firmware.calibration import MotorCalibration
+from mbot.firmware.calibration import MotorCalibration, RobotCalibration
 from mbot.firmware.controllers import CONTROLLER_NAMES, make_controller
 from mbot.firmware.controllers.base import wheel_speeds
 from mbot.firmware.node import FirmwareNode, FirmwareParams
@@ -249,7 +249,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         board, factory, calibration = simulated(args.seed)
     if args.calibration:
-        calibration = MotorCalibration.load(args.calibration)
+        calibration = RobotCalibration.load(args.calibration).motors
     trace = run_step_test(board, args.controller, calibration, args.sequence, factory)
     print(summary(trace, args.sequence))
     if args.png:
