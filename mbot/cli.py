@@ -106,6 +106,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if name not in COMMANDS:
         print(f"mbot: error: unknown command '{name}' (see mbot --help)", file=sys.stderr)
         return 2
+    try:
+        return _run_command(name, rest)
+    except KeyboardInterrupt:
+        return 130
+
+
+def _run_command(name: str, rest: list[str]) -> int:
     module_name, summary = COMMANDS[name]
     try:
         module = importlib.import_module(module_name)
@@ -126,8 +133,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UserError as err:
         print(f"mbot {name}: error: {err}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        return 130
 
 
 if __name__ == "__main__":

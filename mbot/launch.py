@@ -21,7 +21,7 @@ from mbot.errors import UserError
 log = logging.getLogger("mbot.launch")
 
 PORTS_TIMEOUT_S = 60.0   # how long the simulator may take to announce its pseudo-terminals
-STOP_GRACE_S = 8.0       # how long children get to stop after SIGINT before they are killed
+STOP_GRACE_S = 8.0       # how long children get to stop after SIGTERM before they are killed
 PROCESS_NAMES = ("sim", "firmware", "lidar", "slam", "planner", "motion", "explore", "botgui")
 
 
@@ -106,18 +106,20 @@ class Stack:
         return None
 
     def stop(self) -> None:
-        """SIGINT to every child, last started first; SIGKILL to those still running after the grace time."""
-        for _spec, proc in reversed(self.children):
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        deadline = time.monotonic() + STOP_GRACE_S
+        """Stop the children last started first, each with SIGTERM and, after the grace time, SIGKILL.
+
+        One at a time, so a consumer (the driver) is gone before its device (the simulator) closes. SIGTERM
+        rather than SIGINT: a child still importing then ends quietly instead of with a traceback.
+        """
         for spec, proc in reversed(self.children):
-            try:
-                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                log.warning("%s did not stop within %.0f s; killing it", spec.name, STOP_GRACE_S)
-                proc.kill()
-                proc.wait()
+            if proc.poll() is None:
+                proc.terminate()
+                try:
+                    proc.wait(timeout=STOP_GRACE_S)
+                except subprocess.TimeoutExpired:
+                    log.warning("%s did not stop within %.0f s; killing it", spec.name, STOP_GRACE_S)
+                    proc.kill()
+                    proc.wait()
 
 
 def _wait_for_ports(path: Path, sim: subprocess.Popen, stop: threading.Event) -> dict[str, str]:
