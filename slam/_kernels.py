@@ -40,12 +40,15 @@ def _floor_cell(coord_cells):
 
 
 @njit(cache=True)
-def trace_rays(cells, origin_x_m, origin_y_m, meters_per_cell, starts_xy, ends_xy, hits, hit_odds, miss_odds):
+def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_per_cell, starts_xy, ends_xy, hits,
+               hit_odds, miss_odds, max_hit_count):
     """Log-odds update of `cells` (int8, [row, col]) for each beam from starts_xy[k] to ends_xy[k] (metres).
 
     Every cell a Bresenham line passes loses `miss_odds`; the end cell gains `hit_odds` when hits[k],
     else it loses `miss_odds` too (free up to there, no obstacle seen). Values saturate at the int8 bounds;
-    cells outside the grid are skipped. Returns the number of beams whose end cell lay outside the grid.
+    cells outside the grid are skipped. A hit also moves the end cell's mean return position
+    (hit_offsets[row, col] = x, y within the cell, 0..1) towards this return: a running mean over the last
+    `max_hit_count` or so (hit_counts counts up to it). Returns the number of beams ending outside the grid.
     """
     height, width = cells.shape
     inv = 1.0 / meters_per_cell
@@ -53,8 +56,10 @@ def trace_rays(cells, origin_x_m, origin_y_m, meters_per_cell, starts_xy, ends_x
     for k in range(starts_xy.shape[0]):
         x = _floor_cell((starts_xy[k, 0] - origin_x_m) * inv)
         y = _floor_cell((starts_xy[k, 1] - origin_y_m) * inv)
-        x1 = _floor_cell((ends_xy[k, 0] - origin_x_m) * inv)
-        y1 = _floor_cell((ends_xy[k, 1] - origin_y_m) * inv)
+        fx = (ends_xy[k, 0] - origin_x_m) * inv
+        fy = (ends_xy[k, 1] - origin_y_m) * inv
+        x1 = _floor_cell(fx)
+        y1 = _floor_cell(fy)
         dx = abs(x1 - x)
         dy = -abs(y1 - y)
         sx = 1 if x < x1 else -1
@@ -70,10 +75,16 @@ def trace_rays(cells, origin_x_m, origin_y_m, meters_per_cell, starts_xy, ends_x
             if e2 <= dx:
                 err += dx
                 y += sy
-        if 0 <= x1 < width and 0 <= y1 < height:
-            _add_saturating(cells, x1, y1, hit_odds if hits[k] else -miss_odds)
-        else:
+        if not (0 <= x1 < width and 0 <= y1 < height):
             outside += 1
+        elif hits[k]:
+            _add_saturating(cells, x1, y1, hit_odds)
+            n = min(np.int32(hit_counts[y1, x1]) + 1, max_hit_count)
+            hit_counts[y1, x1] = n
+            hit_offsets[y1, x1, 0] += (fx - x1 - hit_offsets[y1, x1, 0]) / n
+            hit_offsets[y1, x1, 1] += (fy - y1 - hit_offsets[y1, x1, 1]) / n
+        else:
+            _add_saturating(cells, x1, y1, -miss_odds)
     return outside
 
 
@@ -121,15 +132,20 @@ def score_simplified(poses, ends_cells, steps_cells, cells, origin_x_m, origin_y
         out[p] = total
 
 
-@njit(cache=True, fastmath=True)
-def score_table(poses, ends_cells, table, origin_x_m, origin_y_m, meters_per_cell, outside_value, out):
-    """Sum over beams of table[cell of the beam's end point] for each particle, into out[n].
+@njit(cache=True)
+def score_nearest_points(poses, ends_cells, points, origin_x_m, origin_y_m, meters_per_cell, table, table_per_cell_sq,
+                         outside_value, out):
+    """Sum over beams of table[distance^2 from the beam's end to the nearest obstacle point] for each particle.
 
-    poses: (n, 3); ends_cells: (m, 2) end points in the robot frame in cell units; table: (h, w) float32
-    per-cell log-likelihood; an end point outside the table scores `outside_value`.
+    poses: (n, 3); ends_cells: (m, 2) end points in the robot frame, in cell units; points: (h, w, 2) float32,
+    for each cell the nearest obstacle point in grid cell units, NaN where none is near; table: the score of
+    a squared distance d2 (cells^2) at index int(d2 * table_per_cell_sq), its last entry for anything beyond.
+    An end off the grid or far from every obstacle scores `outside_value`.
     """
-    height, width = table.shape
+    height = points.shape[0]
+    width = points.shape[1]
     inv = 1.0 / meters_per_cell
+    last = table.shape[0] - 1
     for p in range(poses.shape[0]):
         c = math.cos(poses[p, 2])
         s = math.sin(poses[p, 2])
@@ -140,47 +156,22 @@ def score_table(poses, ends_cells, table, origin_x_m, origin_y_m, meters_per_cel
             ex = px + c * ends_cells[k, 0] - s * ends_cells[k, 1]
             ey = py + s * ends_cells[k, 0] + c * ends_cells[k, 1]
             if 0.0 <= ex < width and 0.0 <= ey < height:
-                total += table[int(ey), int(ex)]
-            else:
-                total += outside_value
-        out[p] = total
-
-
-@njit(cache=True, fastmath=True)
-def score_table_bilinear(poses, ends_cells, padded_table, origin_x_m, origin_y_m, meters_per_cell, outside_value,
-                         out):
-    """Like `score_table`, interpolating bilinearly between cell centres.
-
-    padded_table: a per-cell table whose outermost ring of cells holds `outside_value`, so that queries near
-    the edge blend towards the outside value; origin_x_m, origin_y_m is the corner of its cell (0, 0).
-    """
-    height, width = padded_table.shape
-    inv = 1.0 / meters_per_cell
-    for p in range(poses.shape[0]):
-        c = math.cos(poses[p, 2])
-        s = math.sin(poses[p, 2])
-        px = (poses[p, 0] - origin_x_m) * inv - 0.5  # measured from cell centres
-        py = (poses[p, 1] - origin_y_m) * inv - 0.5
-        total = 0.0
-        for k in range(ends_cells.shape[0]):
-            u = px + c * ends_cells[k, 0] - s * ends_cells[k, 1]
-            v = py + s * ends_cells[k, 0] + c * ends_cells[k, 1]
-            if 0.0 <= u < width - 1 and 0.0 <= v < height - 1:
-                i = int(u)
-                j = int(v)
-                fu = u - i
-                fv = v - j
-                low = padded_table[j, i] + fu * (padded_table[j, i + 1] - padded_table[j, i])
-                high = padded_table[j + 1, i] + fu * (padded_table[j + 1, i + 1] - padded_table[j + 1, i])
-                total += low + fv * (high - low)
-            else:
-                total += outside_value
+                i = int(ex)
+                j = int(ey)
+                qx = points[j, i, 0]
+                if qx == qx:
+                    dx = ex - qx
+                    dy = ey - points[j, i, 1]
+                    index = (dx * dx + dy * dy) * table_per_cell_sq
+                    total += table[last] if index >= last else table[int(index)]
+                    continue
+            total += outside_value
         out[p] = total
 
 
 @njit(cache=True)
-def _distance_transform_1d(f, n, out, v, z):
-    """Felzenszwalb-Huttenlocher lower envelope of parabolas: out[q] = min_p (q - p)^2 + f[p]."""
+def _distance_transform_1d(f, n, out, nearest, v, z):
+    """Felzenszwalb-Huttenlocher lower envelope of parabolas: out[q] = min_p (q - p)^2 + f[p], nearest[q] = p."""
     k = 0
     v[0] = 0
     z[0] = -np.inf
@@ -200,24 +191,28 @@ def _distance_transform_1d(f, n, out, v, z):
             k += 1
         d = q - v[k]
         out[q] = d * d + f[v[k]]
+        nearest[q] = v[k]
 
 
 @njit(cache=True)
-def squared_distance_transform(obstacle):
-    """Exact squared Euclidean distance, in cells^2, from each cell centre to the nearest obstacle cell.
+def nearest_obstacle_transform(obstacle):
+    """Exact Euclidean feature transform of a (h, w) bool grid: for each cell, the nearest obstacle cell.
 
-    obstacle: (h, w) bool. Cells with no obstacle anywhere get at least NO_OBSTACLE_SQ. Two passes
-    (Felzenszwalb-Huttenlocher): distances along each row by two sweeps, then the lower envelope of
-    parabolas along each column, on a transposed copy so that both passes read memory in order.
+    Returns (squared distance in cells^2, column, row of that obstacle); where there is no obstacle at all
+    the squared distance is at least NO_OBSTACLE_SQ and the indices are meaningless. Two passes
+    (Felzenszwalb-Huttenlocher): along each row by two sweeps, then the lower envelope of parabolas along
+    each column, on transposed copies so that both passes read memory in order.
     """
     height, width = obstacle.shape
-    across = np.empty((width, height), np.float64)  # across[i, j]: squared distance along row j
+    across = np.empty((width, height), np.float64)     # across[i, j]: squared distance along row j
+    across_col = np.empty((width, height), np.int32)   # the obstacle column it is measured to
     for j in range(height):
         last = -1
         for i in range(width):
             if obstacle[j, i]:
                 last = i
             across[i, j] = NO_OBSTACLE_SQ if last < 0 else float((i - last) * (i - last))
+            across_col[i, j] = last
         last = -1
         for i in range(width - 1, -1, -1):
             if obstacle[j, i]:
@@ -226,26 +221,72 @@ def squared_distance_transform(obstacle):
                 d = float((last - i) * (last - i))
                 if d < across[i, j]:
                     across[i, j] = d
-    result = np.empty((height, width), np.float64)
+                    across_col[i, j] = last
+    squared = np.empty((height, width), np.float64)
+    near_col = np.empty((height, width), np.int32)
+    near_row = np.empty((height, width), np.int32)
     line = np.empty(height, np.float64)
+    rows = np.empty(height, np.int64)
     v = np.empty(height, np.int64)
     z = np.empty(height + 1, np.float64)
     for i in range(width):
-        _distance_transform_1d(across[i], height, line, v, z)
+        _distance_transform_1d(across[i], height, line, rows, v, z)
         for j in range(height):
-            result[j, i] = line[j]
-    return result
+            squared[j, i] = line[j]
+            near_row[j, i] = rows[j]
+            near_col[j, i] = across_col[i, rows[j]]
+    return squared, near_col, near_row
 
 
 @njit(cache=True)
-def lookup_by_squared_distance(squared_cells, table, out):
-    """out[j, i] = table[min(round(squared_cells[j, i]), len(table) - 1)]: a function of integer distance^2."""
-    height, width = squared_cells.shape
-    last = table.shape[0] - 1
+def surface_points(obstacle, hit_offsets, hit_counts, merge_radius_cells, out):
+    """out[j, i] = the obstacle point of occupied cell (i, j), in grid cell units: the count-weighted mean
+    return position over the occupied cells of its 3 x 3 block whose own mean lies within
+    `merge_radius_cells` of this cell's (a face on a cell boundary splits its returns between two cells;
+    the two faces of a thin wall lie farther apart and stay apart). Free cells are left untouched.
+    """
+    height, width = obstacle.shape
+    r_sq = merge_radius_cells * merge_radius_cells
     for j in range(height):
         for i in range(width):
-            d = squared_cells[j, i]
-            out[j, i] = table[last] if d >= last else table[int(d + 0.5)]
+            if not obstacle[j, i]:
+                continue
+            cx = i + hit_offsets[j, i, 0]
+            cy = j + hit_offsets[j, i, 1]
+            sx = 0.0
+            sy = 0.0
+            sw = 0.0
+            for jj in range(max(0, j - 1), min(height, j + 2)):
+                for ii in range(max(0, i - 1), min(width, i + 2)):
+                    if not obstacle[jj, ii]:
+                        continue
+                    px = ii + hit_offsets[jj, ii, 0]
+                    py = jj + hit_offsets[jj, ii, 1]
+                    if (px - cx) * (px - cx) + (py - cy) * (py - cy) > r_sq:
+                        continue
+                    w = max(1.0, float(hit_counts[jj, ii]))
+                    sx += w * px
+                    sy += w * py
+                    sw += w
+            out[j, i, 0] = sx / sw
+            out[j, i, 1] = sy / sw
+
+
+@njit(cache=True)
+def nearest_point_table(squared, near_col, near_row, obstacle_points, max_squared, out):
+    """out[j, i] = obstacle_points[the nearest obstacle cell of (i, j)]; NaN where that cell is more than
+    sqrt(max_squared) cells away."""
+    height, width = squared.shape
+    for j in range(height):
+        for i in range(width):
+            if squared[j, i] > max_squared:
+                out[j, i, 0] = np.nan
+                out[j, i, 1] = np.nan
+            else:
+                c = near_col[j, i]
+                r = near_row[j, i]
+                out[j, i, 0] = obstacle_points[r, c, 0]
+                out[j, i, 1] = obstacle_points[r, c, 1]
 
 
 @njit(cache=True)

@@ -77,21 +77,22 @@ def prepare_beams(scan: LidarScan, previous_pose: Pose | None, current_pose: Pos
     between the two (SPEC section 3), clamped to the interval. Without a previous pose, or after a gap
     longer than `max_interval_us`, every beam leaves from the current pose.
     """
-    ranges = scan.ranges_m.astype(np.float64)
+    raw = np.asarray(scan.ranges_m, np.float32)  # compared as sent: float32 0.15 is "at 0.15 m"
     thetas = scan.thetas_rad.astype(np.float64)
     counts = BeamCounts()
-    finite = np.isfinite(ranges) & np.isfinite(thetas)
+    finite = np.isfinite(raw) & np.isfinite(thetas)
     counts.not_finite = int((~finite).sum())
-    r = np.where(finite, ranges, 0.0)
-    negative = finite & (r < 0)
-    no_return = finite & (r == 0)
-    too_short = finite & (r > 0) & (r <= min_range_m)
-    usable = finite & (r > min_range_m)
-    beyond = usable & (r > max_range_m)
+    raw = np.where(finite, raw, np.float32(0))
+    negative = finite & (raw < 0)
+    no_return = finite & (raw == 0)
+    too_short = finite & (raw > 0) & (raw <= np.float32(min_range_m))
+    usable = finite & (raw > np.float32(min_range_m))
+    beyond = usable & (raw > np.float32(max_range_m))
     counts.negative, counts.no_return = int(negative.sum()), int(no_return.sum())
     counts.too_short, counts.beyond_max = int(too_short.sum()), int(beyond.sum())
     counts.used = int(usable.sum())
 
+    r = raw.astype(np.float64)
     r = np.minimum(r[usable], max_range_m)
     beam_theta = -thetas[usable]  # RPLidar angles grow clockwise
     t_ref = reference_time_us(scan)

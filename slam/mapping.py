@@ -35,6 +35,7 @@ class MappingParams:
     grow: bool = True                 # grow the map when a beam leaves it (else beams are clipped)
     grow_margin_m: float = 2.0        # extra room added beyond the beam that left the map
     max_side_m: float = 200.0         # the map never grows beyond this (beams are then clipped)
+    hit_mean_window: int = 50         # each cell's mean return position averages about this many returns
 
     def __post_init__(self) -> None:
         if not (0 <= self.hit_odds <= 127 and 0 <= self.miss_odds <= 128):
@@ -43,17 +44,38 @@ class MappingParams:
             raise ValueError(f"need 0 <= min_range_m < max_range_m, got {self.min_range_m}, {self.max_range_m}")
         if not (self.meters_per_cell > 0 and self.width_m > 0 and self.height_m > 0):
             raise ValueError("map cell size and extent must be positive")
+        if not 1 <= self.hit_mean_window <= 255:
+            raise ValueError(f"hit_mean_window must lie in 1..255, got {self.hit_mean_window}")
 
 
 class Mapper:
-    """Owns the occupancy grid and integrates scans into it."""
+    """Owns the occupancy grid and integrates scans into it.
+
+    Beside the log-odds it keeps, for each cell, where inside the cell its returns landed on average
+    (`hit_offsets`, (h, w, 2) in cell units, 0.5 for a cell without returns): a wall face on a cell boundary
+    fills the cells on both sides, and only these means still say where the face is.
+    """
 
     def __init__(self, params: MappingParams = MappingParams(), grid: OccupancyGrid | None = None) -> None:
         self.params = params
-        self.grid = grid
+        self.grid: OccupancyGrid | None = None
+        self.hit_offsets = np.zeros((0, 0, 2), np.float32)
+        self.hit_counts = np.zeros((0, 0), np.uint8)
         self.version = 0          # increases with every change of the grid (the sensor model caches on it)
         self.times_grown = 0
         self.beams_clipped = 0    # beams whose end lay outside a map that could not grow
+        if grid is not None:
+            self._set_grid(grid)
+
+    def _set_grid(self, grid: OccupancyGrid, row0: int = 0, col0: int = 0) -> None:
+        """Take `grid`; the previous grid's cells (and their return means) sit at (row0, col0) inside it."""
+        offsets = np.full(grid.cells.shape + (2,), 0.5, np.float32)
+        counts = np.zeros(grid.cells.shape, np.uint8)
+        h, w = self.hit_counts.shape
+        offsets[row0:row0 + h, col0:col0 + w] = self.hit_offsets
+        counts[row0:row0 + h, col0:col0 + w] = self.hit_counts
+        self.grid, self.hit_offsets, self.hit_counts = grid, offsets, counts
+        self.version += 1
 
     def ensure_grid(self, start: Pose) -> OccupancyGrid:
         """The grid, created around `start` (or at the configured origin) the first time."""
@@ -63,8 +85,8 @@ class Mapper:
             height = max(1, round(p.height_m / p.meters_per_cell))
             ox = start.x - width * p.meters_per_cell / 2 if p.origin_x_m is None else p.origin_x_m
             oy = start.y - height * p.meters_per_cell / 2 if p.origin_y_m is None else p.origin_y_m
-            self.grid = OccupancyGrid.unknown(width, height, p.meters_per_cell, ox, oy)
-            self.version += 1
+            self._set_grid(OccupancyGrid.unknown(width, height, p.meters_per_cell, ox, oy))
+        assert self.grid is not None
         return self.grid
 
     def update(self, beams: Beams, pose: Pose) -> None:
@@ -75,9 +97,10 @@ class Mapper:
         starts, ends = beams.transformed(pose)
         if self.params.grow:
             grid = self._grow_to_cover(np.vstack((starts, ends)))
+        p = self.params
         self.beams_clipped += _kernels.trace_rays(
-            grid.cells, grid.origin_x_m, grid.origin_y_m, grid.meters_per_cell, starts, ends,
-            beams.hits, self.params.hit_odds, self.params.miss_odds)
+            grid.cells, self.hit_offsets, self.hit_counts, grid.origin_x_m, grid.origin_y_m, grid.meters_per_cell,
+            starts, ends, beams.hits, p.hit_odds, p.miss_odds, p.hit_mean_window)
         self.version += 1
 
     def _grow_to_cover(self, points: np.ndarray) -> OccupancyGrid:
@@ -104,6 +127,7 @@ class Mapper:
             return grid  # too big: the kernel clips what lies outside and counts it
         cells = np.zeros((height, width), np.int8)
         cells[add_bottom:add_bottom + grid.height, add_left:add_left + grid.width] = grid.cells
-        self.grid = OccupancyGrid(cells, x0 - add_left * mpc, y0 - add_bottom * mpc, mpc)
+        self._set_grid(OccupancyGrid(cells, x0 - add_left * mpc, y0 - add_bottom * mpc, mpc), add_bottom, add_left)
         self.times_grown += 1
+        assert self.grid is not None
         return self.grid

@@ -8,10 +8,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from mbot.geometry import Pose
-from mbot.grid import OccupancyGrid
 from slam import _kernels
 from slam.action_model import ActionModel
 from slam.beams import Beams
+from slam.mapping import Mapper
 from slam.sensor_model import SensorModel
 
 
@@ -99,15 +99,15 @@ class ParticleFilter:
         self.action_model.apply(self.poses, self.action_model.motion(self.odometry, odometry), self.rng)
         self.odometry = odometry
 
-    def weigh(self, beams: Beams, grid: OccupancyGrid, grid_version: int) -> None:
-        log_weights = self.sensor_model.log_weights(self.poses, beams, grid, grid_version)
+    def weigh(self, beams: Beams, world_map: Mapper) -> None:
+        log_weights = self.sensor_model.log_weights(self.poses, beams, world_map)
         _kernels.normalize_log_weights(log_weights + np.log(self.weights), self.weights)
 
-    def update(self, odometry: Pose, beams: Beams, grid: OccupancyGrid, grid_version: int) -> Pose:
-        """One full filter step; returns the pose estimate at the time of `odometry`."""
+    def update(self, odometry: Pose, beams: Beams, world_map: Mapper) -> Pose:
+        """One full filter step on the mapper's map; returns the pose estimate at the time of `odometry`."""
         self.resample()
         self.predict(odometry)
-        self.weigh(beams, grid, grid_version)
+        self.weigh(beams, world_map)
         self.updates += 1
         return self.estimate(odometry.utime)
 

@@ -7,9 +7,9 @@ from typing import Protocol
 
 import numpy as np
 
-from mbot.grid import OccupancyGrid
 from slam import _kernels
 from slam.beams import Beams
+from slam.mapping import Mapper
 
 SIMPLIFIED = "simplified"
 LIKELIHOOD_FIELD = "likelihood_field"
@@ -21,8 +21,7 @@ class SensorModelParams:
     """Which model scores the scans and its constants.
 
     `likelihood_field`: each beam end scores log(z_hit * N(d; 0, sigma_hit) + z_rand) unnormalised, d its
-    distance to the nearest occupied cell (capped at max_distance_m), precomputed per map change with an
-    exact distance transform. `simplified` (seed II.B.2.b): a beam ending in an occupied cell scores its
+    distance to the nearest obstacle point (capped at max_distance_m; see `LikelihoodField`). `simplified` (seed II.B.2.b): a beam ending in an occupied cell scores its
     log-odds, else `neighbour_fraction` of the better of the cells just before and after the end.
     A particle's log-weight is the sum over beams times `log_weight_per_score_*`: beams are not
     independent, so a full weight of 1 per nat would make the filter overconfident.
@@ -35,8 +34,8 @@ class SensorModelParams:
     z_rand: float = 0.1
     max_distance_m: float = 0.3
     occupied_above_log_odds: int = 0         # a cell is an obstacle when its log-odds exceeds this
+    merge_radius_cells: float = 0.75         # neighbouring returns this close count as one surface
     log_weight_per_score_field: float = 1.0
-    interpolate: bool = True                 # bilinear between cell centres (else the end's own cell)
     neighbour_fraction: float = 1.0 / 3.0
     log_weight_per_score_simplified: float = 0.02
 
@@ -50,8 +49,8 @@ class SensorModelParams:
 
 
 class SensorModel(Protocol):
-    def log_weights(self, poses: np.ndarray, beams: Beams, grid: OccupancyGrid, grid_version: int) -> np.ndarray:
-        """(n,) log-weights of particles `poses` ((n, 3) float64) for `beams` on `grid`."""
+    def log_weights(self, poses: np.ndarray, beams: Beams, world_map: Mapper) -> np.ndarray:
+        """(n,) log-weights of particles `poses` ((n, 3) float64) for `beams` on the mapper's grid."""
 
 
 def subsample(beams: Beams, max_beams: int) -> np.ndarray:
@@ -69,47 +68,66 @@ def _check_poses(poses: np.ndarray) -> None:
 
 
 class LikelihoodField:
-    """Gaussian likelihood of each beam end's distance to the nearest obstacle."""
+    """Gaussian likelihood of each beam end's distance to the nearest obstacle point.
+
+    Obstacle points are the occupied cells' mean return positions (cell centres on a map read from a file),
+    so the field keeps sub-cell detail; per map change an exact feature transform finds, for every cell,
+    the nearest one, and each beam then scores its own exact distance to it.
+    """
+
+    _PER_CELL_SQ = 64  # resolution of the score table: 1/64 cell^2 of squared distance
 
     def __init__(self, params: SensorModelParams = SensorModelParams()) -> None:
         self.params = params
-        self._table: np.ndarray | None = None
+        self._points: np.ndarray | None = None
         self._key: tuple | None = None
+        self._table: np.ndarray | None = None
+        self._table_cell_m: float | None = None
 
-    def table(self, grid: OccupancyGrid, grid_version: int) -> np.ndarray:
-        """Per-cell log-likelihood of a beam ending there, with a one-cell border of the far value around the
-        grid; recomputed when the grid changed."""
-        key = (grid_version, id(grid), grid.cells.shape, grid.origin_x_m, grid.origin_y_m)
-        if self._key != key or self._table is None:
+    def nearest_points(self, world_map: Mapper) -> np.ndarray:
+        """(h, w, 2) float32: per cell, the nearest obstacle point in cell units (NaN beyond max distance)."""
+        grid = world_map.grid
+        assert grid is not None
+        key = (world_map.version, id(grid))
+        if self._key != key or self._points is None:
+            cap_cells = self.params.max_distance_m / grid.meters_per_cell
+            obstacle = grid.cells > self.params.occupied_above_log_odds
+            squared, near_col, near_row = _kernels.nearest_obstacle_transform(obstacle)
+            surface = np.empty(grid.cells.shape + (2,), np.float32)
+            _kernels.surface_points(obstacle, world_map.hit_offsets, world_map.hit_counts,
+                                    self.params.merge_radius_cells, surface)
+            points = np.empty(grid.cells.shape + (2,), np.float32)
+            _kernels.nearest_point_table(squared, near_col, near_row, surface, (cap_cells + 1.5) ** 2, points)
+            self._points, self._key = points, key
+        return self._points
+
+    def score_table(self, meters_per_cell: float) -> np.ndarray:
+        """Log-likelihood of a beam end at squared distance k / 64 cells^2 from an obstacle point."""
+        if self._table is None or self._table_cell_m != meters_per_cell:
             p = self.params
-            squared = _kernels.squared_distance_transform(grid.cells > p.occupied_above_log_odds)
-            table = np.full((grid.height + 2, grid.width + 2), self.far_log_likelihood(), np.float32)
-            _kernels.lookup_by_squared_distance(squared, self.by_squared_distance(grid.meters_per_cell),
-                                                table[1:-1, 1:-1])
-            self._table, self._key = table, key
+            cap_sq_cells = (p.max_distance_m / meters_per_cell) ** 2
+            d_sq_m = np.minimum(np.arange(int(np.ceil(cap_sq_cells * self._PER_CELL_SQ)) + 1) / self._PER_CELL_SQ,
+                                cap_sq_cells) * meters_per_cell ** 2
+            self._table = np.log(p.z_hit * np.exp(-d_sq_m / (2 * p.sigma_hit_m ** 2)) + p.z_rand)
+            self._table_cell_m = meters_per_cell
         return self._table
-
-    def by_squared_distance(self, meters_per_cell: float) -> np.ndarray:
-        """Log-likelihood of a beam end at squared distance k (cells^2) from an obstacle, k = 0 .. cap^2."""
-        p = self.params
-        cap_sq = int(np.ceil((p.max_distance_m / meters_per_cell) ** 2))
-        d_m = np.minimum(np.sqrt(np.arange(cap_sq + 1)) * meters_per_cell, p.max_distance_m)
-        return np.log(p.z_hit * np.exp(-d_m ** 2 / (2 * p.sigma_hit_m ** 2)) + p.z_rand).astype(np.float32)
 
     def far_log_likelihood(self) -> float:
         """What a beam ending off the map (or far from every obstacle) scores."""
         p = self.params
         return float(np.log(p.z_hit * np.exp(-p.max_distance_m ** 2 / (2 * p.sigma_hit_m ** 2)) + p.z_rand))
 
-    def log_weights(self, poses: np.ndarray, beams: Beams, grid: OccupancyGrid, grid_version: int) -> np.ndarray:
+    def log_weights(self, poses: np.ndarray, beams: Beams, world_map: Mapper) -> np.ndarray:
         _check_poses(poses)
-        table = self.table(grid, grid_version)
+        grid = world_map.grid
+        assert grid is not None
+        points = self.nearest_points(world_map)
         picked = subsample(beams, self.params.max_beams)
         ends = np.ascontiguousarray(beams.ends[picked] / grid.meters_per_cell)
         scores = np.empty(poses.shape[0], np.float64)
-        kernel = _kernels.score_table_bilinear if self.params.interpolate else _kernels.score_table
-        kernel(poses, ends, table, grid.origin_x_m - grid.meters_per_cell, grid.origin_y_m - grid.meters_per_cell,
-               grid.meters_per_cell, self.far_log_likelihood(), scores)
+        _kernels.score_nearest_points(poses, ends, points, grid.origin_x_m, grid.origin_y_m, grid.meters_per_cell,
+                                      self.score_table(grid.meters_per_cell), float(self._PER_CELL_SQ),
+                                      self.far_log_likelihood(), scores)
         return scores * self.params.log_weight_per_score_field
 
 
@@ -119,8 +137,10 @@ class SimplifiedLikelihoodField:
     def __init__(self, params: SensorModelParams = SensorModelParams(model=SIMPLIFIED)) -> None:
         self.params = params
 
-    def log_weights(self, poses: np.ndarray, beams: Beams, grid: OccupancyGrid, grid_version: int) -> np.ndarray:
+    def log_weights(self, poses: np.ndarray, beams: Beams, world_map: Mapper) -> np.ndarray:
         _check_poses(poses)
+        grid = world_map.grid
+        assert grid is not None
         picked = subsample(beams, self.params.max_beams)
         ends = np.ascontiguousarray(beams.ends[picked] / grid.meters_per_cell)
         directions = beams.ends[picked] - beams.starts[picked]

@@ -137,6 +137,6 @@ class Slam:
             pf.predict(odometry)
             self._anchor = pf.estimate(t_ref)
         else:
-            self._anchor = replace(pf.update(odometry, beams, self.grid, self.mapper.version), utime=t_ref)
+            self._anchor = replace(pf.update(odometry, beams, self.mapper), utime=t_ref)
             self.stats.filter_updates += 1
         return self._anchor

@@ -1,0 +1,111 @@
+"""`mbot slam`: log replays and their files, every mode, resuming, argument errors, and live behind lcm-logplayer."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from boxworld import Drive, room, write_log
+from conftest import subprocess_env, tool
+from lcmtypes import occupancy_grid_t, pose_xyt_t
+from livebus import Listener
+from mbot.cli import main
+from mbot.geometry import Pose
+from mbot.mapfile import read_map
+
+ROOM = room(4.0, 3.0, x0=-1.0, y0=-1.0) + [(1.5, 0.5, 1.8, 0.8)]
+DRIVE = Drive(Pose(0.0, 0.0, 0.0), [(0.3, 0.0, 2.0), (0.0, 1.2, 1.3), (0.3, 0.0, 2.0)])
+SCANS = int(DRIVE.duration_s / 0.1)
+
+
+@pytest.fixture(scope="module")
+def drive_log(tmp_path_factory):
+    path = tmp_path_factory.mktemp("logs") / "drive.log"
+    write_log(path, ROOM, DRIVE, odometry_scale=1.04, noise_m=0.005, beams=200)
+    return path
+
+
+def slam(*args):
+    return main(["slam", *map(str, args), "--particles", "200", "--no-progress", "-q"])
+
+
+def test_log_replay_writes_map_trajectory_errors_and_plots(drive_log, tmp_path, capsys):
+    assert slam("--log", drive_log, "--out", tmp_path) == 0
+    out = capsys.readouterr().out
+    assert "RMS error in x" in out and "x real time" in out
+    grid = read_map(tmp_path / "slam.map")
+    assert grid.occupied().sum() > 100
+    lines = (tmp_path / "slam_trajectory.tum").read_text().splitlines()
+    assert len(lines) == SCANS and all(len(line.split()) == 8 for line in lines)
+    rms = [float(line.split()[-2]) for line in (tmp_path / "slam_rms.txt").read_text().splitlines()[:3]]
+    assert rms[0] < 0.03 and rms[1] < 0.03 and rms[2] < 0.03
+    for name in ("slam_map.png", "slam_vs_true.png"):
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "true_trajectory.tum").exists()
+
+
+def test_replays_are_deterministic_for_a_seed(drive_log, tmp_path):
+    for name in ("a", "b"):
+        assert slam("--log", drive_log, "--out", tmp_path / name, "--seed", "5") == 0
+    assert (tmp_path / "a" / "slam_trajectory.tum").read_text() == (tmp_path / "b" / "slam_trajectory.tum").read_text()
+
+
+def test_every_mode_runs_on_a_log(drive_log, tmp_path, capsys):
+    assert slam("--log", drive_log, "--out", tmp_path / "m", "--mapping-only", "--pose-source", "TRUE_POSE") == 0
+    assert "RMS error in x      0.0000 m" in capsys.readouterr().out
+    assert slam("--log", drive_log, "--out", tmp_path / "l", "--map", tmp_path / "m" / "slam.map") == 0
+    assert read_map(tmp_path / "l" / "slam.map") == read_map(tmp_path / "m" / "slam.map")
+    assert slam("--log", drive_log, "--out", tmp_path / "a", "--action-only") == 0
+    assert slam("--log", drive_log, "--out", tmp_path / "s", "--sensor-model", "simplified") == 0
+    capsys.readouterr()
+
+
+def test_resume_from_an_autosave(drive_log, tmp_path):
+    prefix = tmp_path / "state"
+    assert slam("--log", drive_log, "--out", tmp_path / "first", "--autosave", prefix) == 0
+    assert (tmp_path / "state.map").exists() and (tmp_path / "state.pose").exists()
+    assert slam("--log", drive_log, "--out", tmp_path / "again", "--resume", prefix) == 0
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--map", "/nonexistent.map"], "cannot read map file"),
+    (["--resume", "/nonexistent/state"], "cannot read map file"),
+    (["--log", "/nonexistent.log"], "no such LCM log file"),
+    (["--record", "x.log"], "only apply with --log"),
+    (["--particles", "0"], "is not at least 1"),
+    (["--mapping-only", "--action-only"], "not allowed with"),
+])
+def test_bad_arguments_are_one_line_errors(args, words):
+    result = subprocess.run([sys.executable, "-m", "mbot.cli", "slam", *args], capture_output=True, text=True,
+                            env=subprocess_env(), timeout=120)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0], result.stderr
+
+
+def test_live_behind_lcm_logplayer(drive_log, lcm_url):
+    listener = Listener(lcm_url, "SLAM_.*")
+    proc = subprocess.Popen([sys.executable, "-m", "mbot.cli", "slam", "--lcm-url", lcm_url, "--particles", "200",
+                             "-v"], stderr=subprocess.PIPE, text=True, env=subprocess_env())
+    try:
+        for line in proc.stderr:  # the runner logs this once it listens
+            if "live on" in line:
+                break
+        player = subprocess.Popen([tool("lcm-logplayer"), f"--lcm-url={lcm_url}", "--speed=2", str(drive_log)])
+        try:
+            listener.spin_until(lambda: player.poll() is not None and len(listener.on("SLAM_POSE")) >= SCANS - 3, 60)
+        finally:
+            player.kill()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    poses = [pose_xyt_t.decode(d) for d in listener.on("SLAM_POSE")]
+    assert len(poses) >= SCANS - 3  # one per scan (the last may wait for odometry; a loaded machine may lose one)
+    assert listener.on("SLAM_MAP") and occupancy_grid_t.decode(listener.on("SLAM_MAP")[-1]).width > 0
+    assert listener.on("SLAM_PARTICLES")

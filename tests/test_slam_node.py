@@ -1,0 +1,227 @@
+"""The SLAM node on the simulated bus: what it publishes, and how it copes with bad or badly timed input."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from boxworld import Drive, odometry_at, room, scan_at, square_drive, true_pose_at
+from lcmtypes import lidar_t, occupancy_grid_t, odometry_t, particles_t, pose_xyt_t
+from mbot import channels
+from mbot.geometry import Pose
+from mbot.messages import MessageError, grid_from_msg, pose_from_msg, pose_to_msg, scan_to_msg
+from mbot.runtime import SimRunner
+from slam import autosave
+from slam.node import SlamNode, SlamNodeParams
+from slam.particle_filter import ParticleFilterParams
+from slam.mapping import MappingParams
+from slam.slam import MAPPING_ONLY, SlamParams
+
+T0 = 1_700_000_000_000_000
+ROOM = room(4.0, 3.0, x0=-1.0, y0=-1.0) + [(1.5, 0.5, 1.8, 0.8)]
+DRIVE = square_drive(1.0, 0.3, 1.2)
+SLAM = SlamParams(filter=ParticleFilterParams(num_particles=200))
+
+
+def node_params(**kw) -> SlamNodeParams:
+    return SlamNodeParams(**{"slam": SLAM, "particles_published": 50, **kw})
+
+
+def events(drive=DRIVE, until_s=3.0, scan_period_s=0.1, odometry_period_s=0.02, lidar_delay_s=0.005):
+    """(utime, channel, message) of a drive: odometry and true pose at 50 Hz, a scan 5 ms after each rotation."""
+    out = []
+    for k in range(int(until_s / odometry_period_s) + 1):
+        t = k * odometry_period_s
+        out.append((T0 + round(t * 1e6), channels.ODOMETRY, pose_to_msg(odometry_at(drive, t, T0), odometry_t)))
+        out.append((T0 + round(t * 1e6), channels.TRUE_POSE, pose_to_msg(true_pose_at(drive, t, T0))))
+    for k in range(1, int(until_s / scan_period_s) + 1):
+        t = k * scan_period_s
+        scan = scan_at(ROOM, drive, t, T0, scan_period_s, 200, 0.005, np.random.default_rng(k))
+        out.append((T0 + round((t + lidar_delay_s) * 1e6), channels.LIDAR, scan_to_msg(scan)))
+    return sorted(out, key=lambda e: e[0])
+
+
+def play(sim: SimRunner, items) -> None:
+    for utime, channel, msg in items:
+        sim.run_until_us(utime)
+        if isinstance(msg, bytes):
+            sim.publish_raw(channel, msg)
+        else:
+            sim.publish(channel, msg)
+    sim.run_for(0.0)
+
+
+def run(items, params=None, **node_kw):
+    node = SlamNode(params or node_params(), **node_kw)
+    sim = SimRunner([node], start_utime=T0 - 1000)
+    out = {name: sim.collect(ch, t) for name, ch, t in (("poses", channels.SLAM_POSE, pose_xyt_t),
+                                                         ("maps", channels.SLAM_MAP, occupancy_grid_t),
+                                                         ("particles", channels.SLAM_PARTICLES, particles_t))}
+    play(sim, items)
+    sim.close()
+    return node, sim, out
+
+
+def test_publishes_a_pose_per_scan_the_map_at_1_hz_and_subsampled_particles():
+    node, sim, out = run(events(until_s=3.0))
+    assert len(out["poses"]) == 30 == node.stats.scans_processed
+    first = pose_from_msg(out["poses"][0])
+    truth = true_pose_at(DRIVE, 0.1, T0)
+    assert (first.x, first.y, first.theta) == pytest.approx((truth.x, truth.y, truth.theta), abs=1e-6)
+    assert first.utime == T0 + 100_000  # the scan's last beam
+    assert len(out["maps"]) == 3 and grid_from_msg(out["maps"][-1]).occupied().sum() > 50
+    assert len(out["particles"]) == node.slam.stats.filter_updates > 10
+    assert all(m.num_particles == 50 for m in out["particles"])
+    last, truth = pose_from_msg(out["poses"][-1]), true_pose_at(DRIVE, 3.0, T0)
+    assert math.hypot(last.x - truth.x, last.y - truth.y) < 0.03
+
+
+def test_a_scan_waits_for_odometry_that_arrives_after_it():
+    items = events(until_s=1.0)
+    # move every odometry message 30 ms later than its stamp: each scan now arrives before its odometry
+    late = sorted([(u + 30_000, c, m) if c == channels.ODOMETRY else (u, c, m) for u, c, m in items],
+                  key=lambda e: e[0])
+    node, _, out = run(late)
+    assert len(out["poses"]) == 10 and node.stats.scans_with_held_pose == 0
+
+
+def test_scans_without_any_odometry_are_dropped_until_odometry_comes():
+    items = [e for e in events(until_s=2.0) if e[1] != channels.ODOMETRY or e[0] >= T0 + 1_000_000]
+    node, _, out = run(items)
+    assert node.stats.scans_without_pose >= 8 and len(out["poses"]) == node.stats.scans_processed >= 9
+
+
+def bad_scan(utime, ranges):
+    msg = lidar_t()
+    msg.utime, msg.num_ranges = utime, len(ranges)
+    msg.ranges = list(ranges)
+    msg.thetas = list(np.linspace(0, 6.2, len(ranges)))
+    msg.times = [utime] * len(ranges)
+    msg.intensities = [0.0] * len(ranges)
+    return msg
+
+
+def test_nan_inf_and_negative_ranges_are_dropped_and_counted():
+    items = events(until_s=1.0)
+    for k, (u, c, m) in enumerate(items):
+        if c == channels.LIDAR:
+            m.ranges[::7] = [math.nan] * len(m.ranges[::7])
+            m.ranges[3::11] = [math.inf] * len(m.ranges[3::11])
+            m.ranges[5::13] = [-1.0] * len(m.ranges[5::13])
+    node, _, out = run(items)
+    counts = node.counts()
+    assert counts["beams_not_finite"] > 0 and counts["beams_negative"] > 0
+    assert len(out["poses"]) == 10 and all(math.isfinite(p.x) for p in out["poses"])
+
+
+def test_num_ranges_disagreeing_with_the_arrays_is_malformed_and_the_node_goes_on():
+    items = events(until_s=1.0)
+    wrong = bad_scan(T0 + 450_000, [1.0] * 10)
+    wrong.num_ranges = 12
+    node = SlamNode(node_params())
+    sim = SimRunner([node], start_utime=T0 - 1000)
+    poses = sim.collect(channels.SLAM_POSE, pose_xyt_t)
+    data = _encode_inconsistent(wrong)  # on the wire it does not even decode: the runtime counts it
+    play(sim, [e for e in items if e[0] < T0 + 450_000] + [(T0 + 450_000, channels.LIDAR, data)]
+         + [e for e in items if e[0] >= T0 + 450_000])
+    assert sim.dispatcher.stats[channels.LIDAR].malformed == 1
+    assert len(poses) == 10
+    with pytest.raises(MessageError):  # handed over in-process with arrays of the wrong length
+        node.on_lidar(wrong)
+    assert node.stats.scans_malformed == 1
+
+
+def _encode_inconsistent(msg: lidar_t) -> bytes:
+    """A lidar_t whose num_ranges says 12 while 10 values follow: what a buggy driver could send."""
+    import struct
+    n = len(msg.ranges)
+    body = struct.pack(">qi", msg.utime, msg.num_ranges)
+    body += struct.pack(f">{n}f", *msg.ranges) + struct.pack(f">{n}f", *msg.thetas)
+    body += struct.pack(f">{n}q", *msg.times) + struct.pack(f">{n}f", *msg.intensities)
+    return lidar_t._get_packed_fingerprint() + body
+
+
+def test_a_scan_with_no_beams_is_counted_and_the_pose_still_published():
+    items = events(until_s=1.0)
+    items = [(u, c, bad_scan(m.utime, []) if c == channels.LIDAR and m.utime == T0 + 500_000 else m)
+             for u, c, m in items]
+    node, _, out = run(items)
+    assert node.counts()["scans_without_beams"] == 1 and len(out["poses"]) == 10
+
+
+def test_out_of_order_and_repeated_utimes_are_dropped_and_counted():
+    items = events(until_s=1.0)
+    scans = [e for e in items if e[1] == channels.LIDAR]
+    odometry = [e for e in items if e[1] == channels.ODOMETRY]
+    extra = [(scans[5][0] + 1, channels.LIDAR, scans[5][2]),          # repeated
+             (scans[6][0] + 1, channels.LIDAR, scans[2][2]),          # older
+             (odometry[20][0] + 1, channels.ODOMETRY, odometry[20][2]),
+             (odometry[30][0] + 1, channels.ODOMETRY, odometry[10][2])]
+    node, _, out = run(sorted(items + extra, key=lambda e: e[0]))
+    counts = node.counts()
+    assert (counts["scans_repeated"], counts["scans_out_of_order"]) == (1, 1)
+    assert (counts["odometry_repeated"], counts["odometry_out_of_order"]) == (1, 1)
+    assert len(out["poses"]) == 10
+
+
+def test_an_odometry_reset_does_not_make_the_slam_pose_jump():
+    drive = Drive(Pose(0.0, 0.0, 0.0), [(0.3, 0.0, 3.0)])
+    items = events(drive, until_s=3.0)
+    reset_us = T0 + 1_500_000
+    shifted = []
+    for u, c, m in items:
+        if c == channels.ODOMETRY and u >= reset_us:   # odometry restarts from (0, 0, 0) at 1.5 s
+            p = pose_from_msg(m)
+            m = pose_to_msg(Pose(p.x - 0.45, p.y, p.theta, p.utime), odometry_t)
+        shifted.append((u, c, m))
+    node, _, out = run(shifted)
+    xs = [pose_from_msg(p).x for p in out["poses"]]
+    assert node.counts()["odometry_jumps"] == 1
+    assert max(np.diff(xs)) < 0.06 and xs[-1] == pytest.approx(true_pose_at(drive, 3.0, T0).x, abs=0.03)
+
+
+def test_a_pose_far_outside_a_fixed_origin_map_grows_the_map():
+    slam = dataclasses.replace(SLAM, mapping=MappingParams(origin_x_m=-5.0, origin_y_m=-5.0))
+    node, _, out = run(events(until_s=1.0), node_params(slam=slam, start_pose=Pose(8.0, -6.0, 0.0)))
+    grid = node.slam.grid
+    assert grid.contains_point(8.0, -6.0) and grid.contains_point(-4.9, -4.9) and node.counts()["map_grown"] >= 1
+    assert len(out["poses"]) == 10
+
+
+def test_mapping_only_from_true_pose_or_from_another_slam_pose():
+    node, _, out = run(events(until_s=1.0), node_params(slam=dataclasses.replace(SLAM, mode=MAPPING_ONLY),
+                                                        pose_source=channels.TRUE_POSE))
+    truth = true_pose_at(DRIVE, 1.0, T0)
+    assert pose_from_msg(out["poses"][-1]).x == pytest.approx(truth.x, abs=1e-3)
+    slam_pose_items = [(u, channels.SLAM_POSE, m) if c == channels.TRUE_POSE else (u, c, m)
+                       for u, c, m in events(until_s=1.0)]
+    node, _, out = run(slam_pose_items, node_params(slam=dataclasses.replace(SLAM, mode=MAPPING_ONLY),
+                                                    pose_source=channels.SLAM_POSE))
+    assert node.stats.scans_processed == 10
+    assert len(out["poses"]) == len([e for e in slam_pose_items if e[1] == channels.SLAM_POSE])  # never echoes
+
+
+def test_autosave_then_resume_where_it_stopped(tmp_path):
+    prefix = tmp_path / "slam_state"
+    node, _, out = run(events(until_s=2.0), node_params(autosave_prefix=str(prefix), autosave_period_s=0.5))
+    saved = autosave.load(prefix)
+    last = pose_from_msg(out["poses"][-1])
+    assert (saved.pose.x, saved.pose.y) == pytest.approx((last.x, last.y))
+    # a restarted SLAM on the rest of the drive picks up from the saved pose and map
+    later = [e for e in events(until_s=3.0) if e[0] > T0 + 2_010_000]
+    node2, _, out2 = run(later, node_params(), resume=saved)
+    first, truth = pose_from_msg(out2["poses"][0]), true_pose_at(DRIVE, 2.1, T0)
+    assert math.hypot(first.x - truth.x, first.y - truth.y) < 0.03
+    assert node2.slam.grid.occupied().sum() >= saved.grid.occupied().sum()
+
+
+def test_params_refuse_inconsistent_settings():
+    with pytest.raises(ValueError, match="pose source"):
+        SlamNodeParams(pose_source="NOPE")
+    with pytest.raises(ValueError, match="mapping-only"):
+        SlamNodeParams(pose_source=channels.TRUE_POSE)
+    with pytest.raises(ValueError, match="needs a map"):
+        SlamNode(SlamNodeParams(slam=dataclasses.replace(SLAM, mode="localization_only")))
