@@ -25,7 +25,9 @@ class MotionParams:
     k_rho it sets the cruise speed: 1.67 * 0.15 = 0.25 m/s). `goal_tolerance_m` is tighter than Table X's
     0.1 m final-target threshold, because the robot slows down smoothly anyway. `corner_stop_rad`: in
     smooth mode, turns sharper than this are taken by stopping and turning in place (in rtr mode every
-    vertex that turns by more than `rtr_corner_stop_rad` is).
+    vertex that turns by more than `rtr_corner_stop_rad` is). `max_turn_rate_radps` caps turns in place:
+    wheel slip grows with the square of the turn rate, and odometry cannot see it (1 rad/s halves the
+    final error of a square against pi/2 rad/s, for a second more per corner).
     """
 
     mode: str = "smooth"
@@ -33,15 +35,15 @@ class MotionParams:
     max_speed_mps: float = 0.25
     lookahead_m: float = 0.15
     interval_m: float = 0.01
-    goal_tolerance_m: float = 0.02
-    corner_tolerance_m: float = 0.03
+    goal_tolerance_m: float = 0.015
+    corner_tolerance_m: float = 0.015
     heading_tolerance_rad: float = 0.02
     corner_stop_rad: float = 1.0
     rtr_corner_stop_rad: float = 0.05
     start_turn_rad: float = 0.5
     k_turn_per_s: float = 3.0
     k_heading_per_s: float = 3.0
-    max_turn_rate_radps: float = math.pi / 2
+    max_turn_rate_radps: float = 1.0
     min_turn_rate_radps: float = 0.25
     min_speed_mps: float = 0.03
     max_accel_mps2: float = 1.0
@@ -178,9 +180,11 @@ class PathFollower:
         tolerance = p.goal_tolerance_m if last_leg else p.corner_tolerance_m
         end_direction = leg.tangent_at(len(leg.xy) - 2)
         passed = to_end @ (math.cos(end_direction), math.sin(end_direction)) < 0
-        if d_end < tolerance or (passed and d_end < p.lookahead_m):
+        along = leg.length_m - float(leg.s_m[self._index])
+        near_end = along < p.lookahead_m + tolerance  # a loop's end is also its start: progress decides
+        if near_end and (d_end < tolerance or (passed and d_end < p.lookahead_m)):
             return None
-        remaining = max(d_end, leg.length_m - float(leg.s_m[self._index]))
+        remaining = max(d_end, along)
         if p.mode == "rtr":
             error = wrap_angle(math.atan2(to_end[1], to_end[0]) - pose.theta)
             v = p.max_speed_mps * max(0.0, math.cos(error))

@@ -27,7 +27,7 @@ class LidarParams:
     rotation_jitter: float = 0.01           # relative sd of each rotation's speed (the motor is not servoed)
     sample_rate_hz: float = 2200.0
     sample_jitter: float = 0.05             # relative sd of each sample interval (irregular beam angles)
-    min_range_m: float = 0.15               # closer than this the A1 reports no return
+    min_range_m: float = 0.15               # at or closer than this the A1 reports no return
     max_range_m: float = 12.0
     range_noise_m: float = 0.002            # range noise sd = range_noise_m + range_noise_fraction * range
     range_noise_fraction: float = 0.004
@@ -107,6 +107,16 @@ class LidarSimulator:
 
     def samples_until(self, end_us: int, poses_at: PosesAt) -> LidarSamples:
         """Every sample measured after the previous call, up to and including `end_us`."""
+        pieces = self._advance(end_us, poses_at)
+        if not pieces:
+            return _no_samples()
+        return pieces[0] if len(pieces) == 1 else _concat(pieces)
+
+    def skip_until(self, end_us: int) -> None:
+        """Let the head turn up to `end_us` without measuring (nobody listens, or the motor spins up)."""
+        self._advance(end_us, None)
+
+    def _advance(self, end_us: int, poses_at: PosesAt | None) -> list[LidarSamples]:
         if self._rotation is None:
             self._rotation = self._plan(float(end_us), float(end_us))
         pieces = []
@@ -114,15 +124,13 @@ class LidarSimulator:
             rot = self._rotation
             k = int(np.searchsorted(rot.times_us, end_us, side="right"))
             if k > self._next_index:
-                pieces.append(self._measure(rot, self._next_index, k, poses_at))
+                if poses_at is not None:
+                    pieces.append(self._measure(rot, self._next_index, k, poses_at))
                 self._next_index = k
             if k < rot.times_us.size or self._next_first_sample_us > end_us:
-                break
+                return pieces
             self._rotation = self._plan(rot.end_us, self._next_first_sample_us)
             self._next_index = 0
-        if not pieces:
-            return _no_samples()
-        return pieces[0] if len(pieces) == 1 else _concat(pieces)
 
     def _measure(self, rot: _Rotation, a: int, b: int, poses_at: PosesAt) -> LidarSamples:
         p = self.params
@@ -133,7 +141,7 @@ class LidarSimulator:
         xs = poses[:, 0] + c * p.mount_x_m - s * p.mount_y_m
         ys = poses[:, 1] + s * p.mount_x_m + c * p.mount_y_m
         true_ranges = self.world.raycast(xs, ys, theta - angles, p.max_range_m)
-        returned = (true_ranges >= p.min_range_m) & (true_ranges <= p.max_range_m) & (rot.uniform[a:b] >= p.dropout_probability)
+        returned = (true_ranges > p.min_range_m) & (true_ranges <= p.max_range_m) & (rot.uniform[a:b] >= p.dropout_probability)
         in_range = np.minimum(true_ranges, p.max_range_m)
         noisy = in_range + (p.range_noise_m + p.range_noise_fraction * in_range) * rot.noise[a:b]
         ranges = np.where(returned, np.maximum(noisy, 0.0), 0.0)
@@ -143,13 +151,19 @@ class LidarSimulator:
         return LidarSamples(times, angles, ranges, qualities, starts)
 
 
+_FIELDS = ("times_us", "angles_rad", "ranges_m", "qualities", "starts")
+
+
 def _no_samples() -> LidarSamples:
     return LidarSamples(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, np.uint8), np.zeros(0, bool))
 
 
 def _concat(pieces: list[LidarSamples]) -> LidarSamples:
-    return LidarSamples(*(np.concatenate([getattr(piece, name) for piece in pieces])
-                          for name in ("times_us", "angles_rad", "ranges_m", "qualities", "starts")))
+    return LidarSamples(*(np.concatenate([getattr(piece, name) for piece in pieces]) for name in _FIELDS))
+
+
+def _slice(samples: LidarSamples, a: int, b: int) -> LidarSamples:
+    return LidarSamples(*(getattr(samples, name)[a:b] for name in _FIELDS))
 
 
 class RotationAssembler:
@@ -174,15 +188,8 @@ class RotationAssembler:
         return scans
 
 
-def _slice(samples: LidarSamples, a: int, b: int) -> LidarSamples:
-    return LidarSamples(samples.times_us[a:b], samples.angles_rad[a:b], samples.ranges_m[a:b],
-                        samples.qualities[a:b], samples.starts[a:b])
-
-
 def _to_scan(parts: list[LidarSamples]) -> LidarScan:
-    times = np.concatenate([p.times_us for p in parts])
-    return LidarScan(int(times[-1]),
-                     np.concatenate([p.ranges_m for p in parts]).astype(np.float32),
-                     np.concatenate([p.angles_rad for p in parts]).astype(np.float32),
-                     times.astype(np.int64),
-                     np.concatenate([p.qualities for p in parts]).astype(np.float32))
+    rotation = _concat(parts)
+    return LidarScan(int(rotation.times_us[-1]), rotation.ranges_m.astype(np.float32),
+                     rotation.angles_rad.astype(np.float32), rotation.times_us.astype(np.int64),
+                     rotation.qualities.astype(np.float32))
