@@ -442,8 +442,9 @@ def nearest_labelled_cell(labels, width_p, i, j, radius_cells, label, clearance)
     """The cell nearest to (i, j), within `radius_cells`, that has a region label (`label` itself when
     `label` >= 0); ties go to the larger clearance, then the lower row and column. (-1, -1) if none."""
     h, w = clearance.shape
-    r = int(np.floor(radius_cells + 1e-9))
-    limit = radius_cells * radius_cells + 1e-6
+    reach = radius_cells + 1e-6  # 0.15 m over a float32 0.05 m is 2.99999996 cells: still 3
+    r = int(np.floor(reach))
+    limit = reach * reach
     best_d2, best_clearance, best_i, best_j = np.inf, -np.inf, -1, -1
     for y in range(max(j - r, 0), min(j + r + 1, h)):
         for x in range(max(i - r, 0), min(i + r + 1, w)):

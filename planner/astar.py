@@ -46,7 +46,7 @@ from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
 from mbot.robot import RobotParams
 from planner import _kernels
-from planner.distance import DistanceGrid
+from planner.distance import DistanceGrid, safe_threshold
 
 _HEURISTICS = ("auto", "manhattan", "octile")
 _MAX_GENERATION = 2**31 - 1  # the search stamps are int32
@@ -141,7 +141,7 @@ class _Workspace:
 
 def _build_surface(distances: DistanceGrid, params: AStarParams) -> _Surface:
     w = distances.grid.width
-    enter = _kernels.enter_costs(distances.distances_m, params.robot_radius_m, params.max_cost_distance_m,
+    enter = _kernels.enter_costs(distances.distances_m, safe_threshold(params.robot_radius_m), params.max_cost_distance_m,
                                  params.distance_cost_exponent)
     return _Surface(enter, _kernels.label_regions(enter, w + 2), w + 2)
 
@@ -265,7 +265,7 @@ def plan_path(grid: OccupancyGrid, start: Pose, goal: Pose, params: AStarParams 
                                   (start.y - grid.origin_y_m) / grid.meters_per_cell,
                                   (goal.x - grid.origin_x_m) / grid.meters_per_cell,
                                   (goal.y - grid.origin_y_m) / grid.meters_per_cell, not start_moved, not goal_moved,
-                                  d, radius, params.max_cost_distance_m, params.distance_cost_exponent,
+                                  d, safe_threshold(radius), params.max_cost_distance_m, params.distance_cost_exponent,
                                   grid.meters_per_cell, params.simplify)
     mpc = grid.meters_per_cell
     xs = [grid.origin_x_m + x * mpc for x in px.tolist()]
@@ -306,4 +306,5 @@ def is_path_safe(path: Sequence[Pose], distances: DistanceGrid, radius_m: float)
     ys = (np.array([p.y for p in path], np.float64) - grid.origin_y_m) / grid.meters_per_cell
     if not (np.isfinite(xs).all() and np.isfinite(ys).all()):
         return False
-    return bool(_kernels.polyline_cost(distances.distances_m, xs, ys, float(radius_m), 0.0, 1.0, 1.0) < math.inf)
+    return bool(_kernels.polyline_cost(distances.distances_m, xs, ys, safe_threshold(radius_m), 0.0, 1.0, 1.0)
+                < math.inf)

@@ -25,6 +25,15 @@ from mbot.grid import OccupancyGrid
 from planner import _kernels
 
 _CACHE_ENTRIES = 8  # derived arrays kept per grid (one set per distinct planning parameters)
+# A cell is safe for a robot of radius r when its obstacle distance exceeds r by more than this. Without
+# it, a map whose resolution came through float32 (0.05 m arrives as 0.0500000007) would turn an obstacle
+# exactly at the radius, which touches the robot, into a safe cell.
+TOUCH_TOLERANCE_M = 1e-6
+
+
+def safe_threshold(radius_m: float) -> float:
+    """The obstacle distance a cell must exceed to be safe for a robot of radius `radius_m`."""
+    return float(radius_m) + TOUCH_TOLERANCE_M
 
 
 def obstacle_mask(cells: np.ndarray, unknown_is_obstacle: bool = True) -> np.ndarray:
@@ -71,7 +80,7 @@ class DistanceGrid:
 
         Strictly farther, as in the original course check (an obstacle exactly at the radius touches).
         """
-        return self.distances_m > radius_m
+        return self.distances_m > safe_threshold(radius_m)
 
     def derived(self, key: Hashable, build: Callable[[DistanceGrid], Any]) -> Any:
         """`build(self)`, computed once per `key` and kept with this grid (the few most recent keys)."""
