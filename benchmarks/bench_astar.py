@@ -6,7 +6,7 @@
    (built before the timed calls, as the course's test sets the map first), with the seed's figures
    beside ours where the seed has the map. Also the one-time distance grid and search arrays per map.
 2. Failed searches: `plan_path` (region check first) against A* left to exhaust the start's region,
-   ours and pyastar2d's, on every pair with no path whose start is safe.
+   ours and pyastar2d's (4-connected, like with like), on every pair with no path whose start is safe.
 3. A* against pyastar2d (C++, `pip install pyastar2d`) on the same grids and queries. 4-connected is
    like with like: pyastar2d gets the weights 1 + (eq-25 cost) / meters_per_cell per cell entered and
    inf for cells within the robot radius, which is exactly our cost in cells, so both find paths of
@@ -31,8 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mazes import write_maps  # noqa: E402
 from mbot.mapfile import read_map  # noqa: E402
-from planner import _kernels  # noqa: E402
-from planner.astar import AStarParams, _surface, _workspace, plan_path, prepare, warm_up  # noqa: E402
+from planner.astar import AStarParams, _search, _surface, _workspace, plan_path, prepare, warm_up  # noqa: E402
 from planner.astar_test import find_map_pairs, read_poses, run_map, time_stats  # noqa: E402
 from planner.distance import DistanceGrid  # noqa: E402
 
@@ -72,12 +71,11 @@ def _cells(grid, pose):
     return i, j
 
 
-def _search(surface, work, grid, start_ij, goal_ij, eight: bool):
-    wp = surface.width_p
-    s = (start_ij[1] + 1) * wp + start_ij[0] + 1
-    g = (goal_ij[1] + 1) * wp + goal_ij[0] + 1
-    return _kernels.astar_search(surface.enter_cost, wp, s, g, eight, eight, grid.meters_per_cell, work.g, work.parent,
-                                 work.pos, work.stamp, work.next_generation(), work.heap_f, work.heap_n)
+def _search_cells(distances, params, start_ij, goal_ij):
+    """Our search kernel alone between two cells, on the grid's prepared arrays."""
+    surface, wp = _surface(distances, params), distances.grid.width + 2
+    return _search(surface, _workspace(distances), params, distances.grid, (start_ij[1] + 1) * wp + start_ij[0] + 1,
+                   (goal_ij[1] + 1) * wp + goal_ij[0] + 1)
 
 
 def _best_us(fn, repeat: int) -> tuple[float, object]:
@@ -92,14 +90,15 @@ def _best_us(fn, repeat: int) -> tuple[float, object]:
 def failed_searches(maps, repeat: int) -> None:
     import pyastar2d
 
-    print(f"\n2. Failed searches (pairs with no path whose start is safe and goal on the map): microseconds, "
-          f"best of {repeat}; plan_path answers from the region labels, the others exhaust the start's region")
+    print(f"\n2. Failed searches, 4-connected (pairs with no path whose start is safe and goal on the map): "
+          f"microseconds, best of {repeat}; plan_path answers from the region labels, the others exhaust the "
+          "start's region")
     print(f"{'map':<12}{'pair':>5}{'plan_path':>11}{'our A* alone':>14}{'pyastar2d':>11}{'cells expanded':>16}")
     for name, grid, pairs in maps:
-        params = AStarParams()
+        params = AStarParams(connectivity=4)
         distances = DistanceGrid.from_grid(grid)
         prepare(distances, params)
-        surface, work = _surface(distances, params), _workspace(distances)
+        surface = _surface(distances, params)
         inner = surface.enter_cost.reshape(grid.height + 2, grid.width + 2)[1:-1, 1:-1]
         weights = np.ascontiguousarray(1.0 + inner / grid.meters_per_cell, dtype=np.float32)
         for k, pair in enumerate(pairs, start=1):
@@ -107,8 +106,8 @@ def failed_searches(maps, repeat: int) -> None:
             if pair.should_exist or not (grid.contains_cell(*s) and grid.contains_cell(*g)) or not np.isfinite(inner[s[1], s[0]]):
                 continue
             plan_us, result = _best_us(lambda: plan_path(grid, pair.start, pair.goal, params, distances), repeat)
-            search_us, (found, _cost, expanded) = _best_us(lambda: _search(surface, work, grid, s, g, True), repeat)
-            theirs_us, path = _best_us(lambda: pyastar2d.astar_path(weights, (s[1], s[0]), (g[1], g[0]), True), repeat)
+            search_us, (found, _cost, expanded) = _best_us(lambda: _search_cells(distances, params, s, g), repeat)
+            theirs_us, path = _best_us(lambda: pyastar2d.astar_path(weights, (s[1], s[0]), (g[1], g[0]), False), repeat)
             assert not result.found and not found and path is None
             print(f"{name:<12}{k:>5}{plan_us:>11.1f}{search_us:>14.1f}{theirs_us:>11.1f}{expanded:>16}")
 
@@ -125,7 +124,7 @@ def versus_pyastar2d(maps, repeat: int) -> None:
             params = AStarParams(connectivity=connectivity)
             distances = DistanceGrid.from_grid(grid)
             prepare(distances, params)
-            surface, work = _surface(distances, params), _workspace(distances)
+            surface = _surface(distances, params)
             inner = surface.enter_cost.reshape(grid.height + 2, grid.width + 2)[1:-1, 1:-1]
             weights = np.ascontiguousarray(1.0 + inner / grid.meters_per_cell, dtype=np.float32)
             ours, whole, theirs, same_cost, queries = [], [], [], 0, 0
@@ -134,7 +133,7 @@ def versus_pyastar2d(maps, repeat: int) -> None:
                 if not pair.should_exist or not (np.isfinite(inner[s[1], s[0]]) and np.isfinite(inner[g[1], g[0]])):
                     continue  # failures are part 2; pyastar2d cannot start or end in a wall
                 queries += 1
-                t_ours, (found, cost, _n) = _best_us(lambda: _search(surface, work, grid, s, g, connectivity == 8), repeat)
+                t_ours, (found, cost, _n) = _best_us(lambda: _search_cells(distances, params, s, g), repeat)
                 t_whole, _r = _best_us(lambda: plan_path(grid, pair.start, pair.goal, params, distances), repeat)
                 t_theirs, path = _best_us(lambda: pyastar2d.astar_path(weights, (s[1], s[0]), (g[1], g[0]),
                                                                        allow_diagonal=connectivity == 8), repeat)

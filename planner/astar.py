@@ -1,6 +1,6 @@
 """A* on an occupancy grid: safe cells only, the seed's obstacle-distance cost (eq 25), simplified safe paths.
 
-    from planner.astar import AStarParams, plan_path, is_path_safe
+    from planner.astar import AStarParams, plan_path, is_path_safe, path_costs
     from planner.distance import DistanceGrid
 
     result = plan_path(grid, start, goal)                        # one query
@@ -8,6 +8,7 @@
     result = plan_path(grid, start, goal, params, distances)     # ... and pass it to every query
     result.found, result.path, result.cost_m, result.length_m, result.reason
     is_path_safe(result.path, distances, params.robot_radius_m)  # re-check a path against a newer map
+    costs = path_costs(grid, start, params, distances)           # cost_m to every cell, one search
 
 The search. Each cell is a node; 4- or 8-connected moves (`connectivity`), diagonal moves only where
 both side cells are safe (no corner cutting). A cell is safe when its obstacle distance is greater than
@@ -57,9 +58,11 @@ class AStarParams:
     """Parameters of `plan_path`. Defaults: the seed report's section II.C.1 and the course's robot."""
 
     robot_radius_m: float = RobotParams.robot_radius_m
-    connectivity: int = 8                 # 4 or 8 neighbours
+    connectivity: int = 8                 # 4 or 8 neighbours (the seed used both)
     heuristic: str = "auto"               # "manhattan", "octile", or "auto": Manhattan for 4, octile for 8
-    max_cost_distance_m: float = 0.3      # eq 25's md: three robot radii; 0 disables the obstacle cost
+    # eq 25's md, "a scaled value of the robot's radius": three radii. (The course code used ten, 1 m,
+    # which keeps paths a metre from walls wherever it can and makes A* search far wider.) 0: no cost.
+    max_cost_distance_m: float = 0.3
     distance_cost_exponent: float = 1.0   # eq 25's dce
     snap_radius_m: float = 0.15           # how far an unsafe start or goal may be moved to a safe cell
     unknown_is_obstacle: bool = True      # for the distance grid `plan_path` builds when none is given
@@ -199,6 +202,43 @@ def _headings(points: list[tuple[float, float]], start: Pose, goal: Pose) -> lis
     return thetas
 
 
+def _check_map(grid: OccupancyGrid, start: Pose, params: AStarParams) -> PlanResult | None:
+    """The answer when the start is not a finite point in the map or the map cannot be planned on."""
+    if not (math.isfinite(start.x) and math.isfinite(start.y)):
+        return _no_path(start, PlanFailure.NOT_FINITE, f"start ({start.x}, {start.y}) is not a finite position")
+    if grid.width == 0 or grid.height == 0:
+        return _no_path(start, PlanFailure.EMPTY_MAP, f"the map has no cells ({grid.width} x {grid.height})")
+    if grid.width * grid.height > params.max_map_cells:
+        return _no_path(start, PlanFailure.MAP_TOO_LARGE, f"the map's {grid.width} x {grid.height} cells exceed "
+                        f"the planner's limit of {params.max_map_cells}")
+    if not grid.contains_cell(*_cell_of(grid, start)):
+        return _no_path(start, PlanFailure.START_OUTSIDE_MAP, f"start {_point(start)} is outside the map")
+    return None
+
+
+def _distance_grid(grid: OccupancyGrid, params: AStarParams, distances: DistanceGrid | None) -> DistanceGrid:
+    if distances is None:
+        return DistanceGrid.from_grid(grid, params.unknown_is_obstacle)
+    if not distances.grid.same_geometry(grid):
+        raise ValueError("distances were computed for a grid of another size, origin or resolution")
+    return distances
+
+
+def _unsafe(params: AStarParams) -> str:
+    return (f"within {params.robot_radius_m:.2f} m of an obstacle (robot radius) and no safe cell is within "
+            f"{params.snap_radius_m:.2f} m")
+
+
+def _start_cell(surface: _Surface, distances: DistanceGrid, start: Pose,
+                params: AStarParams) -> tuple[int, int, bool] | None:
+    """The start's cell, moved to the nearest safe cell when it is unsafe (True), or None if none is near."""
+    si, sj = _cell_of(distances.grid, start)
+    if surface.labels[(sj + 1) * surface.width_p + si + 1] >= 0:
+        return si, sj, False
+    moved = _snap(surface, distances, si, sj, params.snap_radius_m, None)
+    return None if moved is None else (*moved, True)
+
+
 def plan_path(grid: OccupancyGrid, start: Pose, goal: Pose, params: AStarParams = AStarParams(),
               distances: DistanceGrid | None = None) -> PlanResult:
     """A safe path from `start` to `goal` on `grid` (see the module docstring); never raises on bad poses.
@@ -206,68 +246,47 @@ def plan_path(grid: OccupancyGrid, start: Pose, goal: Pose, params: AStarParams 
     `distances` is the grid's `DistanceGrid`, to share between queries on the same map (its
     `unknown_is_obstacle` then applies rather than the params'); it must have the grid's geometry.
     """
-    if not (math.isfinite(start.x) and math.isfinite(start.y)):
-        return _no_path(start, PlanFailure.NOT_FINITE, f"start ({start.x}, {start.y}) is not a finite position")
+    failure = _check_map(grid, start, params)
+    if failure is not None:
+        return failure
     if not (math.isfinite(goal.x) and math.isfinite(goal.y)):
         return _no_path(start, PlanFailure.NOT_FINITE, f"goal ({goal.x}, {goal.y}) is not a finite position")
-    if grid.width == 0 or grid.height == 0:
-        return _no_path(start, PlanFailure.EMPTY_MAP, f"the map has no cells ({grid.width} x {grid.height})")
-    if grid.width * grid.height > params.max_map_cells:
-        return _no_path(start, PlanFailure.MAP_TOO_LARGE, f"the map's {grid.width} x {grid.height} cells exceed "
-                        f"the planner's limit of {params.max_map_cells}")
-    if distances is None:
-        distances = DistanceGrid.from_grid(grid, params.unknown_is_obstacle)
-    elif not distances.grid.same_geometry(grid):
-        raise ValueError("distances were computed for a grid of another size, origin or resolution")
-    si, sj = _cell_of(grid, start)
     gi, gj = _cell_of(grid, goal)
-    if not grid.contains_cell(si, sj):
-        return _no_path(start, PlanFailure.START_OUTSIDE_MAP, f"start {_point(start)} is outside the map")
     if not grid.contains_cell(gi, gj):
         return _no_path(start, PlanFailure.GOAL_OUTSIDE_MAP, f"goal {_point(goal)} is outside the map")
-
+    distances = _distance_grid(grid, params, distances)
     surface = _surface(distances, params)
-    d = distances.distances_m
     wp = surface.width_p
-    radius, snap = params.robot_radius_m, params.snap_radius_m
-    unsafe = f"within {radius:.2f} m of an obstacle (robot radius) and no safe cell is within {snap:.2f} m"
-
+    start_cell = _start_cell(surface, distances, start, params)
+    if start_cell is None:
+        return _no_path(start, PlanFailure.START_UNSAFE, f"start {_point(start)} is {_unsafe(params)}")
+    si, sj, start_moved = start_cell
     start_label = int(surface.labels[(sj + 1) * wp + si + 1])
-    start_moved = start_label < 0
-    if start_moved:
-        moved = _snap(surface, distances, si, sj, snap, None)
-        if moved is None:
-            return _no_path(start, PlanFailure.START_UNSAFE, f"start {_point(start)} is {unsafe}")
-        si, sj = moved
-        start_label = int(surface.labels[(sj + 1) * wp + si + 1])
     goal_label = int(surface.labels[(gj + 1) * wp + gi + 1])
     goal_moved = goal_label < 0
     if goal_moved:
-        moved = _snap(surface, distances, gi, gj, snap, start_label)
+        moved = _snap(surface, distances, gi, gj, params.snap_radius_m, start_label)
         if moved is None:
-            if _snap(surface, distances, gi, gj, snap, None) is None:
-                return _no_path(start, PlanFailure.GOAL_UNSAFE, f"goal {_point(goal)} is {unsafe}")
+            if _snap(surface, distances, gi, gj, params.snap_radius_m, None) is None:
+                return _no_path(start, PlanFailure.GOAL_UNSAFE, f"goal {_point(goal)} is {_unsafe(params)}")
             return _no_path(start, PlanFailure.UNREACHABLE,
                             f"no safe cell near goal {_point(goal)} can be reached from the start")
         gi, gj = moved
     elif goal_label != start_label:
         return _no_path(start, PlanFailure.UNREACHABLE, f"goal {_point(goal)} cannot be reached from the start "
-                        f"on a path keeping more than {radius:.2f} m from obstacles")
+                        f"on a path keeping more than {params.robot_radius_m:.2f} m from obstacles")
 
     work = _workspace(distances)
-    start_p, goal_p = (sj + 1) * wp + si + 1, (gj + 1) * wp + gi + 1
-    found, cost, expanded = _kernels.astar_search(
-        surface.enter_cost, wp, start_p, goal_p, params.connectivity == 8, params.octile, grid.meters_per_cell,
-        work.g, work.parent, work.pos, work.stamp, work.next_generation(), work.heap_f, work.heap_n)
+    goal_p = (gj + 1) * wp + gi + 1
+    found, cost, expanded = _search(surface, work, params, grid, (sj + 1) * wp + si + 1, goal_p)
     if not found:  # the labels said the goal is reachable; the search cannot disagree
         raise AssertionError("A* exhausted a region its labels call connected")
-    px, py = _kernels.path_points(work.parent, goal_p, wp, (start.x - grid.origin_x_m) / grid.meters_per_cell,
-                                  (start.y - grid.origin_y_m) / grid.meters_per_cell,
-                                  (goal.x - grid.origin_x_m) / grid.meters_per_cell,
-                                  (goal.y - grid.origin_y_m) / grid.meters_per_cell, not start_moved, not goal_moved,
-                                  d, safe_threshold(radius), params.max_cost_distance_m, params.distance_cost_exponent,
-                                  grid.meters_per_cell, params.simplify)
     mpc = grid.meters_per_cell
+    px, py = _kernels.path_points(work.parent, goal_p, wp, (start.x - grid.origin_x_m) / mpc,
+                                  (start.y - grid.origin_y_m) / mpc, (goal.x - grid.origin_x_m) / mpc,
+                                  (goal.y - grid.origin_y_m) / mpc, not start_moved, not goal_moved,
+                                  distances.distances_m, safe_threshold(params.robot_radius_m),
+                                  params.max_cost_distance_m, params.distance_cost_exponent, mpc, params.simplify)
     xs = [grid.origin_x_m + x * mpc for x in px.tolist()]
     ys = [grid.origin_y_m + y * mpc for y in py.tolist()]
     if start_moved:  # pose 0 is the start as given, then the safe cell it was moved to
@@ -282,6 +301,37 @@ def plan_path(grid: OccupancyGrid, start: Pose, goal: Pose, params: AStarParams 
     path = [Pose(x, y, theta, start.utime) for (x, y), theta in zip(points, _headings(points, start, goal))]
     length = sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(points, points[1:]))
     return PlanResult(path, True, float(cost), length, "", None, int(expanded))
+
+
+def path_costs(grid: OccupancyGrid, start: Pose, params: AStarParams = AStarParams(),
+               distances: DistanceGrid | None = None) -> np.ndarray:
+    """The search's cost (`PlanResult.cost_m`) from `start` to every cell, in one Dijkstra search: float64
+    (height, width), inf where a cell is unsafe or cannot be reached (everywhere when the start cannot be
+    used: outside the map, not finite, or unsafe with no safe cell near). For choosing among many goals
+    (frontiers) by path cost; `plan_path` then gives the path to the chosen one (a goal in an unsafe cell
+    is moved first: look its cost up at the cell it is moved to, or plan it)."""
+    costs = np.full(grid.cells.shape, math.inf)
+    if _check_map(grid, start, params) is not None:
+        return costs
+    distances = _distance_grid(grid, params, distances)
+    surface = _surface(distances, params)
+    start_cell = _start_cell(surface, distances, start, params)
+    if start_cell is None:
+        return costs
+    si, sj, _moved = start_cell
+    work = _workspace(distances)
+    _search(surface, work, params, grid, (sj + 1) * surface.width_p + si + 1, -1)
+    reached = (work.stamp == work.generation).reshape(grid.height + 2, surface.width_p)[1:-1, 1:-1]
+    costs[reached] = work.g.reshape(grid.height + 2, surface.width_p)[1:-1, 1:-1][reached]
+    return costs
+
+
+def _search(surface: _Surface, work: _Workspace, params: AStarParams, grid: OccupancyGrid, start_p: int,
+            goal_p: int) -> tuple[bool, float, int]:
+    """The search kernel between two padded cell indices (goal -1: costs to the whole region)."""
+    return _kernels.astar_search(surface.enter_cost, surface.width_p, start_p, goal_p, params.connectivity == 8,
+                                 params.octile, grid.meters_per_cell, work.g, work.parent, work.pos, work.stamp,
+                                 work.next_generation(), work.heap_f, work.heap_n)
 
 
 def warm_up() -> None:

@@ -85,6 +85,9 @@ class PlannerNode(Node):
         self.log.info("planning %d-connected, robot radius %.2f m, obstacle cost within %.2f m; goals on %s",
                       a.connectivity, a.robot_radius_m, a.max_cost_distance_m, channels.PLANNER_GOAL)
 
+    def stop(self) -> None:
+        self.log.info("stopped after %d plans", self.plans)
+
     # --- inputs
 
     def on_goal(self, msg: planner_goal_t) -> None:

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from planner.astar import AStarParams, PlanFailure, is_path_safe, plan_path
+from planner.astar import AStarParams, PlanFailure, is_path_safe, path_costs, plan_path
 from planner import _kernels
 from planner.distance import DistanceGrid
 
@@ -235,3 +235,22 @@ def test_exact_start_and_goal_anywhere_in_their_cells_keep_the_path_safe(seed, f
     if result.found:
         check_path_semantics(result, start, goal, distances, 0.1)
         assert (result.path[-1].x, result.path[-1].y) == (goal.x, goal.y)
+
+
+def test_path_costs_give_every_cell_the_cost_plan_path_finds():
+    grid = divided_room(gap_cells=8)
+    distances = DistanceGrid.from_grid(grid)
+    start = Pose(0.5, 0.5, 0.0)
+    for connectivity in (4, 8):
+        params = AStarParams(connectivity=connectivity)
+        costs = path_costs(grid, start, params, distances)
+        assert costs.shape == grid.cells.shape
+        for goal in (Pose(2.5, 1.5, 0), Pose(0.7, 1.8, 0), Pose(2.8, 0.2, 0)):
+            i, j = grid.cell_of(goal.x, goal.y)
+            assert costs[j, i] == pytest.approx(plan_path(grid, start, goal, params, distances).cost_m, rel=1e-6)
+        assert np.isinf(costs[~distances.safe_mask(0.1)]).all()
+    closed = divided_room(gap_cells=3)
+    far_side = path_costs(closed, start)
+    assert np.isinf(far_side[:, 31:]).all() and np.isfinite(far_side[20, 10])
+    assert np.isinf(path_costs(grid, Pose(-1.0, 0.0, 0.0))).all()
+    assert np.isinf(path_costs(grid, Pose(0.01, 0.01, 0.0))).all()   # unsafe, nothing safe near

@@ -46,4 +46,4 @@ def test_planner_process_answers_a_goal_over_lcm(lcm_url):
         proc.send_signal(signal.SIGTERM)
         out, _ = proc.communicate(timeout=20)
     assert proc.returncode == 0, out
-    assert "Traceback" not in out and "path of" in out
+    assert "Traceback" not in out and "path of" in out and "stopped after" in out
