@@ -194,10 +194,12 @@ def clear(clearance, x0, y0, x1, y1, radius) -> bool:
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.lists(st.floats(-1.0, 13.0), min_size=4, max_size=4), st.integers(0, 2**32 - 1))
-def test_segment_cost_matches_the_cells_a_segment_crosses(coords, seed):
-    clearance = np.random.default_rng(seed).random((12, 12))
-    x0, y0, x1, y1 = coords
+@given(st.integers(0, 2**32 - 1), st.sampled_from([0.02, 1.0, 14.0]))
+def test_segment_cost_matches_the_cells_a_segment_crosses(seed, reach):
+    rng = np.random.default_rng(seed)
+    clearance = rng.random((12, 12))
+    x0, y0 = rng.uniform(-1.0, 13.0, 2)   # random reals: (almost) never through a lattice point
+    x1, y1 = np.clip([x0, y0] + rng.uniform(-reach, reach, 2), -1.0, 13.0)
     assume(not passes_near_a_lattice_point(x0, y0, x1, y1))
     cells = touched_cells(x0, y0, x1, y1)
     safe = all(0 <= i < 12 and 0 <= j < 12 and clearance[j, i] > 0.2 for i, j in cells)
