@@ -63,7 +63,8 @@ def table_xiv(maps, repeat: int) -> None:
         seed = SEED_TABLE_XIV.get(name)
         seed_text = f"{SEED_NAMES.get(name, name)}: {seed[0]:.0f} / {seed[2]:.0f} / {seed[1]:.0f}" if seed else ""
         print(f"{name:<12}{grid.width * grid.height:>9}{len(pairs):>6}{report.correct:>4}{mean:>10.1f}{median:>10.1f}"
-              f"{peak:>10.1f}{std:>10.1f}{found_median:>11.1f}{failed_median:>11.1f}{report.prepare_us:>9.0f}   {seed_text}")
+              f"{peak:>10.1f}{std:>10.1f}{found_median:>11.1f}{failed_median:>11.1f}{report.prepare_us:>9.0f}"
+              f"   {seed_text}")
 
 
 def _cells(grid, pose):
@@ -103,7 +104,8 @@ def failed_searches(maps, repeat: int) -> None:
         weights = np.ascontiguousarray(1.0 + inner / grid.meters_per_cell, dtype=np.float32)
         for k, pair in enumerate(pairs, start=1):
             s, g = _cells(grid, pair.start), _cells(grid, pair.goal)
-            if pair.should_exist or not (grid.contains_cell(*s) and grid.contains_cell(*g)) or not np.isfinite(inner[s[1], s[0]]):
+            on_map = grid.contains_cell(*s) and grid.contains_cell(*g)
+            if pair.should_exist or not on_map or not np.isfinite(inner[s[1], s[0]]):
                 continue
             plan_us, result = _best_us(lambda: plan_path(grid, pair.start, pair.goal, params, distances), repeat)
             search_us, (found, _cost, expanded) = _best_us(lambda: _search_cells(distances, params, s, g), repeat)
@@ -140,8 +142,10 @@ def versus_pyastar2d(maps, repeat: int) -> None:
                 ours.append(t_ours)
                 whole.append(t_whole)
                 theirs.append(t_theirs)
-                their_cost = np.inf if path is None else float(weights[path[1:, 0], path[1:, 1]].sum()) * grid.meters_per_cell
-                same_cost += bool(found == (path is not None) and (not found or abs(their_cost - cost) < 1e-3 * max(cost, 1)))
+                their_cost = (np.inf if path is None
+                              else float(weights[path[1:, 0], path[1:, 1]].sum()) * grid.meters_per_cell)
+                same_cost += bool(found == (path is not None)
+                                  and (not found or abs(their_cost - cost) < 1e-3 * max(cost, 1)))
             if not queries:
                 continue
             o, w, t = np.median(ours), np.median(whole), np.median(theirs)
@@ -158,7 +162,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         write_maps(Path(folder))
         maps = load_maps(args.botlab, Path(folder))
-    print(f"maps: {', '.join(name for name, _g, _p in maps)} (botlab from {args.botlab}; ours from benchmarks/mazes.py)")
+    names = ", ".join(name for name, _g, _p in maps)
+    print(f"maps: {names} (botlab from {args.botlab}; ours from benchmarks/mazes.py)")
     table_xiv(maps, args.repeat)
     failed_searches(maps, args.repeat)
     versus_pyastar2d(maps, args.repeat)

@@ -75,7 +75,8 @@ def maze_map(name: str, n: int, cell_m: float, wall_m: float, map_cells: int, mp
     grid = OccupancyGrid(cells, origin, origin, mpc)
 
     def centre(cx: int, cy: int) -> tuple[float, float]:
-        return (origin + (lo + cx * step + (step + wall) / 2) * mpc, origin + (lo + cy * step + (step + wall) / 2) * mpc)
+        middle = (step + wall) / 2
+        return origin + (lo + cx * step + middle) * mpc, origin + (lo + cy * step + middle) * mpc
 
     chosen = []
     for _ in range(pairs):
@@ -98,7 +99,8 @@ def narrow_map(map_cells: int = 300, mpc: float = 0.05, gap_m: float = 0.15) -> 
     origin = -map_cells * mpc / 2
     pairs = [(-5, -5, 5, 5, 0), (0, -5, 0, 5, 0), (-5, 5, 5, 5, 1), (-5, -2, 5, -3, 1), (0, -1, 0, 1, 0),
              (-6, -6, 6, -1, 1), (6, 6, -6, 1, 1), (3, -4, -3, 4, 0), (0, -0.05, 0, 3, 0), (0, 9, 0, 0, 0)]
-    return TestMap("narrow", OccupancyGrid(cells, origin, origin, mpc), [tuple(map(float, p[:4])) + (p[4],) for p in pairs])
+    return TestMap("narrow", OccupancyGrid(cells, origin, origin, mpc),
+                   [tuple(map(float, p[:4])) + (p[4],) for p in pairs])
 
 
 def all_maps() -> list[TestMap]:

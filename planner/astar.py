@@ -144,8 +144,8 @@ class _Workspace:
 
 def _build_surface(distances: DistanceGrid, params: AStarParams) -> _Surface:
     w = distances.grid.width
-    enter = _kernels.enter_costs(distances.distances_m, safe_threshold(params.robot_radius_m), params.max_cost_distance_m,
-                                 params.distance_cost_exponent)
+    enter = _kernels.enter_costs(distances.distances_m, safe_threshold(params.robot_radius_m),
+                                 params.max_cost_distance_m, params.distance_cost_exponent)
     return _Surface(enter, _kernels.label_regions(enter, w + 2), w + 2)
 
 

@@ -175,7 +175,8 @@ def format_table(reports: list[MapReport]) -> str:
              f"{'map':<20}{'pairs':>6}{'correct':>8}{'mean':>10}{'median':>10}{'max':>10}{'std dev':>10}"]
     for r in reports:
         _n, mean, median, peak, std = time_stats(r.times_us())
-        lines.append(f"{r.name:<20}{len(r.outcomes):>6}{r.correct:>8}{mean:>10.1f}{median:>10.1f}{peak:>10.1f}{std:>10.1f}")
+        lines.append(f"{r.name:<20}{len(r.outcomes):>6}{r.correct:>8}"
+                     f"{mean:>10.1f}{median:>10.1f}{peak:>10.1f}{std:>10.1f}")
     return "\n".join(lines)
 
 

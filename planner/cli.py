@@ -21,7 +21,8 @@ def add_astar_arguments(parser: argparse.ArgumentParser, robot_radius_m: float =
                         metavar="M", help="obstacle cost (md - od)^dce below this obstacle distance md "
                                           f"(default {defaults.max_cost_distance_m} m; 0 disables it)")
     parser.add_argument("--cost-exponent", type=non_negative_float, default=defaults.distance_cost_exponent,
-                        metavar="DCE", help=f"exponent dce of the obstacle cost (default {defaults.distance_cost_exponent})")
+                        metavar="DCE",
+                        help=f"exponent dce of the obstacle cost (default {defaults.distance_cost_exponent})")
     parser.add_argument("--snap-radius", type=non_negative_float, default=defaults.snap_radius_m, metavar="M",
                         help="an unsafe start or goal moves to a safe cell this close "
                              f"(default {defaults.snap_radius_m} m; 0 never moves them)")

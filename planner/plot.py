@@ -26,8 +26,9 @@ def _view(grid: OccupancyGrid, paths: Sequence[Sequence[Pose]]) -> tuple[float, 
     xs = [p.x for path in paths for p in path]
     ys = [p.y for path in paths for p in path]
     if rows.size:
-        xs += [grid.origin_x_m + cols.min() * grid.meters_per_cell, grid.origin_x_m + (cols.max() + 1) * grid.meters_per_cell]
-        ys += [grid.origin_y_m + rows.min() * grid.meters_per_cell, grid.origin_y_m + (rows.max() + 1) * grid.meters_per_cell]
+        mpc = grid.meters_per_cell
+        xs += [grid.origin_x_m + cols.min() * mpc, grid.origin_x_m + (cols.max() + 1) * mpc]
+        ys += [grid.origin_y_m + rows.min() * mpc, grid.origin_y_m + (rows.max() + 1) * mpc]
     x_lo, x_hi = grid.origin_x_m, grid.origin_x_m + grid.width_m
     y_lo, y_hi = grid.origin_y_m, grid.origin_y_m + grid.height_m
     if not xs:

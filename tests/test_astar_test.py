@@ -46,7 +46,8 @@ def test_timing_table_counts_successful_and_failed_attempts(tmp_path, capsys):
     (tmp_path / "room_poses.txt").write_text("3\n0.5 0.5 1.5 1.5 1\n0.5 0.5 5 5 0\n1 1 0.4 1.8 1\n")
     assert main(["astar-test", str(tmp_path / "room.map"), str(tmp_path / "room_poses.txt"), "--repeat", "3"]) == 0
     out = capsys.readouterr().out
-    rows = {line.split()[0]: line.split() for line in out.splitlines() if line.strip().startswith(("successful", "failed"))}
+    rows = {line.split()[0]: line.split() for line in out.splitlines()
+            if line.strip().startswith(("successful", "failed"))}
     assert rows["successful"][1] == "6" and rows["failed"][1] == "3"    # 2 and 1 pairs, 3 times each
 
 

@@ -146,10 +146,11 @@ def test_empty_unknown_and_too_large_maps_give_clear_answers():
     assert empty.failure is PlanFailure.EMPTY_MAP and "no cells" in empty.reason
     unknown = plan_path(OccupancyGrid.unknown(40, 40, 0.05), start, goal)
     assert unknown.failure is PlanFailure.START_UNSAFE
-    through_unknown = plan_path(OccupancyGrid.unknown(40, 40, 0.05), start, goal, AStarParams(unknown_is_obstacle=False))
-    assert through_unknown.found
+    lenient = AStarParams(unknown_is_obstacle=False)
+    assert plan_path(OccupancyGrid.unknown(40, 40, 0.05), start, goal, lenient).found
     large = plan_path(room(), Pose(1.0, 1.0, 0.0), goal, AStarParams(max_map_cells=1000))
-    assert large.failure is PlanFailure.MAP_TOO_LARGE and "2400 cells exceed" in large.reason.replace("60 x 40 ", "2400 ")
+    assert large.failure is PlanFailure.MAP_TOO_LARGE
+    assert "60 x 40 cells exceed the planner's limit of 1000" in large.reason
 
 
 def test_a_distance_grid_of_another_map_is_refused_and_parameters_are_checked():

@@ -242,7 +242,9 @@ def test_segment_through_a_corner_checks_both_side_cells():
 def test_polyline_cost_covers_single_points_and_every_segment():
     clearance = np.ones((4, 4))
     clearance[3, 0] = 0.0
-    cost = lambda xs, ys: _kernels.polyline_cost(clearance, np.array(xs), np.array(ys), 0.5, 0.0, 1.0, 1.0)  # noqa: E731
+    def cost(xs, ys):
+        return _kernels.polyline_cost(clearance, np.array(xs), np.array(ys), 0.5, 0.0, 1.0, 1.0)
+
     assert cost([1.5], [1.5]) == 0.0 and cost([0.5], [3.5]) == np.inf and cost([5.0], [0.5]) == np.inf
     assert cost([0.5, 3.5, 3.5], [0.5, 0.5, 3.5]) == pytest.approx(6.0)
     assert cost([0.5, 3.5, 0.5], [0.5, 0.5, 3.5]) == np.inf   # the second segment ends in the blocked cell
