@@ -307,9 +307,10 @@ def path_costs(grid: OccupancyGrid, start: Pose, params: AStarParams = AStarPara
                distances: DistanceGrid | None = None) -> np.ndarray:
     """The search's cost (`PlanResult.cost_m`) from `start` to every cell, in one Dijkstra search: float64
     (height, width), inf where a cell is unsafe or cannot be reached (everywhere when the start cannot be
-    used: outside the map, not finite, or unsafe with no safe cell near). For choosing among many goals
-    (frontiers) by path cost; `plan_path` then gives the path to the chosen one (a goal in an unsafe cell
-    is moved first: look its cost up at the cell it is moved to, or plan it)."""
+    used: outside the map, not finite, or unsafe with no safe cell near; an unsafe start counts from the
+    safe cell it is moved to). For choosing among many goals (frontiers) by path cost; `plan_path` then
+    gives the path to the chosen one (a goal in an unsafe cell is moved first: look its cost up at the
+    cell it is moved to, or plan it)."""
     costs = np.full(grid.cells.shape, math.inf)
     if _check_map(grid, start, params) is not None:
         return costs
