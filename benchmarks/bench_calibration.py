@@ -1,5 +1,5 @@
 """Seed Table II / Fig. 5 on the simulated robot: the calibration sweep's fit against each robot's true
-motor lines, for three robots, with the figure.
+motor lines, for three robots, with the figure; and the odometry calibration against each robot's wheels.
 
     .venv/bin/python benchmarks/bench_calibration.py [PNG]
 """
@@ -30,6 +30,13 @@ def main(png: str | None = None) -> None:
                   f"{abs(f.intercept_duty - t.intercept_duty):>14.5f}")
     for name, ((ml, bl), (mr, br)) in SEED_TABLE_II.items():
         print(f"seed report MBot {name}: left {ml}v+{bl}, right {mr}v+{br}")
+    print("Odometry calibration (gyro-referenced; scales normalised to mean 1; the effective wheel base "
+          "includes the slip of 1 rad/s turns)")
+    print(f"{'robot':<6} {'right/left found':>17} {'true':>8} {'wheel base found':>17} {'slip-free true':>15}")
+    for seed, cal in results.items():
+        o, t = cal.odometry, cal.odometry_truth
+        print(f"sim {seed:<2} {o.right_scale / o.left_scale:>17.5f} {t.right_scale / t.left_scale:>8.5f} "
+              f"{o.wheel_base_m:>15.4f} m {t.wheel_base_m:>13.4f} m")
     if png:
         plot_robots(results, png)
         print(f"wrote {png}")

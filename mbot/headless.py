@@ -24,6 +24,11 @@ from mbot.sim.world import World
 from mbot.timesync import TimesyncNode
 
 
+# The motors' response is integrated exactly, so 5 ms physics steps give the same trajectory as the
+# simulator's default 2 ms (to a micrometre on the obstacle circuit) at 2.5 times the speed.
+HEADLESS_SUBSTEP_S = 0.005
+
+
 @dataclass(frozen=True)
 class HeadlessParams:
     """What to put together. `calibration` None means the robot's true motor lines (what `mbot calibrate`'s
@@ -37,8 +42,8 @@ class HeadlessParams:
     firmware: FirmwareParams = field(default_factory=FirmwareParams)
     motion: MotionNodeParams | None = field(default_factory=MotionNodeParams)
     lidar: LidarParams | None = field(default_factory=LidarParams)
-    robot: SimRobotParams = field(default_factory=SimRobotParams)
-    physics_rate_hz: float = 500.0
+    robot: SimRobotParams = field(default_factory=lambda: SimRobotParams(max_substep_s=HEADLESS_SUBSTEP_S))
+    physics_rate_hz: float = 200.0
 
 
 def true_calibration(robot: SimRobot) -> MotorCalibration:
