@@ -29,10 +29,11 @@ def convex_room(seed: int, offset_m: float):
 
 
 LOGS = {
-    # name: (world and start, path or None, duration s, seed)
+    # name: (world and start, path or None, duration s, robot seed); robot 6's odometry drifts like a real
+    # robot's (up to 0.15 m and 0.09 rad over the circuit), which is what SLAM has to fix
     "stationary_convex_10mx10m_5cm": (lambda: convex_room(1, 0.0), None, 20.0, 1),
     "drive_square_10mx10m_5cm": (lambda: convex_room(0, 0.5), square_path(1.0, loops=2), 90.0, 0),
-    "obstacle_slam_10mx10m_5cm": (circuit_world, circuit_path(loops=1), 90.0, 2),
+    "obstacle_slam_10mx10m_5cm": (circuit_world, circuit_path(loops=1), 90.0, 6),
 }
 
 

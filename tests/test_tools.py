@@ -39,10 +39,10 @@ def test_calibration_fit_recovers_the_simulated_robots_true_lines(seed):
 
 
 def test_odometry_calibration_recovers_the_wheel_ratio_and_base():
-    cal = calibrate_simulated(1)
+    cal = calibrate_simulated(2)
     odo, true = cal.odometry, cal.odometry_truth
-    assert odo.right_scale / odo.left_scale == pytest.approx(true.right_scale / true.left_scale, abs=3e-4)
-    assert true.right_scale / true.left_scale == pytest.approx(1.0046, abs=1e-4)  # robot 1's wheels differ
+    assert odo.right_scale / odo.left_scale == pytest.approx(true.right_scale / true.left_scale, abs=2e-4)
+    assert abs(true.right_scale / true.left_scale - 1) > 1e-3  # robot 2's wheels differ
     # the effective base is a little wider than the slip-free one: it includes the slip of 1 rad/s turns
     assert 1.0 < odo.wheel_base_m / true.wheel_base_m < 1.015
 
