@@ -2,7 +2,7 @@
 explored fraction, return-home error, simulated and wall time, against the seed report's ~50 % success.
 
 Run: nice .venv/bin/python benchmarks/bench_exploration.py [--seeds 8] [--kinds boxes maze loop]
-                                                           [--particles 300] [--json out/bench_exploration.json]
+                                      [--particles 300] [--message-loss 0.1] [--json out/bench_exploration.json]
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ def _row(kind: str, seed: int, r) -> dict:
             "wall_s": r.wall_s, "speedup": r.speedup, "collisions": r.collisions,
             "explored": r.map.explored_fraction, "home_error_m": r.home_error_m, "cell_accuracy": r.map.cell_accuracy,
             "walls_mapped": r.map.walls_mapped, "slam_rms_m": r.slam_rms_m, "unsafe_paths": r.stats.unsafe_paths,
+            "resends": r.stats.resends,
             "no_progress": r.stats.no_progress, "blacklisted": r.stats.frontier_failures}
 
 
@@ -35,6 +36,8 @@ def main() -> int:
     parser.add_argument("--kinds", nargs="+", default=["boxes", "maze", "loop"], help="world generators")
     parser.add_argument("--particles", type=int, default=MissionParams.particles, help="SLAM particles")
     parser.add_argument("--max-time", type=float, default=MissionParams.max_sim_s, help="simulated s per mission")
+    parser.add_argument("--message-loss", type=float, default=0.0,
+                        help="drop paths, acknowledgements, controller statuses and maps with this probability")
     parser.add_argument("--json", help="also write every mission's figures to this file")
     args = parser.parse_args()
 
@@ -44,7 +47,8 @@ def main() -> int:
     for kind in args.kinds:
         for seed in range(args.seeds):
             world, start = make_world(kind, seed)
-            params = MissionParams(seed=seed, particles=args.particles, max_sim_s=args.max_time)
+            params = MissionParams(seed=seed, particles=args.particles, max_sim_s=args.max_time,
+                                   message_loss=args.message_loss)
             r = run_mission(world, start, params)
             row = _row(kind, seed, r)
             rows.append(row)
@@ -58,7 +62,8 @@ def main() -> int:
     ok = [r for r in rows if r["result"] == "completed"]
     sim, wall = sum(r["sim_s"] for r in rows), sum(r["wall_s"] for r in rows)
     print()
-    print(f"{n} missions ({', '.join(args.kinds)}; {args.seeds} seeds each; {args.particles} particles)")
+    print(f"{n} missions ({', '.join(args.kinds)}; {args.seeds} seeds each; {args.particles} particles; "
+          f"message loss {100 * args.message_loss:.0f}%)")
     print(f"{'':28} {'this stack':>14} {'seed report':>12}")
     print(f"{'success rate':28} {100 * len(ok) / n:13.0f}% {100 * SEED_SUCCESS:11.0f}%")
     print(f"{'missions with a collision':28} {sum(r['collisions'] > 0 for r in rows):14d} {'(crashed)':>12}")

@@ -17,6 +17,21 @@ def frontier_mask(cells, out):
 
 
 @njit(cache=True)
+def open_frontier_mask(cells, frontier, out):
+    """out[r, c] = frontier[r, c] and none of the cell's eight neighbours inside the grid is occupied (> 0)."""
+    h, w = cells.shape
+    for r in range(h):
+        for c in range(w):
+            ok = frontier[r, c]
+            if ok:
+                for rr in range(max(r - 1, 0), min(r + 2, h)):
+                    for cc in range(max(c - 1, 0), min(c + 2, w)):
+                        if cells[rr, cc] > 0:
+                            ok = False
+            out[r, c] = ok
+
+
+@njit(cache=True)
 def label_8_connected(mask, labels):
     """Label the 8-connected groups of True cells 0, 1, ... in row-major order of their first cell; other
     cells get -1. Returns the number of groups."""

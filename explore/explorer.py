@@ -9,13 +9,14 @@ COMPLETED_EXPLORATION, or FAILED_EXPLORATION with a logged reason. Every change 
 While exploring or returning:
 - Target: the frontier with the cheapest A* path less a bonus for its size (`explore.targets`); frontiers
   without a reachable goal or blacklisted are skipped. A new target is chosen on the first map after the
-  last one was reached, or at once when the target frontier has vanished (explored on the way).
+  last one was reached, or at once when the target frontier has vanished (explored on the way). Frontiers
+  are recognised from map to map by their cells (`explore.blacklist.FailureMemory`).
 - Every path goes out on CONTROLLER_PATH and again every `confirm_timeout_s` until MSG_CONFIRM acknowledges
   it (its utime); after `max_sends` sends without one, exploration fails.
 - On every new map, the rest of the path is checked (`planner.astar.is_path_safe`); when it turns unsafe
   the robot is stopped first if the unsafe stretch is within `stop_distance_m`, and the path is re-planned.
 - A frontier fails when no path to it is found, when its goal was reached but the frontier is still there,
-  or when every recovery failed; after `max_failures` failures at one place it is blacklisted.
+  or when every recovery failed; after `max_failures` failures it is blacklisted.
 - No progress (the pose moving less than `progress_min_m` and turning less than `progress_min_rad`) for
   `progress_timeout_s` while following a path escalates: re-plan; back off (`back_off_m`) and re-plan;
   rotate in place (a full turn, to refresh the scan and the filter) and re-plan; then the target fails for
@@ -34,6 +35,8 @@ import logging
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from explore.blacklist import FailureMemory
 from explore.frontiers import Frontier, FrontierParams, find_frontiers
 from explore.manoeuvre import Manoeuvre, ManoeuvreRun, back_off, rotation
@@ -41,7 +44,7 @@ from explore.path_check import first_unsafe_m, path_ahead
 from explore.targets import choose_target
 from mbot.geometry import Pose, wrap_angle
 from mbot.grid import OccupancyGrid
-from planner.astar import AStarParams, PlanFailure, reachable_cells, plan_path
+from planner.astar import AStarParams, PlanFailure, path_costs, plan_path
 from planner.distance import DistanceGrid
 
 log = logging.getLogger("mbot.explore")
@@ -73,15 +76,18 @@ class ExplorationParams:
     """Every setting of exploration (see the module docstring for what each does)."""
 
     frontiers: FrontierParams = field(default_factory=FrontierParams)
-    astar: AStarParams = field(default_factory=AStarParams)
+    # Planning keeps the robot's centre 0.14 m from obstacle cell centres: its 0.1 m radius, half a cell (a
+    # wall's face lies up to half a cell nearer than the centre of the cell that maps it) and 1.5 cm for
+    # path following and localization errors.
+    astar: AStarParams = field(default_factory=lambda: AStarParams(robot_radius_m=0.14))
     size_weight: float = 0.5              # metres of path cost one metre of frontier span is worth
-    target_match_m: float = 0.5           # the target frontier lives on while a frontier cell is this near its centroid
+    same_frontier_cells: int = 2          # a frontier is the same one on a newer map when at least ...
+    same_frontier_share: float = 0.5      # ... this share of its cells lies within that many cells of the old one's
     frontier_reached_m: float = 0.1       # a frontier goal counts as reached this close (the controller need not finish)
     confirm_timeout_s: float = 0.5
     max_sends: int = 20
     stop_distance_m: float = 0.3
     max_failures: int = 3
-    blacklist_radius_m: float = 0.4
     progress_timeout_s: float = 8.0
     progress_min_m: float = 0.05
     progress_min_rad: float = 0.3
@@ -100,7 +106,7 @@ class ExplorationParams:
     team_number: int = 0
 
     def __post_init__(self) -> None:
-        positive = ("target_match_m", "frontier_reached_m", "confirm_timeout_s", "progress_timeout_s",
+        positive = ("frontier_reached_m", "confirm_timeout_s", "progress_timeout_s",
                     "progress_min_m", "progress_min_rad", "back_off_m", "back_off_speed_mps", "rotate_rate_radps",
                     "pose_timeout_s", "map_timeout_s", "max_stale_s", "home_tolerance_m", "tick_period_s",
                     "status_period_s")
@@ -108,12 +114,14 @@ class ExplorationParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive finite number, got {value}")
-        for name in ("size_weight", "stop_distance_m", "blacklist_radius_m", "controller_quiet_s", "manoeuvre_settle_s"):
+        for name in ("size_weight", "stop_distance_m", "controller_quiet_s", "manoeuvre_settle_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value}")
         if min(self.max_sends, self.max_failures, self.max_home_failures) < 1:
             raise ValueError("max_sends, max_failures and max_home_failures must be at least 1")
+        if self.same_frontier_cells < 0 or not 0 < self.same_frontier_share <= 1:
+            raise ValueError("same_frontier_cells must be >= 0 and same_frontier_share in (0, 1]")
 
 
 @dataclass(frozen=True)
@@ -190,13 +198,13 @@ class Explorer:
         self.status = Status.IN_PROGRESS
         self.reason = ""                      # why exploration failed
         self.stats = ExplorerStats()
-        self.memory = FailureMemory(params.blacklist_radius_m, params.max_failures)
+        self.memory = FailureMemory(params.max_failures, params.same_frontier_cells, params.same_frontier_share)
         self.home: Pose | None = None
         self.pose: Pose | None = None
         self.grid: OccupancyGrid | None = None
-        self.frontiers: list[Frontier] = []   # the frontiers of `_frontiers_of`, the latest map searched
-        self._frontiers_of: OccupancyGrid | None = None
-        self._reachable_any = True            # the robot could start a path on that map
+        self.frontiers: list[Frontier] = []   # the frontiers found last (`_frontiers_key`: for which map and pose)
+        self._frontiers_key: tuple | None = None
+        self._costs = np.zeros((0, 0))          # path cost from that pose to every cell of that map
         self.goal: _Goal | None = None
         self._commands: list[Command] = []
         self._pose_rx_us: int | None = None
@@ -382,19 +390,21 @@ class Explorer:
             self._check_path(now_us)
 
     def _find_frontiers(self) -> list[Frontier]:
-        """The frontiers of the current map, found once per map."""
+        """The frontiers of the current map, with goals reachable from the current pose, and the path cost to
+        every cell (found again only when the map or the pose changed)."""
         assert self.pose is not None and self.grid is not None
-        if self._frontiers_of is not self.grid:
-            reachable = reachable_cells(self.grid, self.pose, self.params.astar, self.distances())
-            self._reachable_any = bool(reachable.any())
-            self.frontiers = find_frontiers(self.grid, reachable, self.params.frontiers)
-            self._frontiers_of = self.grid
+        key = (id(self.grid), self.pose.x, self.pose.y)
+        if self._frontiers_key != key:
+            self._costs = path_costs(self.grid, self.pose, self.params.astar, self.distances())
+            self.frontiers = find_frontiers(self.grid, np.isfinite(self._costs), self.params.frontiers)
+            self._frontiers_key = key
         return self.frontiers
 
     def _alive(self, frontier: Frontier) -> bool:
+        """Whether `frontier` (found on an earlier map) is still a frontier of the latest one."""
         assert self.grid is not None
-        x, y = frontier.centroid_m
-        return any(f.distance_to(x, y, self.grid) <= self.params.target_match_m for f in self.frontiers)
+        return any(self.memory.same(frontier, f.points_m, self.grid.meters_per_cell) >= self.params.same_frontier_share
+                   for f in self.frontiers)
 
     def _check_path(self, now_us: int) -> None:
         goal, pose = self.goal, self.pose
@@ -421,9 +431,10 @@ class Explorer:
         assert self.pose is not None and self.grid is not None
         self.goal = None
         self._find_frontiers()
-        candidates = [f for f in self.frontiers if not f.blacklisted and not self.memory.is_blacklisted(*f.centroid_m)]
+        mpc = self.grid.meters_per_cell
+        candidates = [f for f in self.frontiers if not f.blacklisted and not self.memory.is_blacklisted(f, mpc)]
         if not candidates:
-            if not self._reachable_any:
+            if not np.isfinite(self._costs).any():
                 self._recover("the robot stands where no path can start", now_us)
                 return
             log.info("no frontier left (%d without a reachable goal, %d places blacklisted): returning home",
@@ -432,15 +443,13 @@ class Explorer:
             self._plan_home(now_us)
             return
         start = self._start_pose(now_us)
-        choice = choose_target(candidates, self.grid, self.distances(), start, self.params.astar,
+        choice = choose_target(candidates, self._costs, self.grid, self.distances(), start, self.params.astar,
                                self.params.size_weight)
-        self.stats.plans += choice.planned
+        self.stats.plans += len(choice.failed) + (choice.target is not None)
         for frontier, result in choice.failed:
             self._frontier_failed(frontier, f"no path: {result.reason}")
         target = choice.target
         if target is None:
-            if choice.failed and all(r.failure == PlanFailure.START_UNSAFE for _, r in choice.failed):
-                self._recover("the robot stands where no path can start", now_us)
             return  # the next map may open a way
         self.stats.targets_chosen += 1
         self._recovery_level = 0
@@ -489,9 +498,10 @@ class Explorer:
 
     def _frontier_failed(self, frontier: Frontier, why: str) -> None:
         self.stats.frontier_failures += 1
-        x, y = frontier.centroid_m
-        blacklisted = self.memory.fail(x, y)
-        log.info("frontier at (%.2f, %.2f) failed (%d): %s%s", x, y, self.memory.failures_at(x, y), why,
+        assert self.grid is not None
+        mpc = self.grid.meters_per_cell
+        blacklisted = self.memory.fail(frontier, mpc)
+        log.info("frontier at (%.2f, %.2f) failed (%d): %s%s", *frontier.centroid_m, self.memory.failures_of(frontier, mpc), why,
                  "; blacklisted" if blacklisted else "")
 
     def _reached(self, now_us: int) -> None:
@@ -585,7 +595,8 @@ class Explorer:
             where = " on the way home" if self.state == State.RETURNING_HOME else ""
             self._fail(f"{why}{where}, and every recovery failed", now_us)
             return
-        self.memory.blacklist(*goal.frontier.centroid_m)
+        assert self.grid is not None
+        self.memory.blacklist(goal.frontier, self.grid.meters_per_cell)
         self.stats.frontier_failures += 1
         log.info("%s after every recovery: frontier at (%.2f, %.2f) blacklisted", why, *goal.frontier.centroid_m)
         self._stop(now_us)

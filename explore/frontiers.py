@@ -1,15 +1,21 @@
 """Frontiers of an occupancy grid (seed II.C.2.a): groups of free cells beside unknown space, each with a goal.
 
     from explore.frontiers import FrontierParams, find_frontiers
-    frontiers = find_frontiers(grid, reachable, FrontierParams())   # reachable: planner.astar.reachable_cells
+    reachable = np.isfinite(planner.astar.path_costs(grid, robot_pose, astar_params, distances))
+    frontiers = find_frontiers(grid, reachable, FrontierParams())
     for f in frontiers: f.cells, f.centroid_m, f.span_m, f.goal_m (None: no reachable goal, blacklisted)
 
 A frontier cell is a free cell (log-odds < 0) with an unknown cell (0) among its four side neighbours;
-cells beyond the grid's edge are not unknown. Frontier cells are grouped by 8-connectivity. A group counts
-as a frontier when it spans at least `min_span_m`: the diagonal of the rectangle its cells cover (so a
-straight run of n cells spans about n cells). Its goal is the reachable cell (a safe cell the robot can
-drive to, from the planner) whose centre is nearest to the group's centroid, searching up to
-`goal_search_cells` cells from the centroid's cell; a frontier without one is blacklisted.
+cells beyond the grid's edge are not unknown. Frontier cells are grouped by 8-connectivity. A frontier cell
+is open when none of its eight neighbours is occupied: the cells of a group that hug a wall (free cells
+that grazing rays leave inside or behind a wall, the two ends of a doorway) look into no open space. A
+group counts as a frontier when its open cells span at least `min_span_m`: the diagonal of the rectangle
+they cover (so a straight run of n cells spans about n cells). Its centroid is that of its open cells; its
+goal is the reachable cell (a safe cell the robot can drive to, from the planner) whose centre is nearest
+to the centroid, searching up to `goal_search_cells` cells from the centroid's cell; a frontier without
+one is blacklisted.
+
+Frontiers change shape from map to map; `shared_fraction` tells whether two are the same one.
 """
 
 from __future__ import annotations
@@ -39,10 +45,12 @@ class FrontierParams:
 
 @dataclass(frozen=True, eq=False)
 class Frontier:
-    """One frontier: its cells ((n, 2) int column, row), centroid and span in metres, and its goal (the centre
-    of a reachable cell, metres) or None when no reachable cell is near enough (blacklisted)."""
+    """One frontier: its cells ((n, 2) int column, row on the map it was found on) and their centres in metres
+    ((n, 2) `points_m`), the centroid and span in metres of its open cells, and its goal (the centre of a
+    reachable cell, metres) or None when no reachable cell is near enough (blacklisted)."""
 
     cells: np.ndarray
+    points_m: np.ndarray
     centroid_m: tuple[float, float]
     span_m: float
     goal_m: tuple[float, float] | None
@@ -51,11 +59,18 @@ class Frontier:
     def blacklisted(self) -> bool:
         return self.goal_m is None
 
-    def distance_to(self, x_m: float, y_m: float, grid: OccupancyGrid) -> float:
-        """Metres from (x, y) to the nearest centre of this frontier's cells on `grid`."""
-        xs = grid.origin_x_m + (self.cells[:, 0] + 0.5) * grid.meters_per_cell
-        ys = grid.origin_y_m + (self.cells[:, 1] + 0.5) * grid.meters_per_cell
-        return float(np.sqrt(np.min((xs - x_m) ** 2 + (ys - y_m) ** 2)))
+
+def shared_fraction(points_m: np.ndarray, other_m: np.ndarray, cell_m: float, reach_cells: int = 1) -> float:
+    """Share of the points (n, 2) whose cell (of side `cell_m`) lies within `reach_cells` cells (in x and in y)
+    of the cell of one of `other_m`'s points: how much of one frontier is still (or already) another."""
+    if len(points_m) == 0 or len(other_m) == 0:
+        return 0.0
+    ij = np.floor(np.asarray(other_m) / cell_m).astype(np.int64)
+    offsets = np.arange(-reach_cells, reach_cells + 1)
+    di, dj = np.meshgrid(offsets, offsets)
+    near = ((ij[:, :1] + di.ravel()) << 32) + (ij[:, 1:] + dj.ravel())
+    mine = np.floor(np.asarray(points_m) / cell_m).astype(np.int64)
+    return float(np.isin((mine[:, 0] << 32) + mine[:, 1], near.ravel()).mean())
 
 
 def _check_cells(cells: np.ndarray) -> np.ndarray:
@@ -92,32 +107,45 @@ def span_cells(cells: np.ndarray) -> float:
     return float(math.hypot(hi[0] - lo[0] + 1, hi[1] - lo[1] + 1))
 
 
+def counted_groups(grid: OccupancyGrid, params: FrontierParams = FrontierParams()) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(cells, open cells) of every group of frontier cells whose open cells span at least `min_span_m`."""
+    cells = _check_cells(grid.cells)
+    mask = frontier_mask(cells)
+    open_mask = np.empty(cells.shape, np.bool_)
+    _kernels.open_frontier_mask(cells, mask, open_mask)
+    out = []
+    for group in frontier_groups(cells):
+        opened = group[open_mask[group[:, 1], group[:, 0]]]
+        if len(opened) and span_cells(opened) * grid.meters_per_cell >= params.min_span_m:
+            out.append((group, opened))
+    return out
+
+
+def _centres(grid: OccupancyGrid, cells: np.ndarray) -> np.ndarray:
+    mpc = grid.meters_per_cell
+    return np.column_stack((grid.origin_x_m + (cells[:, 0] + 0.5) * mpc, grid.origin_y_m + (cells[:, 1] + 0.5) * mpc))
+
+
 def find_frontiers(grid: OccupancyGrid, reachable: np.ndarray, params: FrontierParams = FrontierParams()) -> list[Frontier]:
-    """Every frontier of `grid` spanning at least `min_span_m`, with its goal among the `reachable` cells
-    ((height, width) bool, e.g. `planner.astar.reachable_cells`); see the module docstring."""
+    """Every frontier of `grid` whose open cells span at least `min_span_m`, with its goal among the
+    `reachable` cells ((height, width) bool: where `planner.astar.path_costs` is finite); see the module
+    docstring."""
     if reachable.shape != grid.cells.shape or reachable.dtype != np.bool_:
         raise ValueError(f"reachable must be a bool mask of the grid's shape {grid.cells.shape}, "
                          f"got {reachable.dtype} {reachable.shape}")
     reachable = np.ascontiguousarray(reachable)
     mpc = grid.meters_per_cell
     frontiers = []
-    for cells in frontier_groups(grid.cells):
-        span = span_cells(cells) * mpc
-        if span < params.min_span_m:
-            continue
-        cx, cy = cells.mean(axis=0) + 0.5          # centroid in cell units
+    for cells, opened in counted_groups(grid, params):
+        cx, cy = opened.mean(axis=0) + 0.5          # centroid in cell units
         i, j = _kernels.nearest_cell_to_point(reachable, float(cx), float(cy), params.goal_search_cells)
         goal = None if i < 0 else grid.cell_center(int(i), int(j))
-        frontiers.append(Frontier(cells, (grid.origin_x_m + cx * mpc, grid.origin_y_m + cy * mpc), span, goal))
+        frontiers.append(Frontier(cells, _centres(grid, cells), (grid.origin_x_m + cx * mpc, grid.origin_y_m + cy * mpc),
+                                  span_cells(opened) * mpc, goal))
     return frontiers
 
 
 def frontier_points(grid: OccupancyGrid, params: FrontierParams = FrontierParams()) -> np.ndarray:
-    """(n, 2) x, y centres in metres of the cells of every frontier spanning at least `min_span_m` (what the
-    viewer draws)."""
-    groups = [cells for cells in frontier_groups(grid.cells) if span_cells(cells) * grid.meters_per_cell >= params.min_span_m]
-    if not groups:
-        return np.zeros((0, 2))
-    cells = np.concatenate(groups)
-    mpc = grid.meters_per_cell
-    return np.column_stack((grid.origin_x_m + (cells[:, 0] + 0.5) * mpc, grid.origin_y_m + (cells[:, 1] + 0.5) * mpc))
+    """(n, 2) x, y centres in metres of the cells of every frontier that counts (what the viewer draws)."""
+    groups = [cells for cells, _ in counted_groups(grid, params)]
+    return _centres(grid, np.concatenate(groups)) if groups else np.zeros((0, 2))

@@ -14,7 +14,8 @@ from pathlib import Path
 from explore.evaluation import MapAgreement, agreement
 from explore.explorer import TERMINAL, ExplorationParams, ExplorerStats, State
 from explore.node import ExplorationNode
-from mbot.cli import positive_float, positive_int
+from mbot import channels
+from mbot.cli import non_negative_float, positive_float, positive_int
 from mbot.errors import UserError
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
@@ -22,6 +23,7 @@ from mbot.headless import HeadlessParams, HeadlessRobot
 from mbot.mapfile import write_map
 from mbot.mapimage import save_png
 from mbot.motion.node import MotionNodeParams
+from mbot.robot import RobotParams
 from mbot.sim.cli import load_world
 from mbot.sim.world import World
 from mbot.sim.worlds import GENERATORS
@@ -34,18 +36,21 @@ from slam.slam import SlamParams
 DEFAULT_WORLD = "maze"
 DEFAULT_SEED = 3
 WORLD_NAMES = {**{name: name for name in GENERATORS}, "corridor": "loop"}
+LOSSY_CHANNELS = (channels.CONTROLLER_PATH, channels.MSG_CONFIRM, channels.CONTROLLER_STATUS, channels.SLAM_MAP)
 
 
 @dataclass(frozen=True)
 class MissionParams:
     """`particles`: SLAM's particle count; `max_sim_s`: simulated time allowed before the mission times out;
     `map_margin_m`: room the SLAM map leaves around the world (the map's cells are aligned with the world's,
-    so that the two compare cell for cell)."""
+    so that the two compare cell for cell); `message_loss`: probability that the bus drops each message on
+    the `LOSSY_CHANNELS` (paths, their acknowledgements, the controller's status, maps)."""
 
     seed: int = 0
     particles: int = 300
     max_sim_s: float = 900.0
     map_margin_m: float = 1.0
+    message_loss: float = 0.0
     exploration: ExplorationParams = field(default_factory=ExplorationParams)
     motion: MotionNodeParams = field(default_factory=MotionNodeParams)
 
@@ -115,6 +120,8 @@ def run_mission(world: World, start: Pose, params: MissionParams = MissionParams
     headless = HeadlessParams(seed=params.seed, motion=params.motion)
     wall = time.perf_counter()
     with HeadlessRobot(world, start, headless, record=record, extra_nodes=[slam, exploration]) as robot:
+        robot.runner.drop_probability = params.message_loss
+        robot.runner.drop_channels = set(LOSSY_CHANNELS)
         t0 = robot.runner.now_us()
         finished = robot.runner.run_while(lambda: explorer.state not in TERMINAL, params.max_sim_s, step_s=0.5)
         robot.run_for(1.0)  # the last stop reaches the wheels
@@ -123,7 +130,7 @@ def run_mission(world: World, start: Pose, params: MissionParams = MissionParams
         collisions = robot.robot.collisions
     wall = time.perf_counter() - wall
     grid = slam.slam.grid if slam.slam is not None else None
-    radius = params.exploration.astar.robot_radius_m
+    radius = RobotParams().robot_radius_m
     errors = track_errors(slam.trajectory, slam.truth)
     position = (errors.errors[:, 0] ** 2 + errors.errors[:, 1] ** 2) ** 0.5 if errors.errors.size else None
     if not finished:
@@ -156,6 +163,14 @@ def write_outputs(out: Path, result: MissionResult) -> list[Path]:
     return written + [out / "summary.txt", out / "summary.json"]
 
 
+def probability(text: str) -> float:
+    """argparse type: a number in [0, 1)."""
+    value = non_negative_float(text)
+    if not value < 1:
+        raise argparse.ArgumentTypeError(f"{text} is not below 1")
+    return value
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--world", choices=sorted(WORLD_NAMES), default=DEFAULT_WORLD,
                         help=f"generated world (default {DEFAULT_WORLD})")
@@ -166,6 +181,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"SLAM particles (default {MissionParams.particles})")
     parser.add_argument("--max-time", type=positive_float, default=MissionParams.max_sim_s,
                         help=f"simulated seconds allowed (default {MissionParams.max_sim_s:.0f})")
+    parser.add_argument("--message-loss", type=probability, default=0.0, metavar="P",
+                        help="drop each path, acknowledgement, controller status and map with probability P "
+                             "(default 0)")
     parser.add_argument("--out", default="out/mission", help="folder for the map, log and summary (default out/mission)")
     parser.add_argument("--no-log", action="store_true", help="do not record the LCM log")
 
@@ -180,7 +198,8 @@ def run(args: argparse.Namespace) -> int:
     log_path = None if args.no_log else out / "mission.log"
     source = args.map or f"{args.world} world, seed {args.seed}"
     print(f"exploring the {source}: {world}", flush=True)
-    params = MissionParams(seed=args.seed, particles=args.particles, max_sim_s=args.max_time)
+    params = MissionParams(seed=args.seed, particles=args.particles, max_sim_s=args.max_time,
+                           message_loss=args.message_loss)
     result = run_mission(world, start, params, record=log_path)
     written = write_outputs(out, result)
     print(result.text())

@@ -1,11 +1,13 @@
-"""Which frontier to drive to: the cheapest A* path (the planner's cost, not straight-line distance), less a
-bonus for the frontier's size."""
+"""Which frontier to drive to: the cheapest path (the planner's own path cost, not straight-line distance),
+less a bonus for the frontier's size."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from explore.frontiers import Frontier
 from mbot.geometry import Pose
@@ -24,12 +26,10 @@ class Target:
 
 @dataclass
 class Choice:
-    """The chosen target (None when no candidate had a path), the frontiers whose plan failed, and how many
-    paths were planned."""
+    """The chosen target (None when no candidate had a path) and the frontiers whose plan failed."""
 
     target: Target | None = None
     failed: list[tuple[Frontier, PlanResult]] = field(default_factory=list)
-    planned: int = 0
 
 
 def goal_pose(frontier: Frontier, utime: int = 0) -> Pose:
@@ -38,29 +38,28 @@ def goal_pose(frontier: Frontier, utime: int = 0) -> Pose:
     return Pose(frontier.goal_m[0], frontier.goal_m[1], math.nan, utime)
 
 
-def choose_target(frontiers: Sequence[Frontier], grid: OccupancyGrid, distances: DistanceGrid, start: Pose,
-                  astar: AStarParams, size_weight: float) -> Choice:
-    """The frontier (with a goal) of least score = path cost (m) - `size_weight` * span (m).
+def choose_target(frontiers: Sequence[Frontier], costs: np.ndarray, grid: OccupancyGrid, distances: DistanceGrid,
+                  start: Pose, astar: AStarParams, size_weight: float) -> Choice:
+    """The frontier (with a goal) of least score = path cost (m) - `size_weight` * span (m), planned.
 
-    Branch and bound: a path costs at least the straight-line distance to its goal less the start's move
-    to a safe cell and a cell each end, so frontiers are planned in order of that bound and the search
-    stops once the bound cannot beat the best score found. Ties go to the frontier listed first.
+    `costs` is `planner.astar.path_costs` from `start` on `grid`: the cost `plan_path` finds to every cell,
+    from one search. Frontiers are tried in order of score (ties: the first listed) until one plans.
     """
-    slack = astar.snap_radius_m + 2 * grid.meters_per_cell
-    bounds = sorted((math.hypot(f.goal_m[0] - start.x, f.goal_m[1] - start.y) - slack - size_weight * f.span_m, k)
-                    for k, f in enumerate(frontiers) if f.goal_m is not None)
+    scored = []
+    for k, f in enumerate(frontiers):
+        if f.goal_m is None:
+            continue
+        i, j = grid.cell_of(*f.goal_m)
+        cost = float(costs[j, i])
+        if math.isfinite(cost):
+            scored.append((cost - size_weight * f.span_m, k))
     choice = Choice()
-    for bound, k in bounds:
-        if choice.target is not None and bound >= choice.target.score_m:
-            break
+    for score, k in sorted(scored):
         frontier = frontiers[k]
         goal = goal_pose(frontier, start.utime)
         result = plan_path(grid, start, goal, astar, distances)
-        choice.planned += 1
-        if not result.found:
-            choice.failed.append((frontier, result))
-            continue
-        score = result.cost_m - size_weight * frontier.span_m
-        if choice.target is None or score < choice.target.score_m:
+        if result.found:
             choice.target = Target(frontier, goal, result, score)
+            return choice
+        choice.failed.append((frontier, result))
     return choice

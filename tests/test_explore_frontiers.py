@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from explore.frontiers import FrontierParams, find_frontiers, frontier_groups, frontier_mask, frontier_points
+from explore.frontiers import (FrontierParams, find_frontiers, frontier_groups, frontier_mask, frontier_points,
+                               shared_fraction)
 from mbot.grid import OccupancyGrid
 
 SIDES = ((1, 0), (-1, 0), (0, 1), (0, -1))
@@ -40,13 +41,22 @@ def slow_groups(cells):
     return groups
 
 
+def slow_open(cells, c, r):
+    h, w = cells.shape
+    return not any(cells[rr, cc] > 0 for rr in range(max(r - 1, 0), min(r + 2, h)) for cc in range(max(c - 1, 0), min(c + 2, w)))
+
+
 def slow_frontiers(grid, reachable, min_span_m, search_cells):
-    """(centroid, span, goal) of each counted group, goal by brute force over every reachable cell."""
+    """(centroid, span, goal) of each counted group (open cells span enough), goal by brute force over every
+    reachable cell."""
     out = []
     mpc = grid.meters_per_cell
     for group in slow_groups(grid.cells):
-        cols = [c for c, _ in group]
-        rows = [r for _, r in group]
+        opened = [(c, r) for c, r in group if slow_open(grid.cells, c, r)]
+        if not opened:
+            continue
+        cols = [c for c, _ in opened]
+        rows = [r for _, r in opened]
         span = math.hypot(max(cols) - min(cols) + 1, max(rows) - min(rows) + 1) * mpc
         if span < min_span_m:
             continue
@@ -134,11 +144,39 @@ def test_span_and_goal_of_a_straight_frontier():
     reachable[12:28, 7:15] = True                # safe cells well inside the room
     [f] = find_frontiers(grid, reachable)
     assert sorted(f.cells[:, 1]) == list(range(10, 30)) and set(f.cells[:, 0]) == {20}
-    assert f.span_m == pytest.approx(math.hypot(1, 20) * 0.05)
+    assert f.span_m == pytest.approx(math.hypot(1, 18) * 0.05)    # the end cells touch the walls
     assert f.centroid_m == pytest.approx((20.5 * 0.05, 20.0 * 0.05))
     assert f.goal_m == pytest.approx(grid.cell_center(14, 19))  # nearest reachable; the tie goes to the lower row
-    assert not find_frontiers(grid, reachable, FrontierParams(min_span_m=1.1))
+    assert not find_frontiers(grid, reachable, FrontierParams(min_span_m=0.91))
     assert find_frontiers(grid, np.zeros(cells.shape, bool))[0].blacklisted   # nothing reachable: no goal
+
+
+def test_cells_hugging_a_wall_do_not_count():
+    """A strip of free cells inside a wall (left by grazing rays) looks into no open space: no frontier. A
+    doorway's two end cells touch the door frame: its span is that of the cells between."""
+    cells = np.full((30, 30), -50, np.int8)
+    cells[:, 10:14] = 100                          # a wall ...
+    cells[5:25, 11] = -3                           # ... with free cells left inside it ...
+    cells[5:25, 12] = 0                            # ... beside never-seen ones
+    grid = OccupancyGrid(cells, 0.0, 0.0, 0.05)
+    reachable = np.ones(cells.shape, bool)
+    assert frontier_mask(cells)[5:25, 11].all() and find_frontiers(grid, reachable) == []
+    assert frontier_points(grid).shape == (0, 2)
+    door = np.full((30, 30), -50, np.int8)
+    door[:, 15:] = 0
+    door[:10, 14] = door[20:, 14] = 100            # the frontier is the doorway: rows 10..19 of column 14
+    [f] = find_frontiers(OccupancyGrid(door, 0.0, 0.0, 0.05), reachable)
+    assert len(f.cells) == 10 and f.span_m == pytest.approx(math.hypot(1, 8) * 0.05)
+
+
+def test_shared_fraction_tells_the_same_frontier_on_a_newer_map():
+    a = np.column_stack((np.full(10, 1.025), 0.025 + 0.05 * np.arange(10)))
+    assert shared_fraction(a, a, 0.05) == 1.0
+    assert shared_fraction(a, a + [0.1, 0.0], 0.05, reach_cells=2) == 1.0      # moved by two cells
+    assert shared_fraction(a, a + [0.15, 0.0], 0.05, reach_cells=2) == 0.0
+    assert shared_fraction(a, a[:5], 0.05, reach_cells=0) == 0.5               # half of it is gone
+    assert shared_fraction(a, a[:5] - [3.0, 0.0], 0.05) == 0.0 and shared_fraction(a[:0], a, 0.05) == 0.0
+    assert shared_fraction(-a, -a, 0.05) == 1.0                                # negative coordinates
 
 
 def test_goal_search_radius_is_respected():
