@@ -202,6 +202,7 @@ class Explorer:
         self.home: Pose | None = None
         self.pose: Pose | None = None
         self.grid: OccupancyGrid | None = None
+        self.maps = 0                          # maps received
         self.frontiers: list[Frontier] = []   # the frontiers found last (`_frontiers_key`: for which map and pose)
         self._frontiers_key: tuple | None = None
         self._costs = np.zeros((0, 0))          # path cost from that pose to every cell of that map
@@ -247,6 +248,7 @@ class Explorer:
 
     def on_map(self, grid: OccupancyGrid, now_us: int) -> None:
         self.grid = grid
+        self.maps += 1
         self._distances = None
         self._map_rx_us = now_us
         if self.state == State.INITIALIZING:
@@ -393,7 +395,7 @@ class Explorer:
         """The frontiers of the current map, with goals reachable from the current pose, and the path cost to
         every cell (found again only when the map or the pose changed)."""
         assert self.pose is not None and self.grid is not None
-        key = (id(self.grid), self.pose.x, self.pose.y)
+        key = (self.maps, self.pose.x, self.pose.y)
         if self._frontiers_key != key:
             self._costs = path_costs(self.grid, self.pose, self.params.astar, self.distances())
             self.frontiers = find_frontiers(self.grid, np.isfinite(self._costs), self.params.frontiers)

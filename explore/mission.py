@@ -14,6 +14,7 @@ from pathlib import Path
 from explore.evaluation import MapAgreement, agreement
 from explore.explorer import TERMINAL, ExplorationParams, ExplorerStats, State
 from explore.node import ExplorationNode
+from explore.plot import save_mission_png
 from mbot import channels
 from mbot.cli import non_negative_float, positive_float, positive_int
 from mbot.errors import UserError
@@ -148,16 +149,18 @@ def run_mission(world: World, start: Pose, params: MissionParams = MissionParams
         stats=explorer.stats, grid=grid, trajectory=slam.trajectory, truth=slam.truth)
 
 
-def write_outputs(out: Path, result: MissionResult) -> list[Path]:
-    """The map (.map and PNG), the trajectories over the map (PNG) and the summary (text and JSON) in `out`."""
+def write_outputs(out: Path, result: MissionResult, world: World) -> list[Path]:
+    """In `out`: the map (.map and PNG), the mission over the map and the world (PNG), SLAM's trajectory and
+    its error (PNG), and the summary (text and JSON)."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
     if result.grid is not None:
         write_map(result.grid, out / "map.map")
         save_png(result.grid, out / "map.png", pixels_per_cell=4)
+        save_mission_png(out / "mission.png", result, world)
         plot_against_truth(out / "trajectory.png", result.trajectory, result.truth, result.grid,
                            title=f"exploration: {result.result}")
-        written += [out / "map.map", out / "map.png", out / "trajectory.png"]
+        written += [out / "map.map", out / "map.png", out / "mission.png", out / "trajectory.png"]
     (out / "summary.txt").write_text(result.text() + "\n")
     (out / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
     return written + [out / "summary.txt", out / "summary.json"]
@@ -201,7 +204,7 @@ def run(args: argparse.Namespace) -> int:
     params = MissionParams(seed=args.seed, particles=args.particles, max_sim_s=args.max_time,
                            message_loss=args.message_loss)
     result = run_mission(world, start, params, record=log_path)
-    written = write_outputs(out, result)
+    written = write_outputs(out, result, world)
     print(result.text())
     for path in ([log_path] if log_path else []) + written:
         print(f"wrote {path}")

@@ -43,7 +43,7 @@ def test_mission_command_explores_a_small_world_and_writes_everything(tmp_path):
     assert summary["sim_s"] > 5 and summary["explorer"]["targets_chosen"] >= 1
     assert "result            completed" in (out / "summary.txt").read_text()
     assert read_map(out / "map.map").cells.any()
-    assert (out / "map.png").stat().st_size > 0 and (out / "trajectory.png").stat().st_size > 0
+    assert all((out / name).stat().st_size > 0 for name in ("map.png", "mission.png", "trajectory.png"))
     log = lcm.EventLog(str(out / "mission.log"), "r")
     seen, states = set(), []
     for event in log:
