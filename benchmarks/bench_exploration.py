@@ -23,7 +23,7 @@ TARGETS = "success 100 %, collisions 0, explored >= 95 %, home error <= 0.1 m, >
 
 def _row(kind: str, seed: int, r) -> dict:
     return {"world": kind, "seed": seed, "result": r.result, "reason": r.reason, "sim_s": r.sim_s,
-            "wall_s": r.wall_s, "speedup": r.speedup, "collisions": r.collisions,
+            "wall_s": r.wall_s, "cpu_s": r.cpu_s, "speedup": r.speedup, "collisions": r.collisions,
             "explored": r.map.explored_fraction, "home_error_m": r.home_error_m, "cell_accuracy": r.map.cell_accuracy,
             "walls_mapped": r.map.walls_mapped, "slam_rms_m": r.slam_rms_m, "unsafe_paths": r.stats.unsafe_paths,
             "resends": r.stats.resends,
@@ -60,7 +60,7 @@ def main() -> int:
 
     n = len(rows)
     ok = [r for r in rows if r["result"] == "completed"]
-    sim, wall = sum(r["sim_s"] for r in rows), sum(r["wall_s"] for r in rows)
+    sim, wall, cpu = (sum(r[k] for r in rows) for k in ("sim_s", "wall_s", "cpu_s"))
     print()
     print(f"{n} missions ({', '.join(args.kinds)}; {args.seeds} seeds each; {args.particles} particles; "
           f"message loss {100 * args.message_loss:.0f}%)")
@@ -76,8 +76,10 @@ def main() -> int:
           f"{100 * statistics.mean(r['cell_accuracy'] for r in rows):5.2f}%")
     print(f"{'sim s per mission, mean/max':28} {sim / n:6.1f}/{max(r['sim_s'] for r in rows):.1f}")
     print(f"{'wall s per mission, mean/max':28} {wall / n:6.1f}/{max(r['wall_s'] for r in rows):.1f}")
-    print(f"{'speed, whole stack':28} {sim / wall:12.1f}x (slowest mission "
-          f"{min(r['speedup'] for r in rows):.1f}x)")
+    print(f"{'speed, whole stack':28} {sim / wall:12.1f}x real time (median mission "
+          f"{statistics.median(r['speedup'] for r in rows):.1f}x, slowest {min(r['speedup'] for r in rows):.1f}x)")
+    print(f"{'  per second of processor':28} {sim / cpu:12.1f}x (slowest mission "
+          f"{min(r['sim_s'] / r['cpu_s'] for r in rows):.1f}x; the rest of wall time is other jobs)")
     print(f"targets: {TARGETS}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

@@ -18,7 +18,7 @@ DEFAULTS = ExplorationParams()
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_lcm_arguments(parser)
-    add_astar_arguments(parser)
+    add_astar_arguments(parser, robot_radius_m=DEFAULTS.astar.robot_radius_m)
     parser.add_argument("--min-frontier", type=non_negative_float, default=DEFAULTS.frontiers.min_span_m, metavar="M",
                         help=f"smallest frontier span that counts (default {DEFAULTS.frontiers.min_span_m} m)")
     parser.add_argument("--size-weight", type=non_negative_float, default=DEFAULTS.size_weight,

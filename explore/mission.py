@@ -64,6 +64,7 @@ class MissionResult:
     reason: str
     sim_s: float
     wall_s: float
+    cpu_s: float                  # processor time this process spent (what the stack costs, whatever else runs)
     collisions: int
     home_error_m: float
     map: MapAgreement
@@ -89,7 +90,7 @@ class MissionResult:
         m = self.map
         lines = [f"result            {self.result}" + (f" ({self.reason})" if self.reason else ""),
                  f"simulated time    {self.sim_s:.1f} s in {self.wall_s:.1f} s of wall time "
-                 f"({self.speedup:.1f}x real time)",
+                 f"({self.speedup:.1f}x real time; {self.cpu_s:.1f} s of processor time)",
                  f"explored          {100 * m.explored_fraction:.1f}% of the reachable free space "
                  f"({m.reachable_free_cells} cells)",
                  f"collisions        {self.collisions}",
@@ -119,7 +120,7 @@ def run_mission(world: World, start: Pose, params: MissionParams = MissionParams
     exploration = ExplorationNode(params.exploration)
     explorer = exploration.explorer
     headless = HeadlessParams(seed=params.seed, motion=params.motion)
-    wall = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     with HeadlessRobot(world, start, headless, record=record, extra_nodes=[slam, exploration]) as robot:
         robot.runner.drop_probability = params.message_loss
         robot.runner.drop_channels = set(LOSSY_CHANNELS)
@@ -129,7 +130,7 @@ def run_mission(world: World, start: Pose, params: MissionParams = MissionParams
         sim_s = (robot.runner.now_us() - t0) / 1e6
         true_end = robot.true_pose
         collisions = robot.robot.collisions
-    wall = time.perf_counter() - wall
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     grid = slam.slam.grid if slam.slam is not None else None
     radius = RobotParams().robot_radius_m
     errors = track_errors(slam.trajectory, slam.truth)
@@ -142,7 +143,7 @@ def run_mission(world: World, start: Pose, params: MissionParams = MissionParams
         result, reason = "failed", explorer.reason
     empty = OccupancyGrid.unknown(1, 1, world.meters_per_cell)
     return MissionResult(
-        result=result, reason=reason, sim_s=sim_s, wall_s=wall, collisions=collisions,
+        result=result, reason=reason, sim_s=sim_s, wall_s=wall, cpu_s=cpu, collisions=collisions,
         home_error_m=true_end.distance_to(start), map=agreement(grid or empty, world, start, radius),
         slam_rms_m=float((position ** 2).mean() ** 0.5) if position is not None else math.nan,
         slam_max_m=float(position.max()) if position is not None else math.nan,

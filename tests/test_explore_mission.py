@@ -109,3 +109,15 @@ def test_explore_process_on_real_lcm_sends_a_path_and_its_status(lcm_url):
     states = [exploration_status_t.decode(d).state for d in listener.on(channels.EXPLORATION_STATUS)]
     assert exploration_status_t.STATE_EXPLORING_MAP in states
     assert proc.returncode == 0
+
+
+def test_explore_command_defaults_are_the_exploration_defaults():
+    from explore import cli
+    from explore.explorer import ExplorationParams
+    from mbot.cli import ArgumentParser
+
+    parser = ArgumentParser()
+    cli.add_arguments(parser)
+    assert cli.params_from_args(parser.parse_args([])) == ExplorationParams()
+    changed = cli.params_from_args(parser.parse_args(["--robot-radius", "0.12", "--max-failures", "5"]))
+    assert changed.astar.robot_radius_m == 0.12 and changed.max_failures == 5
