@@ -1,4 +1,4 @@
-# Set-up is two commands: `make demo` runs the main job on the bundled data, `make test` runs the tests.
+# Set-up is two commands: `make demo` runs the main job (a whole exploration mission), `make test` runs the tests.
 # Each creates .venv with python3 and installs the project into it first.
 PYTHON ?= python3
 VENV := .venv
@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/python -m mbot.cli mission --map logs/obstacle_slam_10mx10m_5cm.map --out out/mission
+	$(BIN)/python -m mbot.cli mission --out out/mission
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
