@@ -102,6 +102,7 @@ class ExplorationParams:
     home_tolerance_m: float = 0.05
     max_home_failures: int = 10           # maps in a row without a path home before failing
     tick_period_s: float = 0.05
+    waiting_report_s: float = 10.0        # while initializing, say what is missing this often
     status_period_s: float = 1.0
     team_number: int = 0
 
@@ -109,6 +110,7 @@ class ExplorationParams:
         positive = ("frontier_reached_m", "confirm_timeout_s", "progress_timeout_s",
                     "progress_min_m", "progress_min_rad", "back_off_m", "back_off_speed_mps", "rotate_rate_radps",
                     "pose_timeout_s", "map_timeout_s", "max_stale_s", "home_tolerance_m", "tick_period_s",
+                    "waiting_report_s",
                     "status_period_s")
         for name in positive:
             value = getattr(self, name)
@@ -221,6 +223,8 @@ class Explorer:
         self._stale_since_us: int | None = None
         self._home_failures = 0
         self._controller_heard = False
+        self._waiting_since_us: int | None = None
+        self._waiting_said_us = 0
 
     # --- outputs
 
@@ -270,6 +274,8 @@ class Explorer:
             self._reached(now_us)
 
     def tick(self, now_us: int) -> None:
+        if self.state == State.INITIALIZING:
+            self._report_waiting(now_us)
         if not self.active:
             return
         if self._check_stale(now_us):
@@ -315,6 +321,16 @@ class Explorer:
         self.reason = reason
         log.error("exploration failed: %s", reason)
         self._enter(State.FAILED_EXPLORATION, now_us)
+
+    def _report_waiting(self, now_us: int) -> None:
+        """Say what is missing, every `waiting_report_s` while initializing."""
+        if self._waiting_since_us is None:
+            self._waiting_since_us = self._waiting_said_us = now_us
+        elif now_us - self._waiting_said_us >= self.params.waiting_report_s * 1e6:
+            self._waiting_said_us = now_us
+            missing = " and ".join(name for name, value in (("SLAM_POSE", self.pose), ("SLAM_MAP", self.grid))
+                                   if value is None)
+            log.warning("no %s after %.0f s: waiting", missing, (now_us - self._waiting_since_us) / 1e6)
 
     def _try_start(self, now_us: int) -> None:
         if self.pose is None or self.grid is None:

@@ -305,3 +305,14 @@ def test_wire_values_match_exploration_status_t():
         assert getattr(exploration_status_t, f"STATE_{state.name}") == state.value
     for status in Status:
         assert getattr(exploration_status_t, f"STATUS_{status.name}") == status.value
+
+
+def test_waiting_for_slam_is_reported_and_nothing_is_sent(caplog):
+    rig = Rig(ExplorationParams(waiting_report_s=2.0))
+    rig.slam.maps_on = False
+    with caplog.at_level("WARNING", logger="mbot.explore"):
+        rig.run(4.5)
+    assert rig.explorer.state == State.INITIALIZING and rig.paths == []
+    assert [r.getMessage() for r in caplog.records] == ["no SLAM_MAP after 2 s: waiting", "no SLAM_MAP after 4 s: waiting"]
+    assert {(m.state, m.status) for m in rig.status} == {(State.INITIALIZING, Status.IN_PROGRESS)}
+    rig.sim.close()
