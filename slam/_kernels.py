@@ -239,6 +239,59 @@ def nearest_obstacle_transform(obstacle):
 
 
 @njit(cache=True)
+def update_nearest_obstacles(new, changed_rows, changed_cols, squared, near_col, near_row, radius_cells):
+    """Bring a feature transform (squared, near_col, near_row of `nearest_obstacle_transform`, updated in
+    place) up to date for the grid `new`, whose cells (changed_rows[k], changed_cols[k]) flipped since:
+    exact for every cell whose nearest obstacle lies within `radius_cells`.
+
+    Work is done only in windows around the changed cells: cells whose nearest obstacle disappeared search
+    their window again, cells near a new obstacle compare with it. Farther cells keep a value above
+    radius_cells^2 (or NO_OBSTACLE_SQ), which callers treat as "far".
+    """
+    height, width = new.shape
+    r = int(math.ceil(radius_cells))
+    r_sq = radius_cells * radius_cells
+    dirty_j = []
+    dirty_i = []
+    for k in range(changed_rows.shape[0]):
+        j = changed_rows[k]
+        i = changed_cols[k]
+        if new[j, i]:
+            continue
+        for jj in range(max(0, j - r), min(height, j + r + 1)):
+            for ii in range(max(0, i - r), min(width, i + r + 1)):
+                if near_col[jj, ii] == i and near_row[jj, ii] == j and squared[jj, ii] < NO_OBSTACLE_SQ:
+                    squared[jj, ii] = NO_OBSTACLE_SQ
+                    dirty_j.append(jj)
+                    dirty_i.append(ii)
+    for k in range(len(dirty_j)):
+        j = dirty_j[k]
+        i = dirty_i[k]
+        best = NO_OBSTACLE_SQ
+        for jj in range(max(0, j - r), min(height, j + r + 1)):
+            for ii in range(max(0, i - r), min(width, i + r + 1)):
+                if new[jj, ii]:
+                    d = float((jj - j) * (jj - j) + (ii - i) * (ii - i))
+                    if d < best and d <= r_sq:
+                        best = d
+                        near_col[j, i] = ii
+                        near_row[j, i] = jj
+        squared[j, i] = best
+    for k in range(changed_rows.shape[0]):
+        j = changed_rows[k]
+        i = changed_cols[k]
+        if not new[j, i]:
+            continue
+        for jj in range(max(0, j - r), min(height, j + r + 1)):
+            for ii in range(max(0, i - r), min(width, i + r + 1)):
+                d = float((jj - j) * (jj - j) + (ii - i) * (ii - i))
+                if d < squared[jj, ii]:
+                    squared[jj, ii] = d
+                    near_col[jj, ii] = i
+                    near_row[jj, ii] = j
+
+
+@njit(cache=True)
 def surface_points(obstacle, hit_offsets, hit_counts, merge_radius_cells, out):
     """out[j, i] = the obstacle point of occupied cell (i, j), in grid cell units: the count-weighted mean
     return position over the occupied cells of its 3 x 3 block whose own mean lies within

@@ -72,8 +72,10 @@ def write_tum(path: str | Path, poses: Sequence[Pose]) -> None:
 
 
 def plot_against_truth(path: str | Path, estimate: Sequence[Pose], truth: Sequence[Pose],
-                       grid: OccupancyGrid | None = None, title: str = "SLAM pose vs. true pose") -> None:
-    """Seed Fig. 15 as a PNG: both trajectories over the map, and the errors in x, y and theta over time."""
+                       grid: OccupancyGrid | None = None, odometry: Sequence[Pose] = (),
+                       title: str = "SLAM pose vs. true pose") -> None:
+    """Seed Figs. 14 and 15 as a PNG: SLAM, true and (when given, started at the same pose) odometry
+    trajectories over the map, and SLAM's errors in x, y and theta over time."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -87,11 +89,18 @@ def plot_against_truth(path: str | Path, estimate: Sequence[Pose], truth: Sequen
         extent = (grid.origin_x_m, grid.origin_x_m + grid.width_m, grid.origin_y_m, grid.origin_y_m + grid.height_m)
         ax.imshow(grey_levels(grid.cells), cmap="gray", vmin=0, vmax=1, origin="lower", extent=extent)
     ax.plot(true[:, 1], true[:, 2], "-", color="tab:green", lw=2.5, alpha=0.8, label="true pose")
+    if len(odometry):
+        odo = as_array(odometry)
+        ax.plot(odo[:, 1], odo[:, 2], "--", color="tab:orange", lw=1.0, label="odometry")
     ax.plot(est[:, 1], est[:, 2], "-", color="tab:red", lw=1.0, label="SLAM pose")
     if est.shape[0]:
         ax.plot(est[0, 1], est[0, 2], "o", color="tab:blue", label="start")
-    pad = 0.5
-    xy = np.vstack((true[:, 1:3], est[:, 1:3])) if true.size or est.size else np.zeros((1, 2))
+    xy = np.vstack((true[:, 1:3], est[:, 1:3], np.zeros((1, 2)) if true.size + est.size == 0 else np.zeros((0, 2))))
+    if grid is not None and grid.known().any():  # the whole mapped area
+        rows, cols = np.nonzero(grid.known())
+        corners = [grid.cell_center(int(cols.min()), int(rows.min())), grid.cell_center(int(cols.max()), int(rows.max()))]
+        xy = np.vstack((xy, corners))
+    pad = 0.3
     ax.set_xlim(xy[:, 0].min() - pad, xy[:, 0].max() + pad)
     ax.set_ylim(xy[:, 1].min() - pad, xy[:, 1].max() + pad)
     ax.set_aspect("equal")

@@ -17,6 +17,7 @@ from mbot.runtime import Node, Subscription, Timer
 from mbot.scan import LidarScan
 from slam import autosave
 from slam.beams import reference_time_us
+from slam.frames import compose, relative_pose
 from slam.pose_track import PoseTrack, PoseTrackParams
 from slam.slam import LOCALIZATION_ONLY, MAPPING_ONLY, Slam, SlamParams
 
@@ -84,9 +85,11 @@ class SlamNode(Node):
         self.source = {channels.ODOMETRY: self.odometry, channels.TRUE_POSE: self.true_pose,
                        channels.SLAM_POSE: self.slam_pose_in}[params.pose_source]
         self.trajectory: list[Pose] = []   # every estimate, with record_trajectory
+        self.dead_reckoning: list[Pose] = []  # the source pose at each scan, moved to start where SLAM did
         self.truth: list[Pose] = []        # every TRUE_POSE, with record_trajectory
         self._pending: deque[LidarScan] = deque()
         self._last_scan_utime: int | None = None
+        self._first_source: Pose | None = None
         self._published_updates = 0
         self._warned: set[str] = set()
 
@@ -182,6 +185,9 @@ class SlamNode(Node):
         self._warn_bad_beams(before)
         if self.params.record_trajectory:
             self.trajectory.append(pose)
+            first_estimate, first_source = self.trajectory[0], self._first_source or source_pose
+            self._first_source = first_source
+            self.dead_reckoning.append(compose(first_estimate, relative_pose(first_source, source_pose), pose.utime))
         if self.params.pose_source != channels.SLAM_POSE:
             self.publish(channels.SLAM_POSE, pose_to_msg(pose))
         if self.slam.stats.filter_updates != self._published_updates:

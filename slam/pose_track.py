@@ -72,7 +72,8 @@ class PoseTrack:
                 # choose the correction that maps this raw pose onto the previous corrected one
                 self._correction = compose(self._poses[-1], relative_pose(pose, IDENTITY))
         self._last_raw = pose
-        corrected = compose(self._correction, (pose.x, pose.y, pose.theta), pose.utime)
+        corrected = (pose if self._correction is IDENTITY
+                     else compose(self._correction, (pose.x, pose.y, pose.theta), pose.utime))
         self._utimes.append(pose.utime)
         self._poses.append(corrected)
         self.stats.accepted += 1

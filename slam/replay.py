@@ -54,7 +54,7 @@ def replay(path: str | Path, node: SlamNode, progress: Callable[[float], None] |
 
 
 def write_outputs(out_dir: str | Path, run: Replay, name: str = "slam") -> list[Path]:
-    """Map (.map, PNG), trajectory (TUM), and with TRUE_POSE the RMS table, true trajectory and Fig. 15."""
+    """Map (.map, PNG), trajectory (TUM), and with TRUE_POSE the RMS table, true trajectory and Figs. 14-15."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -70,6 +70,7 @@ def write_outputs(out_dir: str | Path, run: Replay, name: str = "slam") -> list[
     if errors is not None:
         evaluation.write_tum(out / "true_trajectory.tum", node.truth)
         (out / f"{name}_rms.txt").write_text(errors.table() + "\n")
-        evaluation.plot_against_truth(out / f"{name}_vs_true.png", node.trajectory, node.truth, grid)
+        evaluation.plot_against_truth(out / f"{name}_vs_true.png", node.trajectory, node.truth, grid,
+                                      node.dead_reckoning)
         written += [out / "true_trajectory.tum", out / f"{name}_rms.txt", out / f"{name}_vs_true.png"]
     return written

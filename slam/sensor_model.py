@@ -72,15 +72,20 @@ class LikelihoodField:
 
     Obstacle points are the occupied cells' mean return positions (cell centres on a map read from a file),
     so the field keeps sub-cell detail; per map change an exact feature transform finds, for every cell,
-    the nearest one, and each beam then scores its own exact distance to it.
+    the nearest one (updated around the cells that changed when only a few did), and each beam then scores
+    its own exact distance to it.
     """
 
-    _PER_CELL_SQ = 64  # resolution of the score table: 1/64 cell^2 of squared distance
+    _PER_CELL_SQ = 64         # resolution of the score table: 1/64 cell^2 of squared distance
+    _INCREMENTAL_CELLS = 200  # up to this many changed obstacle cells, update the transform around them
 
     def __init__(self, params: SensorModelParams = SensorModelParams()) -> None:
         self.params = params
         self._points: np.ndarray | None = None
         self._key: tuple | None = None
+        self._obstacle: np.ndarray | None = None      # the obstacle mask the transform belongs to
+        self._geometry: tuple | None = None
+        self._transform: tuple | None = None          # (squared distance, column, row) of the nearest obstacle
         self._table: np.ndarray | None = None
         self._table_cell_m: float | None = None
 
@@ -88,17 +93,23 @@ class LikelihoodField:
         """(h, w, 2) float32: per cell, the nearest obstacle point in cell units (NaN beyond max distance)."""
         grid = world_map.grid
         assert grid is not None
-        key = (world_map.version, id(grid))
-        if self._key != key or self._points is None:
-            cap_cells = self.params.max_distance_m / grid.meters_per_cell
-            obstacle = grid.cells > self.params.occupied_above_log_odds
-            squared, near_col, near_row = _kernels.nearest_obstacle_transform(obstacle)
-            surface = np.empty(grid.cells.shape + (2,), np.float32)
-            _kernels.surface_points(obstacle, world_map.hit_offsets, world_map.hit_counts,
-                                    self.params.merge_radius_cells, surface)
-            points = np.empty(grid.cells.shape + (2,), np.float32)
-            _kernels.nearest_point_table(squared, near_col, near_row, surface, (cap_cells + 1.5) ** 2, points)
-            self._points, self._key = points, key
+        if self._key == (world_map.version, id(grid)) and self._points is not None:
+            return self._points
+        reach_cells = self.params.max_distance_m / grid.meters_per_cell + 1.5
+        obstacle = grid.cells > self.params.occupied_above_log_odds
+        geometry = (id(grid), grid.cells.shape, grid.origin_x_m, grid.origin_y_m)
+        changed = None if self._geometry != geometry or self._obstacle is None else np.nonzero(obstacle != self._obstacle)
+        if self._transform is None or changed is None or changed[0].size > self._INCREMENTAL_CELLS:
+            self._transform = _kernels.nearest_obstacle_transform(obstacle)
+        else:
+            _kernels.update_nearest_obstacles(obstacle, changed[0], changed[1], *self._transform, reach_cells)
+        self._obstacle, self._geometry = obstacle, geometry
+        surface = np.empty(grid.cells.shape + (2,), np.float32)
+        _kernels.surface_points(obstacle, world_map.hit_offsets, world_map.hit_counts, self.params.merge_radius_cells,
+                                surface)
+        points = np.empty(grid.cells.shape + (2,), np.float32)
+        _kernels.nearest_point_table(*self._transform, surface, reach_cells ** 2, points)
+        self._points, self._key = points, (world_map.version, id(grid))
         return self._points
 
     def score_table(self, meters_per_cell: float) -> np.ndarray:

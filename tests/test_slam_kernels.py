@@ -306,3 +306,20 @@ def test_weighted_mean_pose_uses_the_circular_mean_of_headings():
     assert (x, y) == pytest.approx((1.0, 1.5))
     expected = math.atan2((weights * np.sin(poses[:, 2])).sum(), (weights * np.cos(poses[:, 2])).sum())
     assert theta == pytest.approx(expected) and abs(theta) > 3.0
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_incremental_nearest_obstacles_match_the_full_transform_within_the_radius(seed):
+    rng = np.random.default_rng(seed)
+    old = rng.random((40, 50)) < 0.04
+    new = old.copy()
+    flips = rng.integers(0, new.size, 12 if seed else 300)  # a few cells, or many
+    new.flat[flips] = ~new.flat[flips]
+    squared, col, row = K.nearest_obstacle_transform(old)
+    rows, cols = np.nonzero(old != new)
+    K.update_nearest_obstacles(new, rows, cols, squared, col, row, 7.5)
+    exact = brute_squared_distance(new)
+    near = exact <= 7.5 ** 2
+    np.testing.assert_array_equal(squared[near], exact[near])
+    assert new[row[near], col[near]].all()
+    assert (squared[~near] > 7.5 ** 2).all()  # farther cells are known to be far

@@ -57,7 +57,7 @@ def test_odometry_reset_is_a_jump_the_track_continues_across():
     track.add(Pose(0.01, 0.0, 0.0, 240_000))                # and on again
     assert track.stats.jumps == 1
     assert track.at(220_000).x == pytest.approx(0.20)
-    assert track.at(240_000).x == pytest.approx(0.21)
+    assert track.at(240_000).x == pytest.approx(0.21) and track.latest.utime == 240_000
     raw = PoseTrack()
     raw.add(Pose(2.0, 0, 0, 0))
     raw.add(Pose(0.0, 0, 0, 10_000))
