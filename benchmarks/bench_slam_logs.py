@@ -2,7 +2,7 @@
 particles, for both sensor models, beside the seed's figures and the raw odometry; optionally the obstacle
 circuit again with other robot seeds (new slip and wheel errors each), to see how the error varies.
 
-    .venv/bin/python benchmarks/bench_slam_logs.py [--runs 3] [--seeds 4] [--shifts]
+    .venv/bin/python benchmarks/bench_slam_logs.py [--runs 3] [--seeds 4] [--shifts] [--sigmas]
 """
 
 from __future__ import annotations
@@ -75,6 +75,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3, help="replays per log; the best speed is kept")
     parser.add_argument("--seeds", type=int, default=0, help="also drive the circuit with this many other seeds")
+    parser.add_argument("--sigmas", action="store_true",
+                        help="also compare the likelihood field's sigma (2, 3, 5 cm) on the obstacle and seed logs")
     parser.add_argument("--shifts", action="store_true",
                         help="also shift the map grid against the walls (0 to 37.5 mm) on the obstacle log")
     args = parser.parse_args()
@@ -96,11 +98,19 @@ def main() -> None:
             mapping = MappingParams(origin_x_m=-5.0 - shift_mm / 1000, origin_y_m=-5.0 - shift_mm / 1000)
             print(row(f"obstacle_slam, map grid shifted {shift_mm} mm", slam_on(path, dataclasses.replace(
                 field, mapping=mapping), 1)))
-    if args.seeds:
+    if args.seeds or args.sigmas:
         with tempfile.TemporaryDirectory() as tmp:
-            for path in circuit_logs(args.seeds, Path(tmp)):
+            extra = circuit_logs(args.seeds, Path(tmp))
+            for path in extra:
                 print(row(f"{path.stem}, raw odometry", (*odometry_errors(path), 0.0)))
                 print(row(f"{path.stem}, SLAM, likelihood field (default)", slam_on(path, field, 1)))
+            if args.sigmas:
+                for sigma in (0.02, 0.03, 0.05):
+                    params = dataclasses.replace(field, sensor=dataclasses.replace(field.sensor, sigma_hit_m=sigma))
+                    worst = max(max(slam_on(path, params, 1)[:2])
+                                for path in [LOGS / "obstacle_slam_10mx10m_5cm.log", *extra])
+                    print(f"sigma_hit {sigma * 100:.0f} cm: worst RMS in x or y over the obstacle log and "
+                          f"{len(extra)} seeds {worst * 100:.2f} cm")
 
 
 if __name__ == "__main__":

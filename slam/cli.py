@@ -15,6 +15,7 @@ from mbot.progress import ProgressBar
 from mbot.runtime import LiveRunner
 from slam import autosave
 from slam.node import POSE_SOURCES, SlamNode, SlamNodeParams
+from slam.mapping import MappingParams
 from slam.particle_filter import ParticleFilterParams
 from slam.replay import replay, write_outputs
 from slam.sensor_model import MODELS, SensorModelParams
@@ -41,6 +42,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"how scans are scored (default {SensorModelParams.model})")
     parser.add_argument("--beams", type=positive_int, default=SensorModelParams.max_beams,
                         help=f"beams scored per particle (default {SensorModelParams.max_beams})")
+    parser.add_argument("--map-size", nargs=2, type=positive_float, metavar=("W", "H"),
+                        default=(MappingParams.width_m, MappingParams.height_m),
+                        help=f"initial map size in metres, centred on the start; it grows as needed "
+                             f"(default {MappingParams.width_m:g} {MappingParams.height_m:g})")
+    parser.add_argument("--cell-size", type=positive_float, default=MappingParams.meters_per_cell, metavar="M",
+                        help=f"map cell size in metres (default {MappingParams.meters_per_cell})")
     parser.add_argument("--start-pose", nargs=3, type=float, metavar=("X", "Y", "THETA"),
                         help="map-frame pose of the first scan (default: TRUE_POSE then if heard, else 0 0 0)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the particle filter (default 0)")
@@ -67,6 +74,8 @@ def node_from_args(args: argparse.Namespace) -> SlamNode:
     mode = _mode(args)
     slam_params = SlamParams(
         mode=mode,
+        mapping=dataclasses.replace(MappingParams(), width_m=args.map_size[0], height_m=args.map_size[1],
+                                    meters_per_cell=args.cell_size),
         sensor=dataclasses.replace(SensorModelParams(), model=args.sensor_model, max_beams=args.beams),
         filter=dataclasses.replace(ParticleFilterParams(), num_particles=args.particles))
     grid = read_map(args.map) if args.map else None

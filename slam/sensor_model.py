@@ -29,7 +29,9 @@ class SensorModelParams:
 
     model: str = LIKELIHOOD_FIELD
     max_beams: int = 120                     # beams scored per particle, spread evenly over the scan
-    sigma_hit_m: float = 0.05
+    # 3 cm: about a real RPLidar A1's range noise at 3 m (1 %); the quieter simulated lidar measures a little
+    # better still with 2 cm (docs/BENCHMARKS.md), 5 cm a little worse
+    sigma_hit_m: float = 0.03
     z_hit: float = 0.9
     z_rand: float = 0.1
     max_distance_m: float = 0.3

@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 
+import lcm
 import pytest
 
 from boxworld import Drive, room, write_log
@@ -33,7 +34,7 @@ def slam(*args):
 
 
 def test_log_replay_writes_map_trajectory_errors_and_plots(drive_log, tmp_path, capsys):
-    assert slam("--log", drive_log, "--out", tmp_path) == 0
+    assert slam("--log", drive_log, "--out", tmp_path, "--record", tmp_path / "with_slam.log") == 0
     out = capsys.readouterr().out
     assert "RMS error in x" in out and "x real time" in out
     grid = read_map(tmp_path / "slam.map")
@@ -45,6 +46,8 @@ def test_log_replay_writes_map_trajectory_errors_and_plots(drive_log, tmp_path, 
     for name in ("slam_map.png", "slam_vs_true.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
     assert (tmp_path / "true_trajectory.tum").exists()
+    recorded = {e.channel for e in lcm.EventLog(str(tmp_path / "with_slam.log"), "r")}
+    assert {"LIDAR", "ODOMETRY", "SLAM_POSE", "SLAM_MAP", "SLAM_PARTICLES"} <= recorded
 
 
 def test_replays_are_deterministic_for_a_seed(drive_log, tmp_path):
@@ -59,7 +62,10 @@ def test_every_mode_runs_on_a_log(drive_log, tmp_path, capsys):
     assert slam("--log", drive_log, "--out", tmp_path / "l", "--map", tmp_path / "m" / "slam.map") == 0
     assert read_map(tmp_path / "l" / "slam.map") == read_map(tmp_path / "m" / "slam.map")
     assert slam("--log", drive_log, "--out", tmp_path / "a", "--action-only") == 0
-    assert slam("--log", drive_log, "--out", tmp_path / "s", "--sensor-model", "simplified") == 0
+    assert slam("--log", drive_log, "--out", tmp_path / "s", "--sensor-model", "simplified",
+                "--map-size", "3", "2", "--cell-size", "0.1") == 0
+    small = read_map(tmp_path / "s" / "slam.map")
+    assert small.meters_per_cell == 0.1 and small.width_m > 3.0  # grew to hold the room
     capsys.readouterr()
 
 
