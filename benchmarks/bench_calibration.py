@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from mbot.tools.calibrate import calibrate_simulated
+from mbot.tools.calibrate import calibrate_simulated, plot
 
 SEED_TABLE_II = {"24": ((0.9557, 0.0515), (0.9681, 0.0545)), "08": ((0.9428, 0.0476), (0.9229, 0.0556)),
                  "95": ((1.0327, 0.0662), (1.0179, 0.0664))}
@@ -38,39 +38,8 @@ def main(png: str | None = None) -> None:
         print(f"sim {seed:<2} {o.right_scale / o.left_scale:>17.5f} {t.right_scale / t.left_scale:>8.5f} "
               f"{o.wheel_base_m:>15.4f} m {t.wheel_base_m:>13.4f} m")
     if png:
-        plot_robots(results, png)
+        plot({f"robot {seed}": cal for seed, cal in results.items()}, png)
         print(f"wrote {png}")
-
-
-def plot_robots(results, path: str) -> None:
-    """Fig. 5 analogue: measured speed against duty and the fitted lines, both wheels of three robots."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    fig, ax = plt.subplots(figsize=(8, 5.5))
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    k = 0
-    for seed, cal in results.items():
-        duty = np.asarray(cal.result.duty)
-        for side, marker in (("left", "o"), ("right", "s")):
-            line, true = getattr(cal.fit, side), getattr(cal.truth, side)
-            c = colors[k % len(colors)]
-            k += 1
-            ax.plot(duty, getattr(cal.result, f"{side}_mps"), marker, ms=4, color=c)
-            d = np.linspace(line.intercept_duty, 1.0, 20)
-            ax.plot(d, (d - line.intercept_duty) / line.slope_duty_per_mps, "-", color=c, lw=1,
-                    label=f"robot {seed} {side}: duty = {line.slope_duty_per_mps:.4f} v + {line.intercept_duty:.4f} "
-                          f"(true {true.slope_duty_per_mps:.4f}, {true.intercept_duty:.4f})")
-    ax.set_xlabel("duty cycle")
-    ax.set_ylabel("steady wheel speed (m/s)")
-    ax.set_title("Motor speed vs duty, both wheels of three simulated robots (cf. seed Fig. 5)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -128,3 +128,21 @@ def test_scenario_is_deterministic_and_records_the_sensor_channels(tmp_path):
     assert digests[0] == digests[1]
     for channel in ("LIDAR", "ODOMETRY", "MBOT_ENCODERS", "MBOT_IMU", "TRUE_POSE", "MBOT_MOTOR_COMMAND"):
         assert counts.get(channel, 0) > 10, counts
+
+
+def test_odometry_solve_recovers_exact_geometry_and_refuses_nonsense():
+    from mbot.tools.odometry_calibration import ImplausibleCalibration, solve
+
+    k_l, k_r, base = 0.996, 1.004, 0.158  # true rolling scales and base
+
+    def motion(left_m, right_m):  # the gyro's heading change for wheel distances (nominal ticks)
+        return left_m, right_m, (k_r * right_m - k_l * left_m) / base
+
+    found = solve([motion(1.0, 1.0), motion(-1.2, 1.2), motion(1.2, -1.2)], nominal_base_m=0.156)
+    assert found.right_scale / found.left_scale == pytest.approx(k_r / k_l)
+    assert found.wheel_base_m == pytest.approx(base / ((k_l + k_r) / 2))
+    stuck_left_encoder = [(0.0, 1.0, 0.0), (0.0, 1.2, 0.0), (0.0, -1.2, 0.0)]
+    with pytest.raises(ImplausibleCalibration):
+        solve(stuck_left_encoder, nominal_base_m=0.156)
+    with pytest.raises(ImplausibleCalibration, match="implausible"):
+        solve([motion(1.0, 1.0), motion(-1.2, 1.2), (1.2, -1.2, -3.0)], nominal_base_m=0.156)

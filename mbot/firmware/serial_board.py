@@ -19,7 +19,8 @@ class SerialBoard:
     """Reads the board's streamed samples without blocking and sends duty frames.
 
     `read()` returns the newest sample, or None when none has arrived for `answer_timeout_s` (the board is
-    silent, or its port vanished; the port is then reopened every `reopen_period_s`).
+    silent, or its port vanished; the port is then reopened every `reopen_period_s`). Call it every loop
+    step: the board streams, and a line left undrained fills with old samples while new ones are lost.
     """
 
     def __init__(self, port: str, baudrate: int = 115200, answer_timeout_s: float = 0.2,

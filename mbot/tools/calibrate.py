@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,6 +15,7 @@ from mbot.errors import UserError
 from mbot.firmware.calibration import MotorCalibration, OdometryCalibration, RobotCalibration
 from mbot.hardware import Board
 from mbot.runtime import Node
+from mbot.geometry import Pose
 from mbot.tools.odometry_calibration import OdometryCalibrationNode
 from mbot.tools.sweep import SweepNode, SweepParams, SweepResult, fit_sweep
 
@@ -48,6 +50,8 @@ def _procedure(board: Board, odometry: bool, run_nodes) -> Calibration:
         run_nodes(node)
         if not node.done:
             raise UserError("calibration interrupted during the odometry runs; nothing written")
+        if node.error:
+            raise UserError(f"{node.error}; nothing written (give the robot 1.2 m of clear floor, or --no-odometry)")
         result.odometry = node.result
     return result
 
@@ -61,8 +65,9 @@ def calibrate_simulated(seed: int = 0, odometry: bool = True) -> Calibration:
     from mbot.sim.robot import SimRobot
     from mbot.tools.scenario import open_hall
 
-    world, start = open_hall()
-    robot = SimRobot(world, start_pose=start, seed=seed)
+    world, _ = open_hall()
+    # mid-hall: after the sweep's pivots the robot faces anywhere, and the straight run needs 1 m of floor
+    robot = SimRobot(world, start_pose=Pose(5.0, 0.0, 0.0), seed=seed)
     sim = SimRunner([SimRobotNode(robot)])
 
     def run_nodes(node: Node) -> None:
@@ -95,31 +100,34 @@ def calibrate_live(port: str, baudrate: int, odometry: bool = True) -> Calibrati
         board.close()
 
 
-def plot(cal: Calibration, path: str | Path) -> None:
-    """Wheel speed against duty with the fitted lines (seed Fig. 5), true lines dashed when known."""
+def plot(calibrations: Mapping[str, Calibration], path: str | Path) -> None:
+    """Wheel speed against duty with the fitted lines (seed Fig. 5) for one robot or several (keyed by a
+    label), the simulated truth dashed when known."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    fig, ax = plt.subplots(figsize=(7, 5))
-    duty = np.asarray(cal.result.duty)
-    for side, color in (("left", "tab:blue"), ("right", "tab:orange")):
-        speeds = np.asarray(getattr(cal.result, f"{side}_mps"))
-        line = getattr(cal.fit, side)
-        ax.plot(duty, speeds, "o", color=color, label=f"{side} measured")
-        d = np.linspace(line.intercept_duty, 1.0, 50)
-        ax.plot(d, (d - line.intercept_duty) / line.slope_duty_per_mps, "-", color=color,
-                label=f"{side} fit: duty = {line.slope_duty_per_mps:.4f} v + {line.intercept_duty:.4f}")
-        if cal.truth is not None:
-            true = getattr(cal.truth, side)
-            ax.plot(d, (d - true.intercept_duty) / true.slope_duty_per_mps, "--", color="k", lw=0.8,
-                    label=f"{side} truth: {true.slope_duty_per_mps:.4f} v + {true.intercept_duty:.4f}")
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    colors = iter(plt.rcParams["axes.prop_cycle"].by_key()["color"] * 4)
+    for label, cal in calibrations.items():
+        duty = np.asarray(cal.result.duty)
+        for side, marker in (("left", "o"), ("right", "s")):
+            line, color = getattr(cal.fit, side), next(colors)
+            name = f"{label} {side}".strip()
+            ax.plot(duty, getattr(cal.result, f"{side}_mps"), marker, ms=4, color=color)
+            d = np.linspace(line.intercept_duty, 1.0, 20)
+            ax.plot(d, (d - line.intercept_duty) / line.slope_duty_per_mps, "-", color=color, lw=1,
+                    label=f"{name}: duty = {line.slope_duty_per_mps:.4f} v + {line.intercept_duty:.4f}")
+            if cal.truth is not None:
+                true = getattr(cal.truth, side)
+                ax.plot(d, (d - true.intercept_duty) / true.slope_duty_per_mps, "--", color="k", lw=0.6,
+                        label=f"{name} truth: {true.slope_duty_per_mps:.4f} v + {true.intercept_duty:.4f}")
     ax.set_xlabel("duty cycle")
     ax.set_ylabel("steady wheel speed (m/s)")
     ax.set_title("Motor calibration: loaded wheel speed vs duty (cf. seed Fig. 5)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -166,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
     print(report(cal))
     print(f"wrote {args.out}")
     if args.png:
-        plot(cal, args.png)
+        plot({"": cal}, args.png)
         print(f"wrote {args.png}")
     sys.stdout.flush()
     return 0

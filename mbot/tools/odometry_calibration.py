@@ -5,7 +5,7 @@ gives the two wheels' relative scale and the effective wheel base."""
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,7 +15,7 @@ from mbot.firmware.controllers.feedforward import FeedForwardController
 from mbot.geometry import wrap_angle
 from mbot.hardware import Board, BoardReading
 from mbot.robot import RobotParams
-from mbot.runtime import Node, Timer
+from mbot.tools.procedure import BoardProcedure
 
 
 @dataclass(frozen=True)
@@ -51,35 +51,41 @@ class Mark:
     heading_rad: float
 
 
-def solve(motions: list[tuple[float, float, float]]) -> OdometryCalibration:
+class ImplausibleCalibration(ValueError):
+    """The motions do not fit a sound robot: it did not move freely (a wall, a stuck wheel)."""
+
+
+def solve(motions: list[tuple[float, float, float]], nominal_base_m: float) -> OdometryCalibration:
     """Least squares for heading = a * right_m - b * left_m over the motions (left_m, right_m, gyro heading),
-    with a = k_r / base and b = k_l / base, scaled so that the wheel scales average 1."""
+    with a = k_r / base and b = k_l / base, scaled so that the wheel scales average 1. Wheels more than 3 %
+    apart, or a base 20 % off the nominal one, are refused."""
     rows = np.array([[right, -left] for left, right, _ in motions])
     turns = np.array([h for _, _, h in motions])
     (a, b), *_ = np.linalg.lstsq(rows, turns, rcond=None)
     if not (a > 0 and b > 0):
-        raise ValueError(f"odometry calibration failed: wheel factors {a:.4f}, {b:.4f} (did the robot move?)")
-    return OdometryCalibration(left_scale=float(2 * b / (a + b)), right_scale=float(2 * a / (a + b)),
-                               wheel_base_m=float(2 / (a + b)))
+        raise ImplausibleCalibration(f"odometry calibration failed: wheel factors {a:.4f}, {b:.4f}")
+    found = OdometryCalibration(left_scale=float(2 * b / (a + b)), right_scale=float(2 * a / (a + b)),
+                                wheel_base_m=float(2 / (a + b)))
+    if abs(found.right_scale - found.left_scale) > 0.03 or not 0.8 < found.wheel_base_m / nominal_base_m < 1.2:
+        raise ImplausibleCalibration(f"implausible odometry calibration {found}")
+    return found
 
 
-class OdometryCalibrationNode(Node):
-    """Runs the procedure over a Board on a timer (open-loop feed-forward duties); `result` holds the
-    calibration when `done` (and `on_done()` is called)."""
+class OdometryCalibrationNode(BoardProcedure):
+    """Runs the procedure over a Board on a timer (open-loop feed-forward duties); when `done` (and
+    `on_done()` has been called), `result` holds the calibration, or `error` says why there is none."""
 
     name = "calibrate_odometry"
 
     def __init__(self, board: Board, motors: MotorCalibration,
                  params: OdometryCalibrationParams = OdometryCalibrationParams(),
                  on_done: Callable[[], None] | None = None) -> None:
-        super().__init__()
-        self.board = board
+        super().__init__(board, params.rate_hz, on_done)
         self.params = params
-        self.on_done = on_done
         self.feedforward = FeedForwardController(motors)
         self.result: OdometryCalibration | None = None
         self.gyro_bias_radps: float | None = None
-        self.done = False
+        self.error: str | None = None
         self._plan = params.plan()
         self._segment = 0
         self._segment_start_us: int | None = None
@@ -89,15 +95,7 @@ class OdometryCalibrationNode(Node):
         self._heading = 0.0
         self._last: BoardReading | None = None
 
-    def timers(self) -> Iterable[Timer]:
-        return (Timer(1.0 / self.params.rate_hz, self.tick),)
-
-    def stop(self) -> None:
-        self.board.set_duty(0.0, 0.0)
-
     def tick(self) -> None:
-        if self.done:
-            return
         reading = self.board.read()
         if reading is None:
             self.board.set_duty(0.0, 0.0)
@@ -123,10 +121,9 @@ class OdometryCalibrationNode(Node):
         self._segment_start_us = None
         if self._segment == len(self._plan):
             self._marks.append(mark)
-            self.board.set_duty(0.0, 0.0)
-            self._finish()
+            self._solve()
 
-    def _finish(self) -> None:
+    def _solve(self) -> None:
         seconds = sum((b.utime - a.utime) / 1e6 for a, b in self._bias_windows)
         drift = sum(b.heading_rad - a.heading_rad for a, b in self._bias_windows)
         self.gyro_bias_radps = drift / seconds
@@ -141,8 +138,9 @@ class OdometryCalibrationNode(Node):
             turned = end.heading_rad - start.heading_rad - self.gyro_bias_radps * (end.utime - start.utime) / 1e6
             motions.append(((end.left_ticks - start.left_ticks) * meters,
                             (end.right_ticks - start.right_ticks) * meters, turned))
-        self.result = solve(motions)
-        self.done = True
-        self.log.info("odometry calibration: %s (gyro bias %.5f rad/s)", self.result, self.gyro_bias_radps)
-        if self.on_done is not None:
-            self.on_done()
+        try:
+            self.result = solve(motions, self.params.robot.wheel_base_m)
+            self.log.info("odometry calibration: %s (gyro bias %.5f rad/s)", self.result, self.gyro_bias_radps)
+        except ImplausibleCalibration as err:
+            self.error = str(err)
+        self.finish()

@@ -11,7 +11,7 @@ import numpy as np
 from mbot.firmware.calibration import MotorCalibration, WheelCalibration
 from mbot.hardware import Board
 from mbot.robot import RobotParams
-from mbot.runtime import Node, Timer
+from mbot.tools.procedure import BoardProcedure
 
 
 @dataclass(frozen=True)
@@ -58,48 +58,37 @@ def fit_sweep(result: SweepResult, min_speed_mps: float) -> MotorCalibration:
                             fit_wheel(result.duty, result.right_mps, min_speed_mps))
 
 
-class SweepNode(Node):
+class SweepNode(BoardProcedure):
     """Runs the sweep over a Board on a timer; `done` turns True (and `on_done()` is called) at the end."""
 
     name = "calibrate"
 
     def __init__(self, board: Board, params: SweepParams = SweepParams(),
                  on_done: Callable[[], None] | None = None) -> None:
-        super().__init__()
-        self.board = board
+        super().__init__(board, params.rate_hz, on_done)
         self.params = params
-        self.on_done = on_done
         self.result = SweepResult(duty=[float(d) for d in params.duties()])
-        self.done = False
         self._plan = [(wheel, float(d)) for wheel in (0, 1) for d in params.duties()]
         self._step = 0
         self._phase_start_us: int | None = None
-        self._counted_from: tuple[int, int] | None = None
-        self._measured_s = 0.0
-
-    def timers(self) -> Iterable[Timer]:
-        return (Timer(1.0 / self.params.rate_hz, self.tick),)
-
-    def stop(self) -> None:
-        self.board.set_duty(0.0, 0.0)
+        self._counted_from: tuple[int, int, int] | None = None
 
     def tick(self) -> None:
-        if self.done:
-            return
         now = self.now_us()
         wheel, duty = self._plan[self._step]
         self.board.set_duty(duty if wheel == 0 else 0.0, duty if wheel == 1 else 0.0)
+        sample = self._ticks_and_time()  # every tick: a streaming board's line must be kept drained
         if self._phase_start_us is None:
             self._phase_start_us = now
             self._counted_from = None
         elapsed_s = (now - self._phase_start_us) / 1e6
         if self._counted_from is None:
             if elapsed_s >= self.params.settle_s:
-                self._counted_from = self._ticks_and_time()
+                self._counted_from = sample
             return
         if elapsed_s < self.params.settle_s + self.params.measure_s:
             return
-        start, end = self._counted_from, self._ticks_and_time()
+        start, end = self._counted_from, sample
         if start is None or end is None:
             self.log.warning("board did not answer during the duty %.2f measurement; repeating it", duty)
             self._phase_start_us = None
@@ -111,10 +100,7 @@ class SweepNode(Node):
         self._step += 1
         self._phase_start_us = None
         if self._step == len(self._plan):
-            self.board.set_duty(0.0, 0.0)
-            self.done = True
-            if self.on_done is not None:
-                self.on_done()
+            self.finish()
 
     def _ticks_and_time(self) -> tuple[int, int, int] | None:
         reading = self.board.read()
