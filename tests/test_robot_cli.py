@@ -65,3 +65,20 @@ def test_motion_process_acknowledges_and_drives(lcm_url):
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=10)
     assert proc.returncode == 0 and "Traceback" not in out
+
+
+def test_a_map_world_starts_the_robot_at_the_free_place_nearest_its_middle(tmp_path):
+    import numpy as np
+
+    from mbot.grid import OccupancyGrid
+    from mbot.mapfile import write_map
+    from mbot.sim.cli import load_world
+
+    cells = np.full((40, 40), -100, np.int8)
+    cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = 100
+    cells[14:26, 14:26] = 100  # a pillar in the middle
+    path = tmp_path / "pillar.map"
+    write_map(OccupancyGrid(cells, -1.0, -1.0, 0.05), path)
+    world, start = load_world("convex", str(path), 0, None)
+    assert world.disc_is_free(start.x, start.y, 0.1)
+    assert 0.3 < max(abs(start.x), abs(start.y)) < 0.5  # just beside the pillar, not in it

@@ -115,6 +115,7 @@ class FirmwareNode(Node):
             return
         dt_s = (reading.utime - last.utime) / 1e6
         d_left, d_right = reading.left_ticks - last.left_ticks, reading.right_ticks - last.right_ticks
+        # nominal tick size, as the motor calibration's sweep measured speeds (odometry applies the scales)
         meters_per_tick = self.params.odometry.robot.meters_per_tick
         left_mps, right_mps = d_left * meters_per_tick / dt_s, d_right * meters_per_tick / dt_s
         if max(abs(left_mps), abs(right_mps)) > self.params.max_plausible_speed_mps:

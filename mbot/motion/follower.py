@@ -27,7 +27,8 @@ class MotionParams:
     smooth mode, turns sharper than this are taken by stopping and turning in place (in rtr mode every
     vertex that turns by more than `rtr_corner_stop_rad` is). `max_turn_rate_radps` caps turns in place:
     wheel slip grows with the square of the turn rate, and odometry cannot see it (1 rad/s halves the
-    final error of a square against pi/2 rad/s, for a second more per corner).
+    final error of a square against pi/2 rad/s, for a second more per corner); `max_steer_rate_radps` caps
+    the turn rate while driving.
     """
 
     mode: str = "smooth"
@@ -44,6 +45,7 @@ class MotionParams:
     k_turn_per_s: float = 3.0
     k_heading_per_s: float = 3.0
     max_turn_rate_radps: float = 1.0
+    max_steer_rate_radps: float = 2.0
     min_turn_rate_radps: float = 0.25
     min_speed_mps: float = 0.03
     max_accel_mps2: float = 1.0
@@ -200,7 +202,7 @@ class PathFollower:
         if v > v_cap:
             w *= v_cap / v
             v = v_cap
-        return max(v, p.min_speed_mps), _clamp(w, p.max_turn_rate_radps * 2)
+        return max(v, p.min_speed_mps), _clamp(w, p.max_steer_rate_radps)
 
     def _rate_limited(self, target: tuple[float, float], dt_s: float) -> tuple[float, float]:
         """Speed-ups are limited to the accelerations; slowing down is not (the stopping profile already

@@ -34,7 +34,7 @@ def central_start(world: World, radius_m: float) -> Pose:
     mid_r, mid_c = (free.shape[0] - 1) / 2, (free.shape[1] - 1) / 2
     k = int(np.argmin((rows - mid_r) ** 2 + (cols - mid_c) ** 2))
     mpc = world.meters_per_cell
-    return Pose(world.origin_x_m + (cols[k] + 0.5) * mpc, world.origin_y_m + (rows[k] + 0.5) * mpc, 0.0)
+    return Pose(float(world.origin_x_m + (cols[k] + 0.5) * mpc), float(world.origin_y_m + (rows[k] + 0.5) * mpc), 0.0)
 
 
 def parse_pose(text: str) -> Pose:
