@@ -49,10 +49,16 @@ def test_snapshot_renders_what_arrives_on_lcm(lcm_url, tmp_path):
     listener = Listener(lcm_url)
     grid_msg = grid_to_msg(world_grid(), 0)
 
+    cycles = []
+
     def publish():
+        # the snapshot is taken at the first map: send the map only every fifth round, so whenever the
+        # viewer starts listening, a pose and a path reach it before its first map does
         listener.publish(channels.SLAM_POSE, pose_to_msg(ROBOT))
         listener.publish(channels.CONTROLLER_PATH, path_to_msg([Pose(0.0, -0.5, 0), Pose(1.0, -0.5, 0)], 0))
-        listener.publish(channels.SLAM_MAP, grid_msg)
+        if len(cycles) % 5 == 4:
+            listener.publish(channels.SLAM_MAP, grid_msg)
+        cycles.append(1)
 
     try:
         listener.spin_until(lambda: proc.poll() is not None, 60, action=lambda: (publish(), listener.spin(0.1)))

@@ -21,6 +21,10 @@ from mbot.sim.worlds import make_world
 
 def test_lidar_process_publishes_one_scan_per_rotation(lcm_url):
     world, start = make_world("loop", 2)
+    with PtyPort() as spare:  # compile the physics and ray-casting kernels before the clock matters
+        warm = SimRobot(world, start_pose=start, seed=0)
+        warm.step(0.01)
+        RplidarDevice(spare, warm).service(200_000)
     robot = SimRobot(world, start_pose=start, seed=0)
     with PtyPort() as pty:
         device = RplidarDevice(pty, robot)
