@@ -29,7 +29,6 @@ def _gone(pid: int) -> bool:
 
 
 def test_simulated_stack_explores_and_stops_cleanly_on_ctrl_c(lcm_url):
-    pytest.importorskip("explore.cli")
     proc = _launch(lcm_url, "--no-gui", "--world", "convex")
     listener = Listener(lcm_url)
     try:
