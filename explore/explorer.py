@@ -24,6 +24,9 @@ While exploring or returning:
 - A SLAM pose older than `pose_timeout_s` or a map older than `map_timeout_s` stops the robot (a path of
   one pose, which the motion controller takes as "stop"); fresh again, it re-plans. Stale for longer than
   `max_stale_s`: exploration fails.
+- While the motion controller reports the current path stopped on a fault of its own input (stale or
+  frozen odometry), exploration waits: no progress is expected and no recovery manoeuvre drives the robot
+  blind. Held for longer than `max_stale_s`: exploration fails.
 - Home is reached when the motion controller reports the path to it done (or, when no controller status
   is heard, when the pose is within `home_tolerance_m`) and the pose is within `home_tolerance_m`.
 """
@@ -223,6 +226,8 @@ class Explorer:
         self._stale_since_us: int | None = None
         self._home_failures = 0
         self._controller_heard = False
+        self._controller_stopped_us: int | None = None   # since when the controller holds the path on a fault
+        self._controller_fault = ""
         self._waiting_since_us: int | None = None
         self._waiting_said_us = 0
 
@@ -257,7 +262,8 @@ class Explorer:
         self._map_rx_us = now_us
         if self.state == State.INITIALIZING:
             self._try_start(now_us)
-        elif self.active and self._stale_since_us is None and self._manoeuvre is None:
+        elif self.active and self._stale_since_us is None and self._manoeuvre is None \
+                and self._controller_stopped_us is None:
             self._on_new_map(now_us)
 
     def on_confirm(self, creation_time: int, now_us: int) -> None:
@@ -266,10 +272,22 @@ class Explorer:
             out.confirmed = True
             self._progress_us = max(self._progress_us, now_us)
 
-    def on_controller_status(self, path_utime: int, reached: bool, now_us: int) -> None:
-        """The motion controller's CONTROLLER_STATUS: the path it follows (or last followed), and whether it
-        reports that path's goal reached."""
+    def on_controller_status(self, path_utime: int, reached: bool, now_us: int, stopped: str = "") -> None:
+        """The motion controller's CONTROLLER_STATUS: the path it follows (or last followed), whether it
+        reports that path's goal reached, and, when it holds the robot on a fault, why (`stopped`)."""
         self._controller_heard = True
+        current = self.goal is not None and self.goal.path is not None and path_utime == self.goal.path_utime
+        if stopped and current and self.active:
+            if self._controller_stopped_us is None:
+                self._controller_stopped_us = now_us
+                log.warning("the motion controller stopped the robot (%s): waiting", stopped)
+            self._controller_fault = stopped
+        elif self._controller_stopped_us is not None:
+            self._controller_stopped_us = None
+            self._progress_ref, self._progress_us = self.pose, now_us
+            if self.active and self.grid is not None and self._stale_since_us is None:
+                log.info("the motion controller no longer holds the robot")
+                self._on_new_map(now_us)  # the maps that came while it waited
         if reached and self.goal is not None and self.goal.path is not None and path_utime == self.goal.path_utime:
             self._reached(now_us)
 
@@ -288,6 +306,11 @@ class Explorer:
             return
         goal = self.goal
         if goal is None or goal.path is None or self.pose is None:
+            return
+        if self._controller_stopped_us is not None:
+            if now_us - self._controller_stopped_us > self.params.max_stale_s * 1e6:
+                self._fail(f"the motion controller held the robot for more than {self.params.max_stale_s:.0f} s "
+                           f"({self._controller_fault})", now_us)
             return
         end = goal.path[-1]
         near = self.pose.distance_to(end)

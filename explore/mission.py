@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
+import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -16,8 +18,10 @@ from explore.explorer import TERMINAL, ExplorationParams, ExplorerStats, State
 from explore.node import ExplorationNode
 from explore.plot import save_mission_png
 from mbot import channels
+from mbot import faults
 from mbot.cli import non_negative_float, positive_float, positive_int
 from mbot.errors import UserError
+from mbot.faults import FaultSpec, parse_fault
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
 from mbot.headless import HeadlessParams, HeadlessRobot
@@ -25,9 +29,11 @@ from mbot.mapfile import write_map
 from mbot.mapimage import save_png
 from mbot.motion.node import MotionNodeParams
 from mbot.robot import RobotParams
+from mbot.runtime import SimRunner
 from mbot.sim.cli import load_world
 from mbot.sim.world import World
 from mbot.sim.worlds import GENERATORS
+from slam import autosave
 from slam.evaluation import plot_against_truth, track_errors
 from slam.mapping import MappingParams
 from slam.node import SlamNode, SlamNodeParams
@@ -39,19 +45,23 @@ DEFAULT_SEED = 3
 WORLD_NAMES = {**{name: name for name in GENERATORS}, "corridor": "loop"}
 LOSSY_CHANNELS = (channels.CONTROLLER_PATH, channels.MSG_CONFIRM, channels.CONTROLLER_STATUS, channels.SLAM_MAP)
 
+log = logging.getLogger("mbot.mission")
+
 
 @dataclass(frozen=True)
 class MissionParams:
     """`particles`: SLAM's particle count; `max_sim_s`: simulated time allowed before the mission times out;
     `map_margin_m`: room the SLAM map leaves around the world (the map's cells are aligned with the world's,
     so that the two compare cell for cell); `message_loss`: probability that the bus drops each message on
-    the `LOSSY_CHANNELS` (paths, their acknowledgements, the controller's status, maps)."""
+    the `LOSSY_CHANNELS` (paths, their acknowledgements, the controller's status, maps); `faults`: faults
+    injected (`mbot.faults`), timed from the mission's start."""
 
     seed: int = 0
     particles: int = 300
     max_sim_s: float = 900.0
     map_margin_m: float = 1.0
     message_loss: float = 0.0
+    faults: tuple[FaultSpec, ...] = ()
     exploration: ExplorationParams = field(default_factory=ExplorationParams)
     motion: MotionNodeParams = field(default_factory=MotionNodeParams)
 
@@ -71,6 +81,7 @@ class MissionResult:
     slam_rms_m: float             # RMS position error of the SLAM pose against the true pose
     slam_max_m: float
     stats: ExplorerStats
+    faults: list[str] = field(default_factory=list)
     grid: OccupancyGrid | None = field(repr=False, default=None)
     trajectory: list[Pose] = field(repr=False, default_factory=list)   # every SLAM pose
     truth: list[Pose] = field(repr=False, default_factory=list)        # every TRUE_POSE
@@ -89,6 +100,7 @@ class MissionResult:
     def text(self) -> str:
         m = self.map
         lines = [f"result            {self.result}" + (f" ({self.reason})" if self.reason else ""),
+                 *([f"faults            {', '.join(self.faults)}"] if self.faults else []),
                  f"simulated time    {self.sim_s:.1f} s in {self.wall_s:.1f} s of wall time "
                  f"({self.speedup:.1f}x real time; {self.cpu_s:.1f} s of processor time)",
                  f"explored          {100 * m.explored_fraction:.1f}% of the reachable free space "
@@ -111,27 +123,73 @@ def aligned_mapping(world: World, margin_m: float) -> MappingParams:
                          origin_x_m=world.origin_x_m - margin * c, origin_y_m=world.origin_y_m - margin * c)
 
 
+class SlamProcess:
+    """The SLAM node as a process on the simulated runner: `kill` takes it off the bus (no stop, so no last
+    save), `restart` starts a new one resumed from the autosave, as `mbot slam --autosave PREFIX` and
+    `mbot slam --resume PREFIX` do live. `lives` holds every node it ran, the current one last."""
+
+    def __init__(self, runner: SimRunner, params: SlamNodeParams) -> None:
+        self.runner, self.params = runner, params
+        self.lives = [runner.add(SlamNode(params))]
+
+    @property
+    def node(self) -> SlamNode:
+        return self.lives[-1]
+
+    def kill(self) -> None:
+        if self.node in self.runner.nodes:
+            self.runner.remove(self.node)
+            log.info("SLAM killed")
+
+    def restart(self) -> None:
+        self.kill()
+        assert self.params.autosave_prefix is not None
+        self.lives.append(self.runner.add(SlamNode(self.params, resume=autosave.load(self.params.autosave_prefix))))
+        log.info("SLAM restarted from its autosave")
+
+    @property
+    def trajectory(self) -> list[Pose]:
+        return [pose for node in self.lives for pose in node.trajectory]
+
+    @property
+    def truth(self) -> list[Pose]:
+        return [pose for node in self.lives for pose in node.truth]
+
+
 def run_mission(world: World, start: Pose, params: MissionParams = MissionParams(),
                 record: str | Path | None = None) -> MissionResult:
     """Explore `world` from `start` until exploration completes or fails, or `max_sim_s` passes."""
+    with tempfile.TemporaryDirectory(prefix="mbot-mission-") as tmp:
+        return _run_mission(world, start, params, record, Path(tmp) / "slam")
+
+
+def _run_mission(world: World, start: Pose, params: MissionParams, record: str | Path | None,
+                 autosave_prefix: Path) -> MissionResult:
     slam_params = SlamParams(mapping=aligned_mapping(world, params.map_margin_m),
                              filter=ParticleFilterParams(num_particles=params.particles))
-    slam = SlamNode(SlamNodeParams(slam=slam_params, record_trajectory=True, seed=params.seed))
+    restarts = any(f.kind == "slam-kill" for f in params.faults)
+    slam_node_params = SlamNodeParams(slam=slam_params, record_trajectory=True, seed=params.seed,
+                                      autosave_prefix=str(autosave_prefix) if restarts else None)
     exploration = ExplorationNode(params.exploration)
     explorer = exploration.explorer
     headless = HeadlessParams(seed=params.seed, motion=params.motion)
     wall, cpu = time.perf_counter(), time.process_time()
-    with HeadlessRobot(world, start, headless, record=record, extra_nodes=[slam, exploration]) as robot:
-        robot.runner.drop_probability = params.message_loss
-        robot.runner.drop_channels = set(LOSSY_CHANNELS)
-        t0 = robot.runner.now_us()
-        finished = robot.runner.run_while(lambda: explorer.state not in TERMINAL, params.max_sim_s, step_s=0.5)
+    with HeadlessRobot(world, start, headless, record=record) as robot:
+        runner = robot.runner
+        slam = SlamProcess(runner, slam_node_params)
+        runner.add(exploration)
+        runner.drop_probability = params.message_loss
+        runner.drop_channels = set(LOSSY_CHANNELS)
+        t0 = runner.now_us()
+        for spec in params.faults:
+            faults.install(spec, runner, t0, slam, seed=params.seed)
+        finished = runner.run_while(lambda: explorer.state not in TERMINAL, params.max_sim_s, step_s=0.5)
         robot.run_for(1.0)  # the last stop reaches the wheels
-        sim_s = (robot.runner.now_us() - t0) / 1e6
+        sim_s = (runner.now_us() - t0) / 1e6
         true_end = robot.true_pose
         collisions = robot.robot.collisions
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    grid = slam.slam.grid if slam.slam is not None else None
+    grid = slam.node.slam.grid if slam.node.slam is not None else None
     radius = RobotParams().robot_radius_m
     errors = track_errors(slam.trajectory, slam.truth)
     position = (errors.errors[:, 0] ** 2 + errors.errors[:, 1] ** 2) ** 0.5 if errors.errors.size else None
@@ -147,7 +205,8 @@ def run_mission(world: World, start: Pose, params: MissionParams = MissionParams
         home_error_m=true_end.distance_to(start), map=agreement(grid or empty, world, start, radius),
         slam_rms_m=float((position ** 2).mean() ** 0.5) if position is not None else math.nan,
         slam_max_m=float(position.max()) if position is not None else math.nan,
-        stats=explorer.stats, grid=grid, trajectory=slam.trajectory, truth=slam.truth)
+        stats=explorer.stats, faults=[str(f) for f in params.faults], grid=grid, trajectory=slam.trajectory,
+        truth=slam.truth)
 
 
 def write_outputs(out: Path, result: MissionResult, world: World) -> list[Path]:
@@ -188,6 +247,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--message-loss", type=probability, default=0.0, metavar="P",
                         help="drop each path, acknowledgement, controller status and map with probability P "
                              "(default 0)")
+    parser.add_argument("--fault", type=parse_fault, action="append", default=[], metavar="NAME[:START[:DURATION]]",
+                        help="inject a fault (repeatable), START and DURATION in simulated seconds: "
+                             + "; ".join(f"{name}: {kind.what} (default {kind.start_s:g} s, for {kind.duration_s:g} s)"
+                                         for name, kind in faults.KINDS.items()))
     parser.add_argument("--out", default="out/mission", help="folder for the map, log and summary (default out/mission)")
     parser.add_argument("--no-log", action="store_true", help="do not record the LCM log")
 
@@ -203,7 +266,7 @@ def run(args: argparse.Namespace) -> int:
     source = args.map or f"{args.world} world, seed {args.seed}"
     print(f"exploring the {source}: {world}", flush=True)
     params = MissionParams(seed=args.seed, particles=args.particles, max_sim_s=args.max_time,
-                           message_loss=args.message_loss)
+                           message_loss=args.message_loss, faults=tuple(args.fault))
     result = run_mission(world, start, params, record=log_path)
     written = write_outputs(out, result, world)
     print(result.text())

@@ -48,8 +48,9 @@ class ExplorationNode(Node):
             self._flush()
 
     def on_controller_status(self, msg: controller_status_t) -> None:
+        stopped = (msg.detail or "stopped") if msg.state == controller_status_t.STATE_STOPPED else ""
         self.explorer.on_controller_status(int(msg.path_utime), msg.state == controller_status_t.STATE_REACHED,
-                                           self.now_us())
+                                           self.now_us(), stopped)
         self._flush()
 
     def tick(self) -> None:

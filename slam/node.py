@@ -32,6 +32,8 @@ class SlamNodeParams:
     pose_source: str = channels.ODOMETRY   # mapping-only may map from TRUE_POSE or SLAM_POSE instead
     start_pose: Pose | None = None         # None: the true pose at the first scan if TRUE_POSE is heard, else 0 0 0
     map_period_s: float = 1.0
+    max_hold_s: float = 0.2                # a source pose older than this is never held for a scan (dropped instead)
+    resync_after_scans: int = 10           # this many scans in a row older than the latest: the clock stepped back
     particles_published: int = 200         # at most this many particles in each SLAM_PARTICLES (0: none)
     autosave_prefix: str | None = None     # save map and pose to PREFIX.map and PREFIX.pose ...
     autosave_period_s: float = 5.0         # ... this often, and at stop
@@ -45,6 +47,8 @@ class SlamNodeParams:
             raise ValueError("only mapping-only SLAM takes its poses from a source other than ODOMETRY")
         if not (self.map_period_s > 0 and self.autosave_period_s > 0 and self.particles_published >= 0):
             raise ValueError("map and autosave periods must be positive, particles_published non-negative")
+        if not self.max_hold_s >= 0:
+            raise ValueError(f"max_hold_s must be >= 0, got {self.max_hold_s}")
 
 
 @dataclass
@@ -54,8 +58,8 @@ class SlamNodeStats:
     scans_received: int = 0
     scans_malformed: int = 0         # num_ranges disagreeing with the arrays (also counted by the runtime)
     scans_repeated: int = 0          # utime equal to the previous scan's: dropped
-    scans_out_of_order: int = 0      # utime older than the previous scan's: dropped
-    scans_without_pose: int = 0      # no pose from the source yet: dropped
+    scans_out_of_order: int = 0      # utime older than the previous scan's: dropped (until resync_after_scans)
+    scans_without_pose: int = 0      # no pose from the source yet, or none within max_hold_s of the scan: dropped
     scans_with_held_pose: int = 0    # the source had not reached the scan's time: its latest pose was used
     scans_processed: int = 0
 
@@ -64,7 +68,10 @@ class SlamNode(Node):
     """Runs `Slam` on each scan with the source pose interpolated at the scan's reference time.
 
     A scan waits until the pose source has a sample at or after its time (odometry usually lags the lidar
-    by a few milliseconds); if the next scan arrives first, the latest source pose is held.
+    by a few milliseconds); if the next scan arrives first, the latest source pose is held, when it is at most
+    `max_hold_s` older than the scan. Otherwise the scan is dropped: a scan laid on the map at a pose from
+    before the source fell silent would draw walls where the robot has since turned, and without SLAM_POSE
+    the robot stops.
     """
 
     name = "slam"
@@ -89,6 +96,8 @@ class SlamNode(Node):
         self.truth: list[Pose] = []        # every TRUE_POSE, with record_trajectory
         self._pending: deque[LidarScan] = deque()
         self._last_scan_utime: int | None = None
+        self._scans_out_of_order_run = 0              # scans dropped as out of order since the last accepted
+        self._stepped_scan_utime: int | None = None   # the first scan accepted after such a run
         self._first_source: Pose | None = None
         self._published_updates = 0
         self._warned: set[str] = set()
@@ -129,10 +138,17 @@ class SlamNode(Node):
         if last is not None and scan.utime <= last:
             if scan.utime == last:
                 self.stats.scans_repeated += 1
-            else:
-                self.stats.scans_out_of_order += 1
-            self._warn_once("scan_order", "dropping scans whose utime does not increase")
-            return
+                return
+            self.stats.scans_out_of_order += 1
+            self._scans_out_of_order_run += 1
+            if self._scans_out_of_order_run < self.params.resync_after_scans:
+                self._warn_once("scan_order", "dropping scans whose utime does not increase")
+                return
+            self.log.warning("%d scans in a row older than the latest: following the lidar's new clock",
+                             self._scans_out_of_order_run)
+        if self._scans_out_of_order_run:
+            self._scans_out_of_order_run = 0
+            self._stepped_scan_utime = scan.utime
         self._last_scan_utime = scan.utime
         self._pending.append(scan)
         self._process()
@@ -166,19 +182,37 @@ class SlamNode(Node):
             if pose is None:
                 if len(self._pending) == 1 and not flush:
                     return  # wait for the source to pass this scan's time
-                pose = self.source.at(t_ref, hold=True)
-                if pose is None:
+                latest = self.source.latest
+                if latest is None or t_ref - latest.utime > self.params.max_hold_s * 1e6:
                     self._pending.popleft()
                     self.stats.scans_without_pose += 1
-                    self._warn_once("no_pose", f"no {self.params.pose_source} yet: dropping scans")
+                    self._warn_once("no_pose", f"no recent {self.params.pose_source}: dropping scans")
                     continue
+                pose = self.source.at(t_ref, hold=True)
                 self.stats.scans_with_held_pose += 1
             self._pending.popleft()
-            self._handle(scan, pose)
+            self._handle(scan, self._judge_jump(scan, t_ref, pose))
+
+    def _judge_jump(self, scan: LidarScan, t_ref: int, pose: Pose) -> Pose:
+        """The odometry pose for a scan, after the scan has judged an odometry jump before it: a reset stays
+        corrected; motion the odometry missed (it stood frozen while the robot moved) is followed."""
+        track = self.odometry
+        jump_utime = track.unjudged_jump_utime
+        if self.source is not track or jump_utime is None or t_ref < jump_utime or self.slam is None:
+            return pose
+        alternative = track.as_if_followed(pose)
+        follow = self.slam.agrees_better(scan, pose, alternative)
+        track.judge_jump(follow)
+        if follow:
+            self.log.warning("the odometry jump was motion the odometry had missed (the scan says so): following it")
+            return alternative
+        return pose
 
     def _handle(self, scan: LidarScan, source_pose: Pose) -> None:
         if self.slam is None:
             self.slam = self._make_slam(source_pose, reference_time_us(scan))
+        elif scan.utime == self._stepped_scan_utime:
+            self.slam.break_continuity()
         before = dataclasses.replace(self.slam.stats.beams)
         pose = self.slam.update(scan, source_pose)
         self.stats.scans_processed += 1

@@ -22,6 +22,7 @@ class PoseTrackParams:
     jump_speed_mps: float = 3.0         # ... faster than this (well above the MBot's ~1 m/s) is a jump
     jump_min_rad: float = 0.5           # likewise for turns
     jump_turn_rate_radps: float = 4 * math.pi
+    resync_after: int = 50              # this many samples in a row older than the latest: the clock stepped back
 
 
 @dataclass
@@ -29,7 +30,9 @@ class PoseTrackStats:
     accepted: int = 0
     repeated: int = 0        # a utime already seen: dropped
     out_of_order: int = 0    # a utime older than the latest: dropped
+    clock_steps: int = 0     # runs of `resync_after` out-of-order samples: the track followed the new clock
     jumps: int = 0           # steps too large to be motion (corrected when correct_jumps)
+    jumps_followed: int = 0  # corrected jumps judged afterwards to be motion (`judge_jump`): followed after all
     not_finite: int = 0
 
 
@@ -37,7 +40,15 @@ class PoseTrack:
     """Poses in time order; `at(utime)` interpolates between the two around `utime`.
 
     With `correct_jumps`, a step no robot can make (an odometry reset, say) is taken as no motion: later
-    poses are re-expressed so that the track continues from where it was.
+    poses are re-expressed so that the track continues from where it was. A step right after samples were
+    dropped as out of order is never a jump: the sender's clock stepped back, so the step's utimes say
+    nothing of how long the robot took to make it; the history before such a step is forgotten, so that no
+    pose is interpolated across it. After `resync_after` out-of-order samples in a row the clock has stepped
+    back for good, and the track follows it.
+
+    A corrected jump may also be motion the odometry missed (it stood frozen while the robot moved): until
+    `judge_jump` settles it, `unjudged_jump_utime` says from when, and `as_if_followed` gives any later pose
+    as it would be had the jump been followed.
     """
 
     def __init__(self, params: PoseTrackParams = PoseTrackParams()) -> None:
@@ -47,6 +58,8 @@ class PoseTrack:
         self._poses: list[Pose] = []
         self._correction = IDENTITY   # corrected pose = correction composed with the raw pose
         self._last_raw: Pose | None = None
+        self._out_of_order_run = 0     # out-of-order samples dropped since the last accepted one
+        self._unjudged: tuple[int, Pose, Pose] | None = None   # last corrected jump: utime, correction before, after
 
     def __len__(self) -> int:
         return len(self._poses)
@@ -63,14 +76,23 @@ class PoseTrack:
         if self._utimes and pose.utime <= self._utimes[-1]:
             if pose.utime == self._utimes[-1]:
                 self.stats.repeated += 1
-            else:
-                self.stats.out_of_order += 1
-            return False
-        if self._last_raw is not None and self._is_jump(self._last_raw, pose):
+                return False
+            self.stats.out_of_order += 1
+            self._out_of_order_run += 1
+            if self._out_of_order_run < self.params.resync_after:
+                return False
+            self.stats.clock_steps += 1
+        clock_stepped, self._out_of_order_run = self._out_of_order_run > 0, 0
+        if clock_stepped:
+            self._utimes.clear()
+            self._poses.clear()
+        elif self._last_raw is not None and self._is_jump(self._last_raw, pose):
             self.stats.jumps += 1
             if self.params.correct_jumps:
                 # choose the correction that maps this raw pose onto the previous corrected one
+                before = self._correction
                 self._correction = compose(self._poses[-1], relative_pose(pose, IDENTITY))
+                self._unjudged = (pose.utime, before, self._correction)
         self._last_raw = pose
         corrected = (pose if self._correction is IDENTITY
                      else compose(self._correction, (pose.x, pose.y, pose.theta), pose.utime))
@@ -79,6 +101,26 @@ class PoseTrack:
         self.stats.accepted += 1
         self._trim()
         return True
+
+    @property
+    def unjudged_jump_utime(self) -> int | None:
+        return None if self._unjudged is None else self._unjudged[0]
+
+    def as_if_followed(self, pose: Pose) -> Pose:
+        """`pose` (of this track, after the unjudged jump) as it would be had the jump been followed."""
+        assert self._unjudged is not None
+        _, before, after = self._unjudged
+        return compose(before, relative_pose(after, pose), pose.utime)
+
+    def judge_jump(self, follow: bool) -> None:
+        """Settle the unjudged jump: `follow` it after all (it was motion), or keep it corrected (a reset)."""
+        assert self._unjudged is not None
+        utime = self._unjudged[0]
+        if follow:
+            self.stats.jumps_followed += 1
+            self._poses = [self.as_if_followed(p) if t >= utime else p for t, p in zip(self._utimes, self._poses)]
+            self._correction = self._unjudged[1]
+        self._unjudged = None
 
     def at(self, utime: int, hold: bool = False) -> Pose | None:
         """The pose at `utime`, interpolated; before the first sample, the first.

@@ -92,6 +92,30 @@ class Slam:
     def maps(self) -> bool:
         return self.params.mode != LOCALIZATION_ONLY
 
+    def break_continuity(self) -> None:
+        """The next scan does not follow the previous one in time (the sender's clock stepped): it gets no
+        moving-scan correction, which would spread its beams over the motion since the previous scan."""
+        self._time_us = None
+
+    def agrees_better(self, scan: LidarScan, odometry: Pose, alternative: Pose) -> bool:
+        """Whether `scan` agrees better with the particles moved to the odometry pose `alternative` than to
+        `odometry` (both at the scan's time): how an odometry jump is judged, a reset (to be ignored) or
+        motion the odometry missed. False when there is nothing to judge by (no map, no filter, no returns)."""
+        pf = self.filter
+        if self.params.mode not in (FULL, LOCALIZATION_ONLY) or self.grid is None or pf.odometry is None:
+            return False
+        p = self.params.mapping
+        beams = prepare_beams(scan, None, odometry, None, p.min_range_m, p.max_range_m)
+        if not beams.hits.any():
+            return False
+        log_weights = np.log(np.maximum(pf.weights, 1e-300))
+        evidence = []
+        for pose in (odometry, alternative):
+            moved = _moved(pf.poses, relative_pose(pf.odometry, pose))
+            scores = pf.sensor_model.log_weights(moved, beams, self.mapper) + log_weights
+            evidence.append(float(np.logaddexp.reduce(scores)))
+        return evidence[1] > evidence[0]
+
     def update(self, scan: LidarScan, odometry: Pose) -> Pose:
         """Take one scan and the odometry pose at its reference time; return the map-frame pose then.
 
@@ -140,3 +164,10 @@ class Slam:
             self._anchor = replace(pf.update(odometry, beams, self.mapper), utime=t_ref)
             self.stats.filter_updates += 1
         return self._anchor
+
+
+def _moved(poses: np.ndarray, delta: tuple[float, float, float]) -> np.ndarray:
+    """Particles (n, 3) each moved by `delta` (x, y, theta) in its own frame."""
+    dx, dy, dtheta = delta
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    return np.column_stack((poses[:, 0] + c * dx - s * dy, poses[:, 1] + s * dx + c * dy, poses[:, 2] + dtheta))

@@ -13,15 +13,18 @@ from mbot.messages import path_to_msg, pose_to_msg
 from mbot.motion.node import MotionNode
 from mbot.motion.pose_source import MapPoseEstimate, compose, inverse
 from mbot.runtime import SimRunner
+from mbot.runtime.sim import DEFAULT_START_UTIME
 
 
 def _odometry(sim, pose=Pose(0, 0, 0)):
     sim.publish(channels.ODOMETRY, pose_to_msg(pose, odometry_t, sim.now_us()))
 
 
-def _keep_odometry(sim, seconds, pose=Pose(0, 0, 0)):
+def _keep_odometry(sim, seconds, pose=Pose(0, 0, 0), creep_mps=0.005):
+    """Odometry at 50 Hz, creeping forward (a robot whose wheels turn: its odometry changes every sample)."""
     for _ in range(round(seconds / 0.02)):
-        _odometry(sim, pose)
+        creep = creep_mps * (sim.now_us() - DEFAULT_START_UTIME) / 1e6
+        _odometry(sim, Pose(pose.x + creep, pose.y, pose.theta))
         sim.run_for(0.02)
 
 
@@ -78,6 +81,30 @@ def test_stale_odometry_stops_then_resumes(sim):
     assert sim.commands[-1].trans_v == 0.0 and sim.status[-1].detail == "pose input stale"
     _keep_odometry(sim, 0.5)
     assert sim.commands[-1].trans_v > 0 and sim.status[-1].state == controller_status_t.STATE_FOLLOWING
+
+
+def test_frozen_odometry_while_driving_stops_the_robot_until_it_changes(sim):
+    _keep_odometry(sim, 0.2)
+    sim.publish(channels.CONTROLLER_PATH, path_to_msg([Pose(0, 0, 0), Pose(2, 0, 0)], 1))
+    _keep_odometry(sim, 0.5)
+    assert sim.commands[-1].trans_v > 0
+    frozen = Pose(0.0035, 0, 0)
+    _keep_odometry(sim, 0.28, frozen, creep_mps=0.0)     # not yet: a robot just starting takes a while
+    assert sim.commands[-1].trans_v > 0
+    _keep_odometry(sim, 1.0, frozen, creep_mps=0.0)      # fresh utimes, the same pose: stuck
+    assert sim.commands[-1].trans_v == 0.0
+    assert sim.status[-1].state == controller_status_t.STATE_STOPPED
+    assert sim.status[-1].detail == "odometry not changing while driving"
+    stopped = len(sim.commands)
+    _keep_odometry(sim, 1.0, frozen, creep_mps=0.0)      # stays stopped: no blind start
+    assert all(c.trans_v == 0.0 for c in sim.commands[stopped:])
+    _keep_odometry(sim, 0.5)                              # the odometry moves again: the path goes on
+    assert sim.commands[-1].trans_v > 0 and sim.status[-1].state == controller_status_t.STATE_FOLLOWING
+
+
+def test_a_robot_standing_still_is_not_stuck(sim):
+    _keep_odometry(sim, 3.0, creep_mps=0.0)  # no path: nothing is commanded, so unchanged odometry is right
+    assert sim.status[-1].state == controller_status_t.STATE_IDLE
 
 
 def test_goes_quiet_after_stopping_so_teleop_can_drive(sim):

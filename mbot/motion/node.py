@@ -16,11 +16,15 @@ from mbot.runtime import Node, Subscription, Timer
 
 @dataclass(frozen=True)
 class MotionNodeParams:
-    """`pose_timeout_s`: odometry older than this stops the robot until it is fresh again; `stop_hold_s`:
-    after stopping, zero commands go out this long, then the controller falls silent (so teleop can drive)."""
+    """`pose_timeout_s`: odometry older than this stops the robot until it is fresh again; `odometry_stuck_s`:
+    odometry unchanged, bit for bit, while the robot is told to move for this long (frozen odometry or
+    stalled wheels; the MBot's odometry changes within 60 ms of a start) stops it until the odometry
+    changes; `stop_hold_s`: after stopping, zero commands go out this long, then the controller falls silent
+    (so teleop can drive)."""
 
     rate_hz: float = 25.0
     pose_timeout_s: float = 0.5
+    odometry_stuck_s: float = 0.3
     stop_hold_s: float = 0.5
     status_period_s: float = 0.5
     use_slam: bool = True
@@ -45,6 +49,10 @@ class MotionNode(Node):
         self.path_utime = 0
         self.paths_received = 0
         self._odometry_rx_us: int | None = None
+        self._odometry_last: tuple[float, float, float] | None = None
+        self._odometry_changed_us = 0
+        self._moving_since_us: int | None = None   # since when the commands sent have not been zero
+        self._stuck = False                         # odometry stuck while moving: stopped until it changes
         self._stopped_us: int | None = None
         self._stale = False
 
@@ -62,6 +70,10 @@ class MotionNode(Node):
     def on_odometry(self, msg: odometry_t) -> None:
         self.estimate.add_odometry(pose_from_msg(msg))
         self._odometry_rx_us = self.now_us()
+        values = (msg.x, msg.y, msg.theta)
+        if values != self._odometry_last:
+            self._odometry_last, self._odometry_changed_us = values, self._odometry_rx_us
+            self._stuck = False
 
     def on_slam_pose(self, msg: pose_xyt_t) -> None:
         self.estimate.add_slam(pose_from_msg(msg))
@@ -97,11 +109,15 @@ class MotionNode(Node):
         pose = self.estimate.current()
         stale = (pose is None or self._odometry_rx_us is None
                  or now - self._odometry_rx_us > self.params.pose_timeout_s * 1e6)
-        if stale:
-            if not self._stale:
-                self.log.warning("pose input stale: robot stopped")
+        moving_us = 0 if self._moving_since_us is None else now - max(self._moving_since_us, self._odometry_changed_us)
+        unchanged_heard = self._odometry_rx_us is not None and self._odometry_rx_us > self._odometry_changed_us
+        self._stuck = self._stuck or (unchanged_heard and moving_us > self.params.odometry_stuck_s * 1e6)
+        if stale or self._stuck:
+            detail = "pose input stale" if stale else "odometry not changing while driving"
+            if self.detail != detail:
+                self.log.warning("%s: robot stopped", detail)
             self._stale = True
-            self._set_state(controller_status_t.STATE_STOPPED, "pose input stale")
+            self._set_state(controller_status_t.STATE_STOPPED, detail)
             self.follower.stand_still()
             self._send(0.0, 0.0)
             return
@@ -149,4 +165,8 @@ class MotionNode(Node):
             self.publish_status()
 
     def _send(self, v: float, w: float) -> None:
+        if v == 0.0 and w == 0.0:
+            self._moving_since_us = None
+        elif self._moving_since_us is None:
+            self._moving_since_us = self.now_us()
         self.publish(channels.MBOT_MOTOR_COMMAND, motor_command_to_msg(v, w, self.now_us()))

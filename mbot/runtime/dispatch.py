@@ -44,6 +44,14 @@ class Dispatcher:
         for sub in node.subscriptions():
             self._subs[sub.channel].append((node, sub))
 
+    def remove(self, node: Node) -> None:
+        for channel in list(self._subs):
+            subs = [(n, sub) for n, sub in self._subs[channel] if n is not node]
+            if subs:
+                self._subs[channel] = subs
+            else:
+                del self._subs[channel]
+
     def channels(self) -> list[str]:
         return sorted(self._subs)
 

@@ -35,17 +35,20 @@ class SimRunner:
 
     Every published message is encoded, optionally written to an LCM event log (with simulated utimes, so
     `lcm-logplayer` replays it), and decoded again for each subscriber, exactly as on the wire. The bus
-    can drop messages (`drop_probability`, on `drop_channels` or all) and delay them (`latency_us`).
+    can drop messages (`drop_probability`, on `drop_channels` or all) and delay them (`latency_us`);
+    filters (`add_filter`) change or withhold messages at their sender, as a faulty sender would.
     """
 
     def __init__(self, nodes: Iterable[Node] = (), start_utime: int = DEFAULT_START_UTIME,
                  record: str | Path | None = None, strict: bool = True, drop_probability: float = 0.0,
                  drop_channels: Iterable[str] | None = None, latency_us: int = 0, seed: int = 0) -> None:
         self._now = int(start_utime)
-        self._heap: list[tuple[int, int, Any, Any]] = []
+        self._heap: list[tuple[int, int, Any, Any]] = []   # (due, seq, period: None message, 0 once, else timer)
         self._seq = 0
         self.dispatcher = Dispatcher(strict=strict)
         self.nodes: list[Node] = []
+        self._timer_callbacks: dict[int, list[Callable[[], None]]] = {}   # id(node) -> its running timers
+        self._filters: list[Callable[[str, bytes, int], bytes | None]] = []
         self._started = False
         self._log = lcm.EventLog(str(record), "w", overwrite=True) if record is not None else None
         self.drop_probability = drop_probability
@@ -54,6 +57,7 @@ class SimRunner:
         self._rng = random.Random(seed)
         self.published: dict[str, int] = {}
         self.dropped: dict[str, int] = {}
+        self.withheld: dict[str, int] = {}
         for node in nodes:
             self.add(node)
 
@@ -69,6 +73,30 @@ class SimRunner:
             self._start_node(node)
         return node
 
+    def remove(self, node: Node) -> None:
+        """Take a node off the bus at once, as if its process were killed: its subscriptions and timers end,
+        and its `stop` is not called."""
+        self.nodes.remove(node)
+        self.dispatcher.remove(node)
+        callbacks = {id(c) for c in self._timer_callbacks.pop(id(node), ())}
+        # in place: a node removed by an event is removed while `run_until_us` holds the heap
+        self._heap[:] = [e for e in self._heap if not (e[2] is not None and id(e[3]) in callbacks)]
+        heapq.heapify(self._heap)
+
+    def call_at(self, utime: int, callback: Callable[[], None]) -> None:
+        """Call `callback()` once at simulated time `utime` (now, if that has passed)."""
+        self._push(max(int(utime), self._now), 0, callback)
+
+    def add_filter(self, fault: Callable[[str, bytes, int], bytes | None]) -> None:
+        """`fault(channel, data, now_us)` sees every message as it is published and returns the bytes to send
+        instead, or None to withhold it (counted in `withheld`; neither logged nor delivered)."""
+        self._filters.append(fault)
+
+    @property
+    def pending(self) -> int:
+        """Events waiting: messages in flight, one-shot calls and timers."""
+        return len(self._heap)
+
     def collect(self, channel: str, msg_type: type) -> list:
         """A list that fills with every message later published on `channel`, decoded as `msg_type`."""
         sink: list = []
@@ -81,6 +109,12 @@ class SimRunner:
     def publish_raw(self, channel: str, data: bytes) -> None:
         """Put bytes on the bus as they are (what a faulty or foreign sender would send)."""
         self.published[channel] = self.published.get(channel, 0) + 1
+        for fault in self._filters:
+            changed = fault(channel, data, self._now)
+            if changed is None:
+                self.withheld[channel] = self.withheld.get(channel, 0) + 1
+                return
+            data = changed
         if self._log is not None:
             self._log.write_event(self._now, channel, data)
         if not self.dispatcher.subscribed(channel):
@@ -103,6 +137,8 @@ class SimRunner:
             self._now = due
             if period_us is None:
                 self.dispatcher.deliver(payload[0], payload[1], due)
+            elif period_us == 0:
+                self.dispatcher.run_timer(payload, due)
             else:
                 self._push(due + period_us, period_us, payload)
                 self.dispatcher.run_timer(payload, due)
@@ -143,7 +179,9 @@ class SimRunner:
             self._start_node(node)
 
     def _start_node(self, node: Node) -> None:
+        callbacks = self._timer_callbacks.setdefault(id(node), [])
         for timer in node.timers():
             period_us = max(1, round(timer.period_s * 1e6))
             self._push(self._now + period_us, period_us, timer.callback)
+            callbacks.append(timer.callback)
         node.start()
