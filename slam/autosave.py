@@ -20,15 +20,14 @@ class SavedState:
     pose: Pose          # map frame
     odometry: Pose      # the odometry pose at the same time
 
-    def resume_pose(self, odometry: Pose, max_gap_m: float = 1.0) -> Pose:
-        """Where the robot is now, given the odometry now: the saved pose moved by the odometry since.
-
-        When the odometry cannot be the same run (older than the save, or moved implausibly far: the
-        firmware restarted or reset), the saved pose itself.
-        """
-        if odometry.utime >= self.odometry.utime and self.odometry.distance_to(odometry) <= max_gap_m:
-            return compose(self.pose, relative_pose(self.odometry, odometry), odometry.utime)
-        return Pose(self.pose.x, self.pose.y, self.pose.theta, odometry.utime)
+    def resume_candidates(self, odometry: Pose) -> list[Pose]:
+        """Where the robot may be now, given the odometry now: the saved pose moved by the odometry since
+        (unless the odometry is older than the save: another run), and the saved pose itself (the firmware
+        restarted or reset its odometry since). The first scan judges between them."""
+        saved = Pose(self.pose.x, self.pose.y, self.pose.theta, odometry.utime)
+        if odometry.utime < self.odometry.utime:
+            return [saved]
+        return [compose(self.pose, relative_pose(self.odometry, odometry), odometry.utime), saved]
 
 
 def paths(prefix: str | Path) -> tuple[Path, Path]:

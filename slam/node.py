@@ -8,6 +8,8 @@ from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+import numpy as np
+
 from lcmtypes import lidar_t, odometry_t, pose_xyt_t
 from mbot import channels
 from mbot.geometry import Pose
@@ -59,7 +61,7 @@ class SlamNodeStats:
     scans_malformed: int = 0         # num_ranges disagreeing with the arrays (also counted by the runtime)
     scans_repeated: int = 0          # utime equal to the previous scan's: dropped
     scans_out_of_order: int = 0      # utime older than the previous scan's: dropped (until resync_after_scans)
-    scans_without_pose: int = 0      # no pose from the source yet, or none within max_hold_s of the scan: dropped
+    scans_without_pose: int = 0      # no source pose within max_hold_s of the scan (none yet, silent, clocks apart)
     scans_with_held_pose: int = 0    # the source had not reached the scan's time: its latest pose was used
     scans_processed: int = 0
 
@@ -147,8 +149,11 @@ class SlamNode(Node):
             self.log.warning("%d scans in a row older than the latest: following the lidar's new clock",
                              self._scans_out_of_order_run)
         if self._scans_out_of_order_run:
+            # the lidar's clock stepped: poses stamped before the step are of the old clock
             self._scans_out_of_order_run = 0
             self._stepped_scan_utime = scan.utime
+            for track in (self.odometry, self.true_pose, self.slam_pose_in):
+                track.forget()
         self._last_scan_utime = scan.utime
         self._pending.append(scan)
         self._process()
@@ -175,19 +180,21 @@ class SlamNode(Node):
     # processing
 
     def _process(self, flush: bool = False) -> None:
+        hold_us = self.params.max_hold_s * 1e6
         while self._pending:
             scan = self._pending[0]
             t_ref = reference_time_us(scan)
             pose = self.source.at(t_ref)
+            if pose is None and len(self._pending) == 1 and not flush:
+                return  # wait for the source to pass this scan's time
+            latest, earliest = self.source.latest, self.source.earliest
+            if latest is None or t_ref - latest.utime > hold_us or earliest.utime - t_ref > hold_us:
+                # nothing near the scan's time: the source fell silent, or its clock and the lidar's differ
+                self._pending.popleft()
+                self.stats.scans_without_pose += 1
+                self._warn_once("no_pose", f"no {self.params.pose_source} near the scans' times: dropping scans")
+                continue
             if pose is None:
-                if len(self._pending) == 1 and not flush:
-                    return  # wait for the source to pass this scan's time
-                latest = self.source.latest
-                if latest is None or t_ref - latest.utime > self.params.max_hold_s * 1e6:
-                    self._pending.popleft()
-                    self.stats.scans_without_pose += 1
-                    self._warn_once("no_pose", f"no recent {self.params.pose_source}: dropping scans")
-                    continue
                 pose = self.source.at(t_ref, hold=True)
                 self.stats.scans_with_held_pose += 1
             self._pending.popleft()
@@ -210,7 +217,7 @@ class SlamNode(Node):
 
     def _handle(self, scan: LidarScan, source_pose: Pose) -> None:
         if self.slam is None:
-            self.slam = self._make_slam(source_pose, reference_time_us(scan))
+            self.slam = self._make_slam(scan, source_pose, reference_time_us(scan))
         elif scan.utime == self._stepped_scan_utime:
             self.slam.break_continuity()
         before = dataclasses.replace(self.slam.stats.beams)
@@ -228,18 +235,20 @@ class SlamNode(Node):
             self._published_updates = self.slam.stats.filter_updates
             self.publish_particles(pose.utime)
 
-    def _make_slam(self, source_pose: Pose, t_ref: int) -> Slam:
+    def _make_slam(self, scan: LidarScan, source_pose: Pose, t_ref: int) -> Slam:
         p = self.params
-        grid = self.map
-        if self.resume is not None:
-            start = self.resume.resume_pose(source_pose)
-            grid = self.resume.grid
-            self.log.info("resuming at (%.3f, %.3f, %.3f) on the saved map", start.x, start.y, start.theta)
-        elif p.start_pose is not None:
-            start = p.start_pose
-        else:
-            start = self.true_pose.at(t_ref, hold=True) or Pose(0.0, 0.0, 0.0)
-        return Slam(p.slam, start_pose=start, grid=grid, seed=p.seed)
+        if self.resume is None:
+            start = p.start_pose if p.start_pose is not None else self.true_pose.at(t_ref, hold=True)
+            return Slam(p.slam, start_pose=start or Pose(0.0, 0.0, 0.0), grid=self.map, seed=p.seed)
+        candidates = self.resume.resume_candidates(source_pose)
+        slam = Slam(p.slam, start_pose=candidates[0], grid=self.resume.grid, seed=p.seed)
+        # the first scan on the saved map says which: moved by the odometry since the save, or not moved
+        scores = [slam.scan_log_likelihood(scan, np.array([[c.x, c.y, c.theta]])) for c in candidates]
+        if None not in scores:
+            slam.start_pose = candidates[int(np.argmax(scores))]
+        start = slam.start_pose
+        self.log.info("resuming at (%.3f, %.3f, %.3f) on the saved map", start.x, start.y, start.theta)
+        return slam
 
     # output
 

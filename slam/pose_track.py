@@ -22,7 +22,6 @@ class PoseTrackParams:
     jump_speed_mps: float = 3.0         # ... faster than this (well above the MBot's ~1 m/s) is a jump
     jump_min_rad: float = 0.5           # likewise for turns
     jump_turn_rate_radps: float = 4 * math.pi
-    resync_after: int = 50              # this many samples in a row older than the latest: the clock stepped back
 
 
 @dataclass
@@ -30,7 +29,6 @@ class PoseTrackStats:
     accepted: int = 0
     repeated: int = 0        # a utime already seen: dropped
     out_of_order: int = 0    # a utime older than the latest: dropped
-    clock_steps: int = 0     # runs of `resync_after` out-of-order samples: the track followed the new clock
     jumps: int = 0           # steps too large to be motion (corrected when correct_jumps)
     jumps_followed: int = 0  # corrected jumps judged afterwards to be motion (`judge_jump`): followed after all
     not_finite: int = 0
@@ -43,8 +41,7 @@ class PoseTrack:
     poses are re-expressed so that the track continues from where it was. A step right after samples were
     dropped as out of order is never a jump: the sender's clock stepped back, so the step's utimes say
     nothing of how long the robot took to make it; the history before such a step is forgotten, so that no
-    pose is interpolated across it. After `resync_after` out-of-order samples in a row the clock has stepped
-    back for good, and the track follows it.
+    pose is interpolated across it; `forget` does the same when another sender's clock was seen to step.
 
     A corrected jump may also be motion the odometry missed (it stood frozen while the robot moved): until
     `judge_jump` settles it, `unjudged_jump_utime` says from when, and `as_if_followed` gives any later pose
@@ -58,7 +55,7 @@ class PoseTrack:
         self._poses: list[Pose] = []
         self._correction = IDENTITY   # corrected pose = correction composed with the raw pose
         self._last_raw: Pose | None = None
-        self._out_of_order_run = 0     # out-of-order samples dropped since the last accepted one
+        self._clock_stepped = False    # samples were dropped as out of order since the last accepted one
         self._unjudged: tuple[int, Pose, Pose] | None = None   # last corrected jump: utime, correction before, after
 
     def __len__(self) -> int:
@@ -67,6 +64,10 @@ class PoseTrack:
     @property
     def latest(self) -> Pose | None:
         return self._poses[-1] if self._poses else None
+
+    @property
+    def earliest(self) -> Pose | None:
+        return self._poses[0] if self._poses else None
 
     def add(self, pose: Pose) -> bool:
         """Append a pose (its `utime` is its time); False when it was dropped."""
@@ -78,11 +79,9 @@ class PoseTrack:
                 self.stats.repeated += 1
                 return False
             self.stats.out_of_order += 1
-            self._out_of_order_run += 1
-            if self._out_of_order_run < self.params.resync_after:
-                return False
-            self.stats.clock_steps += 1
-        clock_stepped, self._out_of_order_run = self._out_of_order_run > 0, 0
+            self._clock_stepped = True
+            return False
+        clock_stepped, self._clock_stepped = self._clock_stepped, False
         if clock_stepped:
             self._utimes.clear()
             self._poses.clear()
@@ -101,6 +100,12 @@ class PoseTrack:
         self.stats.accepted += 1
         self._trim()
         return True
+
+    def forget(self) -> None:
+        """Drop the history: the clocks stepped, so the next sample starts the track again (no jump judged)."""
+        self._utimes.clear()
+        self._poses.clear()
+        self._clock_stepped = True
 
     @property
     def unjudged_jump_utime(self) -> int | None:

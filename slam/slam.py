@@ -97,24 +97,30 @@ class Slam:
         moving-scan correction, which would spread its beams over the motion since the previous scan."""
         self._time_us = None
 
+    def scan_log_likelihood(self, scan: LidarScan, poses: np.ndarray, weights: np.ndarray | None = None) -> float | None:
+        """Log-likelihood of `scan` on the map were the robot at one of `poses` ((n, 3), map frame, with
+        `weights`, uniform by default); None when there is nothing to judge by (no map, no returns)."""
+        p = self.params
+        if p.mode not in (FULL, LOCALIZATION_ONLY) or self.grid is None:
+            return None
+        beams = prepare_beams(scan, None, Pose(0.0, 0.0, 0.0), None, p.mapping.min_range_m, p.mapping.max_range_m)
+        if not beams.hits.any():
+            return None
+        n = poses.shape[0]
+        log_weights = np.full(n, -np.log(n)) if weights is None else np.log(np.maximum(weights, 1e-300))
+        scores = self.filter.sensor_model.log_weights(np.ascontiguousarray(poses, np.float64), beams, self.mapper)
+        return float(np.logaddexp.reduce(scores + log_weights))
+
     def agrees_better(self, scan: LidarScan, odometry: Pose, alternative: Pose) -> bool:
         """Whether `scan` agrees better with the particles moved to the odometry pose `alternative` than to
         `odometry` (both at the scan's time): how an odometry jump is judged, a reset (to be ignored) or
-        motion the odometry missed. False when there is nothing to judge by (no map, no filter, no returns)."""
+        motion the odometry missed. False when there is nothing to judge by."""
         pf = self.filter
-        if self.params.mode not in (FULL, LOCALIZATION_ONLY) or self.grid is None or pf.odometry is None:
+        if pf.odometry is None:
             return False
-        p = self.params.mapping
-        beams = prepare_beams(scan, None, odometry, None, p.min_range_m, p.max_range_m)
-        if not beams.hits.any():
-            return False
-        log_weights = np.log(np.maximum(pf.weights, 1e-300))
-        evidence = []
-        for pose in (odometry, alternative):
-            moved = _moved(pf.poses, relative_pose(pf.odometry, pose))
-            scores = pf.sensor_model.log_weights(moved, beams, self.mapper) + log_weights
-            evidence.append(float(np.logaddexp.reduce(scores)))
-        return evidence[1] > evidence[0]
+        stay, moved = (self.scan_log_likelihood(scan, _moved(pf.poses, relative_pose(pf.odometry, pose)), pf.weights)
+                       for pose in (odometry, alternative))
+        return stay is not None and moved is not None and moved > stay
 
     def update(self, scan: LidarScan, odometry: Pose) -> Pose:
         """Take one scan and the odometry pose at its reference time; return the map-frame pose then.

@@ -179,7 +179,7 @@ def test_an_odometry_reset_does_not_make_the_slam_pose_jump():
         shifted.append((u, c, m))
     node, _, out = run(shifted)
     xs = [pose_from_msg(p).x for p in out["poses"]]
-    assert node.counts()["odometry_jumps"] == 1
+    assert node.counts()["odometry_jumps"] == 1 and node.counts()["odometry_jumps_followed"] == 0  # the scan: a reset
     assert max(np.diff(xs)) < 0.06 and xs[-1] == pytest.approx(true_pose_at(drive, 3.0, T0).x, abs=0.03)
 
 
@@ -216,6 +216,82 @@ def test_autosave_then_resume_where_it_stopped(tmp_path):
     first, truth = pose_from_msg(out2["poses"][0]), true_pose_at(DRIVE, 2.1, T0)
     assert math.hypot(first.x - truth.x, first.y - truth.y) < 0.03
     assert node2.slam.grid.occupied().sum() >= saved.grid.occupied().sum()
+
+
+def _error_m(pose_msg, drive) -> float:
+    pose = pose_from_msg(pose_msg)
+    truth = true_pose_at(drive, (pose.utime - T0) / 1e6, T0)
+    return math.hypot(pose.x - truth.x, pose.y - truth.y)
+
+
+@pytest.mark.parametrize("firmware_restarted", [False, True])
+def test_resume_after_driving_on_or_after_the_firmware_restarted(tmp_path, firmware_restarted):
+    drive = Drive(Pose(0.0, 0.0, 0.0), [(0.3, 0.0, 3.0)])
+    prefix = tmp_path / "slam_state"
+    run([e for e in events(drive, until_s=1.0)], node_params(autosave_prefix=str(prefix), autosave_period_s=0.5))
+    saved = autosave.load(prefix)
+    # SLAM was down while the robot drove 0.45 m on (its odometry went on) or stood (the firmware restarted,
+    # its odometry from 0 0 0 again)
+    later = [e for e in events(drive if not firmware_restarted else Drive(Pose(0.3, 0.0, 0.0), [(0.0, 0.0, 3.0)]),
+                               until_s=3.0) if e[0] > T0 + 2_500_000]
+    if firmware_restarted:
+        later = [(u, c, pose_to_msg(Pose(0.0, 0.0, 0.0, pose_from_msg(m).utime), odometry_t))
+                 if c == channels.ODOMETRY else (u, c, m) for u, c, m in later]
+    node, _, out = run(later, node_params(), resume=saved)
+    truth = Pose(0.3, 0.0, 0.0) if firmware_restarted else true_pose_at(drive, 2.6, T0)
+    first = pose_from_msg(out["poses"][0])
+    assert math.hypot(first.x - truth.x, first.y - truth.y) < 0.03
+
+
+def test_scans_are_dropped_not_laid_down_at_an_old_pose_while_odometry_is_silent():
+    drive = Drive(Pose(0.0, 0.0, 0.0), [(0.0, 1.0, 3.0)])  # turning in place: an old pose maps walls askew
+    silent = [e for e in events(drive) if not (e[1] == channels.ODOMETRY and T0 + 1_000_000 < e[0] < T0 + 2_000_000)]
+    node, _, out = run(silent)
+    # the odometry of 1.0 s is held for scans up to 0.2 s later, the rest dropped
+    assert node.stats.scans_with_held_pose == 2 and node.stats.scans_without_pose == 6
+    times = [pose_from_msg(p).utime for p in out["poses"]]
+    assert not any(T0 + 1_300_000 < t < T0 + 1_800_000 for t in times)
+    assert max(_error_m(p, drive) for p in out["poses"]) < 0.03
+
+
+@pytest.mark.parametrize("step_s", [-2.0, -3600.0, 2.0])
+def test_a_clock_step_of_lidar_and_odometry_costs_scans_never_the_pose(step_s):
+    """From 1 s on the robot's clock reads `step_s` off (for good): SLAM drops what looks old until it catches
+    up or, stepped back for good, follows the new clock; it never interpolates across the step."""
+    drive = Drive(Pose(0.0, 0.0, 0.0), [(0.3, 0.5, 4.0)])
+    step_us = round(step_s * 1e6)
+    items = []
+    for u, c, m in events(drive, until_s=4.0):
+        if u > T0 + 1_000_000 and c in (channels.ODOMETRY, channels.LIDAR, channels.TRUE_POSE):
+            m = type(m).decode(m.encode())
+            m.utime += step_us
+            if c == channels.LIDAR:
+                m.times = [t + step_us for t in m.times]
+        items.append((u, c, m))
+    node, _, out = run(items)
+    poses, shifted = [pose_from_msg(p) for p in out["poses"]], False
+    for previous, pose in zip([None] + poses, poses):
+        shifted = shifted or (previous is not None and abs(pose.utime - previous.utime) > 500_000)
+        truth = true_pose_at(drive, (pose.utime - T0 - (step_us if shifted else 0)) / 1e6, T0)
+        assert math.hypot(pose.x - truth.x, pose.y - truth.y) < 0.04
+    assert sum(p.utime - step_us > T0 + 3_000_000 for p in poses) >= 9     # going on to the end
+    assert node.counts()["odometry_jumps"] == 0
+
+
+def test_odometry_frozen_while_the_robot_turned_is_followed_when_it_jumps_back():
+    drive = Drive(Pose(0.0, 0.0, 0.0), [(0.2, 0.8, 3.0)])
+    items, held = [], None
+    for u, c, m in events(drive):
+        if c == channels.ODOMETRY and T0 + 1_000_000 <= u < T0 + 1_600_000:   # frozen for 0.6 s: 0.48 rad
+            held = held or m
+            m = pose_to_msg(Pose(held.x, held.y, held.theta, u), odometry_t)
+        items.append((u, c, m))
+    node, _, out = run(items)
+    counts = node.counts()
+    assert counts["odometry_jumps"] == 1 and counts["odometry_jumps_followed"] == 1
+    last = pose_from_msg(out["poses"][-1])
+    truth = true_pose_at(drive, 3.0, T0)
+    assert math.hypot(last.x - truth.x, last.y - truth.y) < 0.03 and abs(last.theta - truth.theta) < 0.05
 
 
 def test_params_refuse_inconsistent_settings():

@@ -105,10 +105,12 @@ def test_autosave_round_trip_and_resume_pose(tmp_path):
     autosave.save(prefix, grid, Pose(1.0, 2.0, 0.5, 5_000_000), Pose(0.2, 0.0, 0.1, 5_000_000))
     state = autosave.load(prefix)
     assert state.grid == grid and state.pose == Pose(1.0, 2.0, 0.5, 5_000_000)
-    moved = state.resume_pose(Pose(0.2 + 0.5 * math.cos(0.1), 0.5 * math.sin(0.1), 0.1, 6_000_000))  # 0.5 m ahead
-    assert (moved.x, moved.y, moved.theta) == pytest.approx((1.0 + 0.5 * math.cos(0.5), 2.0 + 0.5 * math.sin(0.5), 0.5))
-    restarted = state.resume_pose(Pose(0.0, 0.0, 0.0, 1_000))  # odometry restarted: keep the saved pose
-    assert (restarted.x, restarted.y, restarted.theta) == (1.0, 2.0, 0.5)
+    # 1.5 m ahead since the save: the saved pose moved by as much, or (the firmware restarted) not moved
+    moved, kept = state.resume_candidates(Pose(0.2 + 1.5 * math.cos(0.1), 1.5 * math.sin(0.1), 0.1, 9_000_000))
+    assert (moved.x, moved.y, moved.theta) == pytest.approx((1.0 + 1.5 * math.cos(0.5), 2.0 + 1.5 * math.sin(0.5), 0.5))
+    assert (kept.x, kept.y, kept.theta, kept.utime) == (1.0, 2.0, 0.5, 9_000_000)
+    [older] = state.resume_candidates(Pose(0.0, 0.0, 0.0, 1_000))  # odometry from before the save: another run
+    assert (older.x, older.y, older.theta) == (1.0, 2.0, 0.5)
 
 
 def test_autosave_bad_files_are_user_errors(tmp_path):
