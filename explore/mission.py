@@ -10,6 +10,7 @@ import logging
 import math
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -29,7 +30,7 @@ from mbot.mapfile import write_map
 from mbot.mapimage import save_png
 from mbot.motion.node import MotionNodeParams
 from mbot.robot import RobotParams
-from mbot.runtime import SimRunner
+from mbot.runtime import Node, SimRunner
 from mbot.sim.cli import load_world
 from mbot.sim.world import World
 from mbot.sim.worlds import GENERATORS
@@ -82,6 +83,8 @@ class MissionResult:
     slam_max_m: float
     stats: ExplorerStats
     faults: list[str] = field(default_factory=list)
+    slam_counts: dict[str, int] = field(default_factory=dict)    # the (last) SLAM node's counters
+    withheld: dict[str, int] = field(default_factory=dict)       # messages the faults kept off the bus, by channel
     grid: OccupancyGrid | None = field(repr=False, default=None)
     trajectory: list[Pose] = field(repr=False, default_factory=list)   # every SLAM pose
     truth: list[Pose] = field(repr=False, default_factory=list)        # every TRUE_POSE
@@ -157,14 +160,15 @@ class SlamProcess:
 
 
 def run_mission(world: World, start: Pose, params: MissionParams = MissionParams(),
-                record: str | Path | None = None) -> MissionResult:
-    """Explore `world` from `start` until exploration completes or fails, or `max_sim_s` passes."""
+                record: str | Path | None = None, observers: Sequence[Node] = ()) -> MissionResult:
+    """Explore `world` from `start` until exploration completes or fails, or `max_sim_s` passes. `observers`:
+    more nodes on the bus (to watch it)."""
     with tempfile.TemporaryDirectory(prefix="mbot-mission-") as tmp:
-        return _run_mission(world, start, params, record, Path(tmp) / "slam")
+        return _run_mission(world, start, params, record, observers, Path(tmp) / "slam")
 
 
 def _run_mission(world: World, start: Pose, params: MissionParams, record: str | Path | None,
-                 autosave_prefix: Path) -> MissionResult:
+                 observers: Sequence[Node], autosave_prefix: Path) -> MissionResult:
     slam_params = SlamParams(mapping=aligned_mapping(world, params.map_margin_m),
                              filter=ParticleFilterParams(num_particles=params.particles))
     restarts = any(f.kind == "slam-kill" for f in params.faults)
@@ -178,6 +182,8 @@ def _run_mission(world: World, start: Pose, params: MissionParams, record: str |
         runner = robot.runner
         slam = SlamProcess(runner, slam_node_params)
         runner.add(exploration)
+        for node in observers:
+            runner.add(node)
         runner.drop_probability = params.message_loss
         runner.drop_channels = set(LOSSY_CHANNELS)
         t0 = runner.now_us()
@@ -188,6 +194,7 @@ def _run_mission(world: World, start: Pose, params: MissionParams, record: str |
         sim_s = (runner.now_us() - t0) / 1e6
         true_end = robot.true_pose
         collisions = robot.robot.collisions
+        withheld = dict(runner.withheld)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     grid = slam.node.slam.grid if slam.node.slam is not None else None
     radius = RobotParams().robot_radius_m
@@ -205,7 +212,8 @@ def _run_mission(world: World, start: Pose, params: MissionParams, record: str |
         home_error_m=true_end.distance_to(start), map=agreement(grid or empty, world, start, radius),
         slam_rms_m=float((position ** 2).mean() ** 0.5) if position is not None else math.nan,
         slam_max_m=float(position.max()) if position is not None else math.nan,
-        stats=explorer.stats, faults=[str(f) for f in params.faults], grid=grid, trajectory=slam.trajectory,
+        stats=explorer.stats, faults=[str(f) for f in params.faults], slam_counts=slam.node.counts(),
+        withheld=withheld, grid=grid, trajectory=slam.trajectory,
         truth=slam.truth)
 
 
@@ -247,10 +255,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--message-loss", type=probability, default=0.0, metavar="P",
                         help="drop each path, acknowledgement, controller status and map with probability P "
                              "(default 0)")
-    parser.add_argument("--fault", type=parse_fault, action="append", default=[], metavar="NAME[:START[:DURATION]]",
-                        help="inject a fault (repeatable), START and DURATION in simulated seconds: "
-                             + "; ".join(f"{name}: {kind.what} (default {kind.start_s:g} s, for {kind.duration_s:g} s)"
-                                         for name, kind in faults.KINDS.items()))
+    parser.add_argument("--fault", type=parse_fault, action="append", default=[],
+                        metavar="NAME[:START[:DURATION[:SIZE]]]",
+                        help="inject a fault (repeatable), START and DURATION in simulated seconds (inf: to the "
+                             "end): " + "; ".join(faults.describe(name) for name in faults.KINDS))
     parser.add_argument("--out", default="out/mission", help="folder for the map, log and summary (default out/mission)")
     parser.add_argument("--no-log", action="store_true", help="do not record the LCM log")
 

@@ -1,5 +1,5 @@
 """Faults for the simulated stack, by name: a process killed and restarted, a channel silent or frozen, utimes
-jumping, messages lost. `mbot mission --fault NAME[:START[:DURATION]]` runs a mission with them."""
+jumping, messages lost. `mbot mission --fault NAME[:START[:DURATION[:SIZE]]]` runs a mission with them."""
 
 from __future__ import annotations
 
@@ -98,40 +98,50 @@ class UtimeShift:
 
 @dataclass(frozen=True)
 class FaultKind:
-    what: str
+    what: str            # {size} stands for the size
     start_s: float       # defaults, simulated seconds after the mission starts
     duration_s: float
+    size: float | None = None    # the jump in seconds, the share of messages lost; None: no size
 
 
-UTIME_JUMP_S = 2.0
-MESSAGE_LOSS = 0.1
 KINDS = {
     "slam-kill": FaultKind("SLAM killed (no stop, no last save) and restarted, resuming from its autosave", 12.0, 3.0),
     "lidar-silent": FaultKind("no LIDAR scans", 12.0, 2.0),
     "odometry-silent": FaultKind("no ODOMETRY", 12.0, 3.0),
     "odometry-frozen": FaultKind("ODOMETRY keeps coming with the pose it had when the fault began", 12.0, 3.0),
-    "message-loss": FaultKind(f"{MESSAGE_LOSS:.0%} of the messages on every channel lost", 0.0, math.inf),
-    "utime-back": FaultKind(f"utimes of {', '.join(SENSOR_CHANNELS)} {UTIME_JUMP_S:g} s back", 12.0, 5.0),
-    "utime-forward": FaultKind(f"utimes of {', '.join(SENSOR_CHANNELS)} {UTIME_JUMP_S:g} s ahead", 12.0, 5.0),
+    "message-loss": FaultKind("a share {size} of the messages on every channel lost", 0.0, math.inf, 0.1),
+    "utime-back": FaultKind(f"utimes of {', '.join(SENSOR_CHANNELS)} {{size}} s back", 12.0, 5.0, 2.0),
+    "utime-forward": FaultKind(f"utimes of {', '.join(SENSOR_CHANNELS)} {{size}} s ahead", 12.0, 5.0, 2.0),
 }
 
 
 @dataclass(frozen=True)
 class FaultSpec:
-    """One fault: its kind (a key of `KINDS`), from `start_s` after the mission starts, for `duration_s`."""
+    """One fault: its kind (a key of `KINDS`), from `start_s` after the mission starts, for `duration_s`,
+    of `size` (None: the kind's default)."""
 
     kind: str
     start_s: float
     duration_s: float
+    size: float | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in KINDS:
+        kind = KINDS.get(self.kind)
+        if kind is None:
             raise ValueError(f"unknown fault '{self.kind}'")
         if not (self.start_s >= 0 and self.duration_s > 0):
             raise ValueError("a fault starts at 0 s or later and lasts a positive time")
+        if self.size is not None and (kind.size is None or not math.isfinite(self.size) or self.size <= 0
+                                      or (self.kind == "message-loss" and self.size >= 1)):
+            raise ValueError(f"{self.kind} takes no size" if kind.size is None else
+                             f"{self.kind}: size must be a positive number" +
+                             (" below 1" if self.kind == "message-loss" else ""))
+        if self.size is None and kind.size is not None:
+            object.__setattr__(self, "size", kind.size)
 
     def __str__(self) -> str:
-        return f"{self.kind}:{self.start_s:g}:{self.duration_s:g}"
+        size = "" if self.size is None else f":{self.size:g}"
+        return f"{self.kind}:{self.start_s:g}:{self.duration_s:g}{size}"
 
     def window(self, t0_us: int) -> Window:
         start = t0_us + round(self.start_s * 1e6)
@@ -140,18 +150,29 @@ class FaultSpec:
 
 
 def parse_fault(text: str) -> FaultSpec:
-    """argparse type: NAME, NAME:START or NAME:START:DURATION (seconds); omitted parts take the kind's defaults."""
+    """argparse type: NAME[:START[:DURATION[:SIZE]]] (seconds; SIZE: the kind's); omitted parts take the kind's
+    defaults."""
     name, *numbers = text.split(":")
     kind = KINDS.get(name)
     if kind is None:
         raise argparse.ArgumentTypeError(f"unknown fault '{name}' (one of {', '.join(KINDS)})")
-    if len(numbers) > 2:
-        raise argparse.ArgumentTypeError(f"'{text}' is not NAME[:START[:DURATION]]")
+    if len(numbers) > 3:
+        raise argparse.ArgumentTypeError(f"'{text}' is not NAME[:START[:DURATION[:SIZE]]]")
     try:
         values = [float(v) for v in numbers]
-        return FaultSpec(name, *values, *(kind.start_s, kind.duration_s)[len(values):])
     except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}': START must be >= 0 and DURATION > 0 seconds") from None
+        raise argparse.ArgumentTypeError(f"'{text}': START, DURATION and SIZE are numbers") from None
+    try:
+        return FaultSpec(name, *values, *(kind.start_s, kind.duration_s, None)[len(values):])
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"'{text}': {err}") from None
+
+
+def describe(name: str) -> str:
+    """One line on a fault kind and its defaults, for help texts."""
+    kind = KINDS[name]
+    size = "" if kind.size is None else f", size {kind.size:g}"
+    return f"{name}: {kind.what.format(size='SIZE')} (default from {kind.start_s:g} s for {kind.duration_s:g} s{size})"
 
 
 def install(spec: FaultSpec, runner: SimRunner, t0_us: int, slam: Restartable | None = None, seed: int = 0) -> None:
@@ -169,8 +190,8 @@ def install(spec: FaultSpec, runner: SimRunner, t0_us: int, slam: Restartable | 
     elif spec.kind == "odometry-frozen":
         runner.add_filter(Freeze(channels.ODOMETRY, window))
     elif spec.kind == "message-loss":
-        runner.add_filter(Loss(MESSAGE_LOSS, window, seed))
+        runner.add_filter(Loss(spec.size, window, seed))
     else:
         sign = 1 if spec.kind == "utime-forward" else -1
-        runner.add_filter(UtimeShift(SENSOR_CHANNELS, round(sign * UTIME_JUMP_S * 1e6), window))
+        runner.add_filter(UtimeShift(SENSOR_CHANNELS, round(sign * spec.size * 1e6), window))
 

@@ -123,7 +123,8 @@ class SlamNode(Node):
         if self.params.autosave_prefix:
             self.save()
         problems = {k: v for k, v in self.counts().items() if v and k not in ("scans_received", "scans_processed",
-                                                                              "filter_updates", "beams_used")}
+                                                                              "filter_updates", "beams_used",
+                                                                              "scans_not_mapped")}
         self.log.info("%d scans, %d processed%s", self.stats.scans_received, self.stats.scans_processed,
                       "; " + ", ".join(f"{k} {v}" for k, v in problems.items()) if problems else "")
 
@@ -288,7 +289,8 @@ class SlamNode(Node):
         if self.slam is not None:
             s = self.slam.stats
             out.update(filter_updates=s.filter_updates, scans_without_beams=s.scans_without_beams,
-                       scans_with_bad_pose=s.scans_with_bad_pose, map_grown=self.slam.mapper.times_grown,
+                       scans_with_bad_pose=s.scans_with_bad_pose, scans_not_mapped=s.scans_not_mapped,
+                       map_grown=self.slam.mapper.times_grown,
                        beams_clipped=self.slam.mapper.beams_clipped)
             out.update({f"beams_{k}": v for k, v in dataclasses.asdict(s.beams).items()})
         return out

@@ -18,9 +18,9 @@ class PoseTrackParams:
 
     horizon_s: float = 10.0
     correct_jumps: bool = False         # odometry: continue smoothly across a jump instead of following it
-    jump_min_m: float = 0.1             # a step this long ...
+    jump_min_m: float = 0.05            # a step this long ...
     jump_speed_mps: float = 3.0         # ... faster than this (well above the MBot's ~1 m/s) is a jump
-    jump_min_rad: float = 0.5           # likewise for turns
+    jump_min_rad: float = 0.2           # likewise for turns
     jump_turn_rate_radps: float = 4 * math.pi
 
 

@@ -105,6 +105,47 @@ def test_latency_delays_delivery():
     assert [(received - sent) for sent, received in echo.seen] == [2500, 2500, 2500]
 
 
+def test_a_removed_node_is_gone_at_once_without_stop_and_the_rest_runs_on():
+    """As a process killed by SIGKILL: no more timers, no more messages, no `stop`; removed by an event of the
+    running loop, every other node's events are kept."""
+    echo, ticker = Echo(), Ticker(0.1)
+    stopped = []
+    echo.stop = lambda: stopped.append("echo")
+    with SimRunner([ticker, echo]) as sim:
+        echoes = sim.collect("ECHO", pose_xyt_t)
+        sim.call_at(DEFAULT_START_UTIME + 350_000, lambda: sim.remove(echo))
+        sim.run_for(1.0)
+        assert len(echo.seen) == 3 and len(echoes) == 3 and stopped == []
+        assert echo not in sim.nodes and not sim.dispatcher.subscribed("TICK")
+        late = Echo()
+        sim.add(late)                 # a new process in its place
+        sim.run_for(0.5)
+    assert len(late.seen) == 5 and len(echoes) == 8 and stopped == []
+
+
+def test_call_at_fires_once_and_filters_change_or_withhold_messages_at_the_sender():
+    echo, calls = Echo(), []
+    with SimRunner([Ticker(0.1), echo]) as sim:
+        echoes = sim.collect("ECHO", pose_xyt_t)
+        sim.call_at(DEFAULT_START_UTIME + 250_000, lambda: calls.append(sim.now_us()))
+        sim.add_filter(lambda channel, data, now: None if channel == "TICK" and now <= DEFAULT_START_UTIME + 300_000
+                       else data)
+
+        def double_x(channel, data, now):
+            if channel != "ECHO":
+                return data
+            msg = pose_xyt_t.decode(data)
+            msg.x *= 2
+            return msg.encode()
+
+        sim.add_filter(double_x)
+        sim.run_for(1.0)
+        assert sim.pending >= 1       # the ticker's next tick
+    assert calls == [DEFAULT_START_UTIME + 250_000]
+    assert len(echo.seen) == 7 and sim.withheld == {"TICK": 3}
+    assert [e.x for e in echoes] == [2.0 * k for k in range(1, 8)]
+
+
 def test_timer_order_is_deterministic_for_equal_times():
     order = []
 

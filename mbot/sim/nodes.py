@@ -27,6 +27,7 @@ class SimRobotNode(Node):
         self.robot = robot
         self.physics_period_s = 1.0 / physics_rate_hz
         self.true_pose_period_s = 1.0 / true_pose_rate_hz
+        self._collisions_said = 0
 
     def timers(self) -> Iterable[Timer]:
         return (Timer(self.physics_period_s, self.step_to_now), Timer(self.true_pose_period_s, self._publish_pose))
@@ -45,6 +46,11 @@ class SimRobotNode(Node):
         self.step_to_now()
         robot = self.robot
         self.publish(channels.TRUE_POSE, pose_to_msg(robot.pose, utime=robot.time_us))
+        if robot.collisions > self._collisions_said:
+            self._collisions_said = robot.collisions
+            pose = robot.pose
+            self.log.warning("the robot touched a wall at (%.2f, %.2f) (%d times so far)", pose.x, pose.y,
+                             robot.collisions)
 
 
 class SimLidarNode(Node):

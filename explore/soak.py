@@ -1,0 +1,124 @@
+"""A soak: the whole simulated stack kept busy for a long time (exploration, then patrols through the planner),
+sampling the process's memory and the size of every buffer the runner and the nodes hold."""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import time
+import tracemalloc
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from explore.explorer import State
+from explore.mission import aligned_mapping
+from explore.node import ExplorationNode
+from explore.patrol import PatrolNode, PatrolParams
+from mbot.geometry import Pose
+from mbot.headless import HeadlessParams, HeadlessRobot
+from mbot.runtime import SimRunner
+from mbot.sim.world import World
+from planner.astar import AStarParams
+from planner.node import PlannerNode, PlannerParams
+from slam.node import SlamNode, SlamNodeParams
+from slam.particle_filter import ParticleFilterParams
+from slam.slam import SlamParams
+
+_PAGE_BYTES = os.sysconf("SC_PAGE_SIZE")
+
+
+def rss_bytes() -> int:
+    """This process's resident set size, from /proc/self/statm."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * _PAGE_BYTES
+
+
+def buffer_sizes(root: object, name: str, depth: int = 4, seen: set[int] | None = None) -> dict[str, int]:
+    """The length of every list, deque, dict and set reachable from `root`'s attributes (to `depth` levels of
+    objects), by dotted path: what would grow if something kept what it no longer needs."""
+    seen = set() if seen is None else seen
+    if id(root) in seen or not hasattr(root, "__dict__"):
+        return {}
+    seen.add(id(root))
+    sizes: dict[str, int] = {}
+    for attr, value in vars(root).items():
+        path = f"{name}.{attr}"
+        if isinstance(value, (list, deque, dict, set)):
+            sizes[path] = len(value)
+        elif depth > 0 and hasattr(value, "__dict__") and not isinstance(value, (type, np.ndarray)) \
+                and not callable(value):
+            sizes.update(buffer_sizes(value, path, depth - 1, seen))
+    return sizes
+
+
+def _traced_bytes() -> int:
+    """Python memory tracemalloc sees, less the soak's own records (its samples grow by design)."""
+    ours = (tracemalloc.Filter(False, __file__), tracemalloc.Filter(False, tracemalloc.__file__))
+    return sum(stat.size for stat in tracemalloc.take_snapshot().filter_traces(ours).statistics("filename"))
+
+
+@dataclass
+class SoakSample:
+    sim_s: float
+    wall_s: float
+    rss_bytes: int
+    traced_bytes: int            # Python allocations tracemalloc sees, less the soak's own (0 when it is off)
+    pending_events: int          # the simulated runner's queue: timers and messages in flight
+    buffers: dict[str, int] = field(repr=False, default_factory=dict)
+
+
+@dataclass
+class SoakResult:
+    samples: list[SoakSample]
+    collisions: int
+    exploration: str             # the exploration's final state
+    patrol_goals: int
+    patrol_reached: int
+
+
+def run_soak(world: World, start: Pose, sim_s: float, sample_every_s: float = 60.0, seed: int = 0,
+             particles: int = 300, trace: bool = True,
+             progress: Callable[[SoakSample], None] | None = None) -> SoakResult:
+    """Explore `world`, then patrol it, for `sim_s` simulated seconds; a sample every `sample_every_s`."""
+    slam_params = SlamParams(mapping=aligned_mapping(world, 1.0), filter=ParticleFilterParams(num_particles=particles))
+    exploration = ExplorationNode()
+    patrol = PatrolNode(PatrolParams(seed=seed), active=False)
+    samples: list[SoakSample] = []
+    if trace:
+        tracemalloc.start()
+    wall = time.perf_counter()
+    try:
+        with tempfile.TemporaryDirectory(prefix="mbot-soak-") as tmp, \
+                HeadlessRobot(world, start, HeadlessParams(seed=seed)) as robot:
+            runner = robot.runner
+            slam = SlamNode(SlamNodeParams(slam=slam_params, seed=seed, autosave_prefix=str(Path(tmp) / "slam")))
+            for node in (slam, exploration, PlannerNode(PlannerParams(astar=AStarParams(robot_radius_m=0.14))),
+                         patrol):
+                runner.add(node)
+            t0 = runner.now_us()
+            for k in range(math.floor(sim_s / sample_every_s) + 1):
+                runner.run_until_us(t0 + round(k * sample_every_s * 1e6))
+                if exploration.explorer.state in (State.COMPLETED_EXPLORATION, State.FAILED_EXPLORATION):
+                    patrol.active = True     # exploration has stopped the robot: now the planner drives it
+                sample = _sample(runner, (runner.now_us() - t0) / 1e6, time.perf_counter() - wall, trace)
+                samples.append(sample)
+                if progress is not None:
+                    progress(sample)
+            return SoakResult(samples, robot.robot.collisions, exploration.explorer.state.name,
+                              patrol.stats.goals, patrol.stats.reached)
+    finally:
+        if trace:
+            tracemalloc.stop()
+
+
+def _sample(runner: SimRunner, sim_s: float, wall_s: float, trace: bool) -> SoakSample:
+    buffers = buffer_sizes(runner, "runner", depth=1)
+    for node in runner.nodes:
+        buffers.update(buffer_sizes(node, node.name))
+    traced = _traced_bytes() if trace else 0
+    return SoakSample(sim_s, wall_s, rss_bytes(), traced, runner.pending, buffers)

@@ -1,0 +1,278 @@
+"""`mbot fault-drill`: the live stack (`mbot launch` with SLAM as a process of its own) put through real faults:
+SLAM killed with SIGKILL mid-mission and restarted with --resume from its autosave, and optionally real packet
+loss on a private network namespace; watches LCM and reports what the robot did."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import lcm
+
+from lcmtypes import exploration_status_t, pose_xyt_t
+from mbot import channels
+from mbot.cli import add_lcm_arguments, non_negative_float, positive_float
+from mbot.errors import UserError
+from mbot.messages import exploration_status_names
+
+NETNS_ENV = "MBOT_DRILL_NETNS"    # set in the copy of the drill that runs inside its network namespace
+STOP_TIMEOUT_S = 30.0
+TRUE_POSE_RATE_HZ = 50.0         # what `mbot sim` publishes
+
+
+@dataclass
+class DrillReport:
+    """What happened. Times are wall seconds since the drill started; distances from TRUE_POSE."""
+
+    result: str = "not started"       # completed, failed, stopped (by --stop-after-resume), timeout, broken
+    reason: str = ""
+    packet_loss: float = 0.0
+    exploring_at_s: float = math.nan
+    killed_at_s: float = math.nan
+    restarted_at_s: float = math.nan
+    resumed_at_s: float = math.nan     # first SLAM_POSE of the restarted SLAM
+    slam_poses_while_down: int = 0
+    travel_while_down_m: float = math.nan   # from 1.5 s after the kill to the restart: the robot must stand
+    resume_error_m: float = math.nan        # the restarted SLAM's first pose against the true pose
+    travel_after_m: float = math.nan        # after the resume: the robot goes on
+    collisions: int = 0
+    true_pose_share: float = math.nan       # TRUE_POSE messages heard of those sent (50 Hz): what got through
+    wall_s: float = 0.0
+    states: list[str] = field(default_factory=list)
+
+    def text(self) -> str:
+        return "\n".join(f"{k:22} {v}" for k, v in asdict(self).items())
+
+
+class _Watch:
+    """The drill's LCM listener: exploration states, SLAM poses and true poses, stamped on arrival."""
+
+    def __init__(self, url: str | None, prefix: str) -> None:
+        self.lc = lcm.LCM(url) if url else lcm.LCM()
+        self.states: list[tuple[float, int, int, str]] = []   # arrival, state, status, state's name
+        self.slam: list[tuple[float, float, float, int]] = []
+        self.truth: list[tuple[float, float, float, int]] = []
+        self.lc.subscribe(prefix + channels.EXPLORATION_STATUS, self._on_status)
+        self.lc.subscribe(prefix + channels.SLAM_POSE, lambda _c, d: self.slam.append(self._pose(d)))
+        self.lc.subscribe(prefix + channels.TRUE_POSE, lambda _c, d: self.truth.append(self._pose(d)))
+        self.t0 = time.monotonic()
+
+    def now(self) -> float:
+        return time.monotonic() - self.t0
+
+    def _pose(self, data: bytes) -> tuple[float, float, float, int]:
+        msg = pose_xyt_t.decode(data)
+        return self.now(), msg.x, msg.y, msg.utime
+
+    def _on_status(self, _channel: str, data: bytes) -> None:
+        msg = exploration_status_t.decode(data)
+        if not self.states or self.states[-1][1:3] != (msg.state, msg.status):
+            self.states.append((self.now(), msg.state, msg.status, "/".join(exploration_status_names(msg))))
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            self.lc.handle_timeout(max(1, min(50, int(left * 1000))))
+
+    def state(self) -> int | None:
+        return self.states[-1][1] if self.states else None
+
+    def travel_m(self, from_s: float, to_s: float) -> float:
+        inside = [(x, y) for t, x, y, _ in self.truth if from_s <= t <= to_s]
+        if not inside:
+            return math.nan
+        return max(math.hypot(x - inside[0][0], y - inside[0][1]) for x, y in inside)
+
+    def true_at(self, utime: int) -> tuple[float, float] | None:
+        if not self.truth:
+            return None
+        _, x, y, _ = min(self.truth, key=lambda s: abs(s[3] - utime))
+        return x, y
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_lcm_arguments(parser)
+    parser.add_argument("--world", default="maze", help="built-in world of the simulator (default maze)")
+    parser.add_argument("--seed", type=int, default=3, help="world and robot variation (default 3)")
+    parser.add_argument("--map", help="world from a .map file instead")
+    parser.add_argument("--kill-slam-at", type=non_negative_float, default=20.0, metavar="S",
+                        help="SIGKILL SLAM this many seconds after exploration began (default 20)")
+    parser.add_argument("--down-for", type=positive_float, default=3.0, metavar="S",
+                        help="restart it with --resume this much later (default 3)")
+    parser.add_argument("--autosave-period", type=positive_float, default=5.0, metavar="S",
+                        help="SLAM's autosave period (default 5, as mbot slam's)")
+    parser.add_argument("--packet-loss", type=_loss, default=0.0, metavar="P",
+                        help="drop each packet with probability P on a private network namespace (needs root, "
+                             "unshare and iptables; the host's network is not touched)")
+    parser.add_argument("--stop-after-resume", type=positive_float, metavar="S",
+                        help="stop S seconds after SLAM resumed (default: when the mission ends)")
+    parser.add_argument("--max-time", type=positive_float, default=900.0, metavar="S",
+                        help="give up after S wall seconds (default 900)")
+    parser.add_argument("--json", metavar="FILE", help="also write the report here")
+
+
+def _loss(text: str) -> float:
+    value = non_negative_float(text)
+    if not value < 1:
+        raise argparse.ArgumentTypeError(f"{text} is not below 1")
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.packet_loss > 0 and os.environ.get(NETNS_ENV) != "1":
+        return _in_network_namespace(args)
+    if os.environ.get(NETNS_ENV) == "1" and args.packet_loss > 0:
+        _lossy_loopback(args.packet_loss)
+    report = drill(args)
+    print(report.text())
+    if args.json:
+        Path(args.json).write_text(json.dumps(asdict(report), indent=1) + "\n")
+    return 0 if report.result in ("completed", "stopped") and report.collisions == 0 else 1
+
+
+def packet_loss_available() -> str | None:
+    """Why real packet loss cannot be made here, or None when it can."""
+    if os.geteuid() != 0:
+        return "needs root (a network namespace and an iptables rule)"
+    missing = [tool for tool in ("unshare", "ip", "iptables") if shutil.which(tool) is None]
+    return f"needs {', '.join(missing)}" if missing else None
+
+
+def _in_network_namespace(args: argparse.Namespace) -> int:
+    """Run this drill again inside a network namespace of its own (gone when it ends)."""
+    problem = packet_loss_available()
+    if problem is not None:
+        raise UserError(f"--packet-loss {problem}")
+    argv = [sys.executable, "-m", "mbot.cli", "fault-drill", *_argv(args)]
+    env = dict(os.environ, **{NETNS_ENV: "1"})
+    return subprocess.run(["unshare", "--net", "--", *argv], env=env).returncode
+
+
+def _argv(args: argparse.Namespace) -> list[str]:
+    out = ["--world", args.world, "--seed", str(args.seed), "--kill-slam-at", str(args.kill_slam_at),
+           "--down-for", str(args.down_for), "--autosave-period", str(args.autosave_period),
+           "--packet-loss", str(args.packet_loss), "--max-time", str(args.max_time)]
+    for flag, value in (("--map", args.map), ("--stop-after-resume", args.stop_after_resume), ("--json", args.json),
+                        ("--lcm-url", args.lcm_url), ("--channel-prefix", args.channel_prefix or None)):
+        if value is not None:
+            out += [flag, str(value)]
+    return out
+
+
+def _lossy_loopback(probability: float) -> None:
+    """Inside the namespace: loopback up, multicast routed on it, and each packet in dropped with `probability`."""
+    for command in (["ip", "link", "set", "lo", "up"], ["ip", "route", "add", "224.0.0.0/4", "dev", "lo"],
+                    ["iptables", "-A", "INPUT", "-m", "statistic", "--mode", "random", "--probability",
+                     f"{probability}", "-j", "DROP"]):
+        done = subprocess.run(command, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise UserError(f"{' '.join(command)}: {done.stderr.strip() or 'failed'}")
+
+
+def drill(args: argparse.Namespace) -> DrillReport:
+    report = DrillReport(packet_loss=args.packet_loss)
+    lcm_args = [*(["--lcm-url", args.lcm_url] if args.lcm_url else []),
+                *(["--channel-prefix", args.channel_prefix] if args.channel_prefix else [])]
+    world = ["--map", args.map] if args.map else ["--world", args.world]
+    watch = _Watch(args.lcm_url, args.channel_prefix)
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    mbot = [sys.executable, "-m", "mbot.cli"]
+    with tempfile.TemporaryDirectory(prefix="mbot-drill-") as tmp:
+        prefix = str(Path(tmp) / "slam")
+        slam_cmd = [*mbot, "slam", "--autosave", prefix, "--autosave-period", str(args.autosave_period), *lcm_args]
+        launch = subprocess.Popen([*mbot, "launch", "--no-gui", "--without", "slam", "--without", "planner", *world,
+                                   "--seed", str(args.seed), *lcm_args],
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+                                  start_new_session=True, errors="replace")
+        lines: list[str] = []
+        threading.Thread(target=_collect, args=(launch, lines), daemon=True).start()
+        slam = [subprocess.Popen(slam_cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+                                 start_new_session=True)]   # the running SLAM, replaced when restarted
+        try:
+            _timeline(args, watch, report, launch, slam_cmd, prefix, env, slam)
+        finally:
+            for proc in (slam[0], launch):
+                _stop(proc)
+        report.collisions = sum("touched a wall" in line for line in lines)
+    report.wall_s = watch.now()
+    if len(watch.truth) > 1:
+        span_s = watch.truth[-1][0] - watch.truth[0][0]
+        report.true_pose_share = (len(watch.truth) - 1) / (span_s * TRUE_POSE_RATE_HZ) if span_s > 0 else math.nan
+    report.states = [f"{t:.1f} s {name}" for t, _, _, name in watch.states]
+    return report
+
+
+def _timeline(args, watch: _Watch, report: DrillReport, launch: subprocess.Popen, slam_cmd: list[str], prefix: str,
+              env: dict, slam: list[subprocess.Popen]) -> None:
+    end = args.max_time
+    while watch.now() < end:
+        watch.spin(0.1)
+        if launch.poll() is not None:
+            report.result, report.reason = "broken", f"mbot launch exited with status {launch.returncode}"
+            return
+        now, state = watch.now(), watch.state()
+        if math.isnan(report.exploring_at_s) and state == exploration_status_t.STATE_EXPLORING_MAP:
+            report.exploring_at_s = now
+        if state in (exploration_status_t.STATE_COMPLETED_EXPLORATION, exploration_status_t.STATE_FAILED_EXPLORATION):
+            report.result = "completed" if state == exploration_status_t.STATE_COMPLETED_EXPLORATION else "failed"
+            report.reason = "" if report.result == "completed" else "exploration reported FAILED (see mbot explore's log)"
+            break
+        if math.isnan(report.exploring_at_s):
+            continue
+        if math.isnan(report.killed_at_s) and now >= report.exploring_at_s + args.kill_slam_at:
+            if not Path(prefix + ".pose").exists():
+                continue   # nothing saved yet: wait for the first autosave
+            slam[0].send_signal(signal.SIGKILL)
+            slam[0].wait()
+            report.killed_at_s = now
+        if not math.isnan(report.killed_at_s) and math.isnan(report.restarted_at_s) \
+                and now >= report.killed_at_s + args.down_for:
+            slam[0] = subprocess.Popen([*slam_cmd, "--resume", prefix], stdout=subprocess.DEVNULL,
+                                              stderr=subprocess.DEVNULL, env=env, start_new_session=True)
+            report.restarted_at_s = now
+        if not math.isnan(report.restarted_at_s) and math.isnan(report.resumed_at_s):
+            later = [s for s in watch.slam if s[0] > report.restarted_at_s]
+            if later:
+                report.resumed_at_s = later[0][0]
+                truth = watch.true_at(later[0][3])
+                if truth is not None:
+                    report.resume_error_m = math.hypot(later[0][1] - truth[0], later[0][2] - truth[1])
+        if args.stop_after_resume is not None and not math.isnan(report.resumed_at_s) \
+                and now >= report.resumed_at_s + args.stop_after_resume:
+            report.result = "stopped"
+            break
+    else:
+        report.result, report.reason = "timeout", f"still running after {args.max_time:.0f} s"
+    if not math.isnan(report.killed_at_s):
+        down_end = report.restarted_at_s if not math.isnan(report.restarted_at_s) else watch.now()
+        report.slam_poses_while_down = sum(report.killed_at_s + 0.2 < t < down_end for t, *_ in watch.slam)
+        report.travel_while_down_m = watch.travel_m(report.killed_at_s + 1.5, down_end)
+    if not math.isnan(report.resumed_at_s):
+        report.travel_after_m = watch.travel_m(report.resumed_at_s, watch.now())
+
+
+def _collect(proc: subprocess.Popen, lines: list[str]) -> None:
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        lines.append(line)
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()

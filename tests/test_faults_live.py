@@ -1,0 +1,33 @@
+"""Faults in the live stack of OS processes on real LCM (`mbot fault-drill`): SLAM killed with SIGKILL and
+restarted with --resume, under real packet loss (10%, on a private network namespace) where this machine
+allows it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from conftest import subprocess_env
+from mbot.tools.fault_drill import packet_loss_available
+
+
+def test_slam_killed_and_resumed_in_the_live_stack(lcm_url, tmp_path):
+    loss = 0.1 if packet_loss_available() is None else 0.0
+    report_file = tmp_path / "drill.json"
+    done = subprocess.run([sys.executable, "-m", "mbot.cli", "fault-drill", "--lcm-url", lcm_url, "--world", "maze",
+                           "--seed", "3", "--kill-slam-at", "4", "--down-for", "3", "--stop-after-resume", "6",
+                           "--packet-loss", str(loss), "--max-time", "240", "--json", str(report_file)],
+                          capture_output=True, text=True, env=subprocess_env(), timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    report = json.loads(report_file.read_text())
+    assert report["result"] == "stopped" and report["collisions"] == 0
+    assert report["slam_poses_while_down"] == 0          # SLAM was dead ...
+    assert report["travel_while_down_m"] < 0.005         # ... and the robot stood still
+    assert report["resume_error_m"] < 0.05               # the restarted SLAM took up where the robot was
+    assert report["travel_after_m"] > 0.2                # and exploration went on
+    if loss:
+        assert 0.8 < report["true_pose_share"] < 0.97    # about a tenth of the packets lost
+    else:
+        assert report["true_pose_share"] > 0.97
+    assert "Traceback" not in done.stdout + done.stderr

@@ -1,0 +1,36 @@
+"""A short soak (the hour is benchmarks/bench_soak.py): exploration then patrols on the simulated stack, with
+no buffer of the runner or of any node growing once the stack has warmed up."""
+
+from __future__ import annotations
+
+from collections import deque
+
+from explore.soak import buffer_sizes, rss_bytes, run_soak
+from mbot.sim.worlds import maze
+
+
+def test_a_few_minutes_of_exploring_and_patrolling_keep_every_buffer_bounded():
+    world, start = maze(1, rows=2, cols=3)       # explored in about 30 s; patrols after
+    result = run_soak(world, start, sim_s=180.0, sample_every_s=60.0, seed=1, particles=100, trace=False)
+    warm, end = result.samples[1], result.samples[-1]
+    assert result.collisions == 0 and result.exploration == "COMPLETED_EXPLORATION"
+    assert result.patrol_reached >= 3
+    assert end.pending_events == warm.pending_events   # timers only: no messages pile up
+    assert len(end.buffers) > 40                        # every node's lists, deques, dicts and sets
+    grown = {k: (warm.buffers.get(k, 0), v) for k, v in end.buffers.items()
+             if v > 1.2 * warm.buffers.get(k, 0) + 70}   # pose tracks trim in batches of 64
+    assert not grown
+
+
+def test_buffer_sizes_finds_nested_containers_and_rss_is_read():
+    class Leaf:
+        def __init__(self):
+            self.queue = deque([1, 2, 3])
+
+    class Root:
+        def __init__(self):
+            self.items, self.leaf, self.name = [1, 2], Leaf(), "x"
+            self.leaf.back = self    # cycles are walked once
+
+    assert buffer_sizes(Root(), "root") == {"root.items": 2, "root.leaf.queue": 3}
+    assert rss_bytes() > 10_000_000
