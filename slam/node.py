@@ -244,9 +244,9 @@ class SlamNode(Node):
         candidates = self.resume.resume_candidates(source_pose)
         slam = Slam(p.slam, start_pose=candidates[0], grid=self.resume.grid, seed=p.seed)
         # the first scan on the saved map says which: moved by the odometry since the save, or not moved
-        scores = [slam.scan_log_likelihood(scan, np.array([[c.x, c.y, c.theta]])) for c in candidates]
-        if None not in scores:
-            slam.start_pose = candidates[int(np.argmax(scores))]
+        through_walls = [slam.rays_through_walls(scan, c) for c in candidates]
+        if None not in through_walls:
+            slam.start_pose = candidates[int(np.argmin(through_walls))]
         start = slam.start_pose
         self.log.info("resuming at (%.3f, %.3f, %.3f) on the saved map", start.x, start.y, start.theta)
         return slam

@@ -121,6 +121,34 @@ class Slam:
         scores = self.filter.sensor_model.log_weights(np.ascontiguousarray(poses, np.float64), beams, self.mapper)
         return float(np.logaddexp.reduce(scores + log_weights))
 
+    def rays_through_walls(self, scan: LidarScan, pose: Pose) -> float | None:
+        """The share of `scan`'s returns whose ray would pass through an occupied cell of the map before its
+        end were the robot at `pose`: near 0 where the robot can be, large where it cannot (the rays go through
+        walls). It is not fooled where the map does not reach yet, as a likelihood is. None without a map or
+        returns."""
+        grid, p = self.grid, self.params.mapping
+        if grid is None:
+            return None
+        beams = prepare_beams(scan, None, Pose(0.0, 0.0, 0.0), None, p.min_range_m, p.max_range_m)
+        starts, ends = beams.transformed(pose)
+        starts, ends = starts[beams.hits], ends[beams.hits]
+        if ends.shape[0] == 0:
+            return None
+        mpc = grid.meters_per_cell
+        # points every half cell from the robot to 1.5 cells short of the return (its own cell may be a wall)
+        lengths = np.linalg.norm(ends - starts, axis=1)
+        steps = np.arange(0.0, max(float(lengths.max()), 0.0), mpc / 2)
+        along = steps[None, :] <= (lengths - 1.5 * mpc)[:, None]
+        unit = (ends - starts) / np.maximum(lengths, 1e-9)[:, None]
+        xs = starts[:, 0, None] + unit[:, 0, None] * steps[None, :]
+        ys = starts[:, 1, None] + unit[:, 1, None] * steps[None, :]
+        cols = np.floor((xs - grid.origin_x_m) / mpc).astype(np.int64)
+        rows = np.floor((ys - grid.origin_y_m) / mpc).astype(np.int64)
+        inside = along & (cols >= 0) & (cols < grid.width) & (rows >= 0) & (rows < grid.height)
+        wall = np.zeros_like(inside)
+        wall[inside] = grid.cells[rows[inside], cols[inside]] > 0
+        return float(wall.any(axis=1).mean())
+
     def agrees_better(self, scan: LidarScan, odometry: Pose, alternative: Pose) -> bool:
         """Whether `scan` agrees better with the particles moved to the odometry pose `alternative` than to
         `odometry` (both at the scan's time): how an odometry jump is judged, a reset (to be ignored) or

@@ -8,6 +8,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from conftest import subprocess_env
 from mbot.tools.fault_drill import packet_loss_available
 
@@ -31,3 +33,13 @@ def test_slam_killed_and_resumed_in_the_live_stack(lcm_url, tmp_path):
     else:
         assert report["true_pose_share"] > 0.97
     assert "Traceback" not in done.stdout + done.stderr
+
+
+def test_fault_drill_refuses_a_loss_of_one_in_one_line(capsys):
+    from mbot.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["fault-drill", "--packet-loss", "1"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mbot fault-drill: error:") and "below 1" in err and "\n" not in err
