@@ -8,6 +8,10 @@ import numpy as np
 
 LOG_ODDS_MIN = -128
 LOG_ODDS_MAX = 127
+# Cell sizes a map read from outside may have: finer or coarser is a corrupt header (a viewer or planner
+# given cells of no size, or the size of a town, would work for hours on it).
+MIN_METERS_PER_CELL = 1e-3
+MAX_METERS_PER_CELL = 10.0
 
 
 @dataclass

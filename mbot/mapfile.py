@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from mbot.errors import UserError
-from mbot.grid import LOG_ODDS_MAX, LOG_ODDS_MIN, OccupancyGrid
+from mbot.grid import LOG_ODDS_MAX, LOG_ODDS_MIN, MAX_METERS_PER_CELL, MIN_METERS_PER_CELL, OccupancyGrid
 
 # A sanity bound on the header so a corrupt file cannot ask for gigabytes: 20000 x 20000 cells.
 _MAX_SIDE_CELLS = 20000
@@ -45,8 +45,9 @@ def read_map(path: str | Path) -> OccupancyGrid:
         raise fail(1, "origin is not finite")
     if not (0 <= width <= _MAX_SIDE_CELLS and 0 <= height <= _MAX_SIDE_CELLS):
         raise fail(1, f"size {width} x {height} is out of range 0..{_MAX_SIDE_CELLS}")
-    if not (math.isfinite(meters_per_cell) and meters_per_cell > 0):
-        raise fail(1, f"meters_per_cell {header[4]} is not a positive number")
+    if not MIN_METERS_PER_CELL <= meters_per_cell <= MAX_METERS_PER_CELL:
+        raise fail(1, f"meters_per_cell {header[4]} is not a positive cell size "
+                      f"of {MIN_METERS_PER_CELL:g} to {MAX_METERS_PER_CELL:g} m")
 
     cells = np.zeros((height, width), np.int8)
     for row in range(height):

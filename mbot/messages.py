@@ -12,7 +12,7 @@ from lcmtypes import (exploration_status_t, lidar_t, mbot_encoder_t, mbot_imu_t,
                       robot_path_t, timestamp_t)
 from mbot.geometry import Pose
 from mbot.hardware import BoardReading
-from mbot.grid import OccupancyGrid
+from mbot.grid import MAX_METERS_PER_CELL, MIN_METERS_PER_CELL, OccupancyGrid
 from mbot.scan import LidarScan
 
 
@@ -20,8 +20,34 @@ class MessageError(ValueError):
     """A decoded message whose content cannot be used (inconsistent sizes, impossible values)."""
 
 
+# utimes are microseconds since 1970; beyond 2**62 (the year 148,000) sums of times and offsets could
+# overflow the int64 fields they are published in.
+MAX_UTIME_US = 2**62
+
+
+def checked_utime(utime: int, what: str) -> int:
+    """`utime` when it can be a clock reading (0 < utime < MAX_UTIME_US), else MessageError naming `what`."""
+    utime = int(utime)
+    if not 0 < utime < MAX_UTIME_US:
+        raise MessageError(f"{what} utime {utime} is not a clock reading")
+    return utime
+
+
+# No MBot gets this far from where its frames start (float32 positions keep millimetres only to ~16 km),
+# nor turns this many times (an unwrapped heading of 16000 turns): a message that says so is corrupt, and
+# its numbers would swamp every sum they entered (and cos/sin of a huge angle disagree with its wrap).
+MAX_POSITION_M = 1e4
+MAX_ANGLE_RAD = 1e5
+
+
 def pose_from_msg(msg: pose_xyt_t | odometry_t) -> Pose:
-    return Pose(float(msg.x), float(msg.y), float(msg.theta), int(msg.utime))
+    """The pose a message carries; MessageError when it lies beyond MAX_POSITION_M or MAX_ANGLE_RAD (a NaN
+    passes: callers that take non-finite poses check them themselves)."""
+    x, y, theta = float(msg.x), float(msg.y), float(msg.theta)
+    if abs(x) > MAX_POSITION_M or abs(y) > MAX_POSITION_M or abs(theta) > MAX_ANGLE_RAD:
+        raise MessageError(f"{type(msg).__name__} pose ({x:.3g}, {y:.3g}, {theta:.3g}) lies beyond "
+                           f"{MAX_POSITION_M:g} m or {MAX_ANGLE_RAD:g} rad")
+    return Pose(x, y, theta, int(msg.utime))
 
 
 def pose_to_msg(pose: Pose, msg_type: type = pose_xyt_t, utime: int | None = None):
@@ -64,6 +90,9 @@ def grid_from_msg(msg: occupancy_grid_t) -> OccupancyGrid:
     w, h, n = int(msg.width), int(msg.height), int(msg.num_cells)
     if w < 0 or h < 0 or n != w * h or len(msg.cells) != n:
         raise MessageError(f"occupancy_grid_t {w} x {h} disagrees with num_cells={n} ({len(msg.cells)} cells)")
+    if not MIN_METERS_PER_CELL <= msg.meters_per_cell <= MAX_METERS_PER_CELL:
+        raise MessageError(f"occupancy_grid_t meters_per_cell={msg.meters_per_cell:.3g} is not a positive cell size "
+                           f"of {MIN_METERS_PER_CELL:g} to {MAX_METERS_PER_CELL:g} m")
     cells = np.asarray(msg.cells, dtype=np.int8).reshape(h, w)
     try:
         return OccupancyGrid(cells, _from_float32(msg.origin_x), _from_float32(msg.origin_y),

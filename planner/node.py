@@ -174,7 +174,7 @@ class PlannerNode(Node):
 
     def _publish_no_path(self, reason: str) -> None:
         here = self.pose if self.pose is not None else Pose(0.0, 0.0, 0.0)
-        self.log.warning("no path: %s", reason)
+        self.warn_limited("no path", "no path: %s", reason)
         self._send([Pose(here.x, here.y, here.theta, self.now_us())])
 
     def _send(self, path: list[Pose]) -> None:

@@ -12,13 +12,15 @@ from lcmtypes import lidar_t, odometry_t, pose_xyt_t
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.messages import MessageError, grid_to_msg, particles_encoded, pose_from_msg, pose_to_msg, scan_from_msg
+from mbot.messages import (MessageError, checked_utime, grid_to_msg, particles_encoded, pose_from_msg, pose_to_msg,
+                           scan_from_msg)
 from mbot.runtime import Node, Subscription, Timer
 from mbot.scan import LidarScan
 from slam import autosave
 from slam.beams import reference_time_us
 from slam.pose_track import PoseTrack, PoseTrackParams
 from slam.slam import LOCALIZATION_ONLY, MAPPING_ONLY, Slam, SlamParams
+from slam.time_order import Order, TimeOrder
 
 POSE_SOURCES = (channels.ODOMETRY, channels.TRUE_POSE, channels.SLAM_POSE)
 
@@ -54,6 +56,7 @@ class SlamNodeStats:
     scans_malformed: int = 0         # num_ranges disagreeing with the arrays (also counted by the runtime)
     scans_repeated: int = 0          # utime equal to the previous scan's: dropped
     scans_out_of_order: int = 0      # utime older than the previous scan's: dropped
+    scan_clock_restarts: int = 0     # the lidar's clock went back (see slam.time_order): a new start
     scans_without_pose: int = 0      # no pose from the source yet: dropped
     scans_with_held_pose: int = 0    # the source had not reached the scan's time: its latest pose was used
     scans_processed: int = 0
@@ -86,7 +89,7 @@ class SlamNode(Node):
         self.trajectory: list[Pose] = []   # every estimate, with record_trajectory
         self.truth: list[Pose] = []        # every TRUE_POSE, with record_trajectory
         self._pending: deque[LidarScan] = deque()
-        self._last_scan_utime: int | None = None
+        self._scan_order = TimeOrder()
         self._published_updates = 0
         self._warned: set[str] = set()
 
@@ -122,16 +125,25 @@ class SlamNode(Node):
         except MessageError:
             self.stats.scans_malformed += 1
             raise  # the runtime counts and logs it as a malformed message
-        last = self._last_scan_utime
-        if last is not None and scan.utime <= last:
-            if scan.utime == last:
+        checked_utime(scan.utime, "lidar_t")
+        order = self._scan_order.offer(scan.utime, scan)
+        if order is Order.RESTART:
+            # the lidar's clock went back (or the scans before were stamped far ahead): start again there
+            self.stats.scan_clock_restarts += 1
+            self.stats.scans_out_of_order -= self._scan_order.restart_after - 1  # counted when held
+            self.stats.scans_without_pose += len(self._pending)
+            self._pending.clear()
+            self._pending.extend(self._scan_order.take_held())
+            self._warn_once("scan_restart", "scan utimes went back by more than a second: starting again there")
+        elif order is not Order.NEXT:
+            if order is Order.REPEATED:
                 self.stats.scans_repeated += 1
             else:
                 self.stats.scans_out_of_order += 1
             self._warn_once("scan_order", "dropping scans whose utime does not increase")
             return
-        self._last_scan_utime = scan.utime
-        self._pending.append(scan)
+        else:
+            self._pending.append(scan)
         self._process()
 
     def on_odometry(self, msg: odometry_t) -> None:
@@ -252,4 +264,4 @@ class SlamNode(Node):
     def _warn_once(self, key: str, message: str) -> None:
         if key not in self._warned:
             self._warned.add(key)
-            self.log.warning("%s (counted; see the summary at exit)", message)
+            self.log.warning("%s (counted; see the summary at exit)", message, extra={"limit_key": key})

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 from mbot.geometry import Pose
 from slam.frames import compose, interpolate, relative_pose
+from slam.time_order import Order, TimeOrder
 
 IDENTITY = Pose(0.0, 0.0, 0.0)
 
@@ -18,6 +19,8 @@ class PoseTrackParams:
 
     horizon_s: float = 10.0
     correct_jumps: bool = False         # odometry: continue smoothly across a jump instead of following it
+    restart_backstep_s: float = 1.0     # poses this much older than the latest ...
+    restart_after: int = 3              # ... this many in a row: the source's clock went back (see TimeOrder)
     jump_min_m: float = 0.1             # a step this long ...
     jump_speed_mps: float = 3.0         # ... faster than this (well above the MBot's ~1 m/s) is a jump
     jump_min_rad: float = 0.5           # likewise for turns
@@ -28,7 +31,8 @@ class PoseTrackParams:
 class PoseTrackStats:
     accepted: int = 0
     repeated: int = 0        # a utime already seen: dropped
-    out_of_order: int = 0    # a utime older than the latest: dropped
+    out_of_order: int = 0    # a utime older than the latest: dropped (or held, see TimeOrder)
+    restarts: int = 0        # the source's clock went back: the track started again
     jumps: int = 0           # steps too large to be motion (corrected when correct_jumps)
     not_finite: int = 0
 
@@ -38,6 +42,10 @@ class PoseTrack:
 
     With `correct_jumps`, a step no robot can make (an odometry reset, say) is taken as no motion: later
     poses are re-expressed so that the track continues from where it was.
+
+    When the source's clock goes back (`TimeOrder`), the track drops what lies after the new poses' time
+    (the garbage utime far ahead, if that was it) and goes on from them; with `correct_jumps`, from where
+    the track was at their time, or from its latest pose when they are older than all of it (a log looped).
     """
 
     def __init__(self, params: PoseTrackParams = PoseTrackParams()) -> None:
@@ -47,6 +55,7 @@ class PoseTrack:
         self._poses: list[Pose] = []
         self._correction = IDENTITY   # corrected pose = correction composed with the raw pose
         self._last_raw: Pose | None = None
+        self._order = TimeOrder(round(params.restart_backstep_s * 1e6), params.restart_after)
 
     def __len__(self) -> int:
         return len(self._poses)
@@ -60,12 +69,33 @@ class PoseTrack:
         if not pose.is_finite():
             self.stats.not_finite += 1
             return False
-        if self._utimes and pose.utime <= self._utimes[-1]:
-            if pose.utime == self._utimes[-1]:
-                self.stats.repeated += 1
-            else:
-                self.stats.out_of_order += 1
+        order = self._order.offer(pose.utime, pose)
+        if order is Order.REPEATED:
+            self.stats.repeated += 1
             return False
+        if order in (Order.LATE, Order.HELD):
+            self.stats.out_of_order += 1
+            return False
+        if order is Order.RESTART:
+            self._restart(self._order.take_held())
+            return True
+        self._append(pose)
+        return True
+
+    def _restart(self, poses: list[Pose]) -> None:
+        self.stats.restarts += 1
+        first = poses[0]
+        if self.params.correct_jumps:
+            here = self.latest if first.utime < self._utimes[0] else self.at(first.utime)
+            self._correction = compose(here, relative_pose(first, IDENTITY))
+        self._last_raw = None
+        keep = bisect.bisect_left(self._utimes, first.utime)
+        del self._utimes[keep:], self._poses[keep:]
+        for pose in poses:
+            self._append(pose)
+        self.stats.out_of_order -= len(poses) - 1  # counted when held; taken after all
+
+    def _append(self, pose: Pose) -> None:
         if self._last_raw is not None and self._is_jump(self._last_raw, pose):
             self.stats.jumps += 1
             if self.params.correct_jumps:
@@ -77,7 +107,6 @@ class PoseTrack:
         self._poses.append(corrected)
         self.stats.accepted += 1
         self._trim()
-        return True
 
     def at(self, utime: int, hold: bool = False) -> Pose | None:
         """The pose at `utime`, interpolated; before the first sample, the first.
@@ -106,5 +135,8 @@ class PoseTrack:
     def _trim(self) -> None:
         horizon_us = round(self.params.horizon_s * 1e6)
         cut = bisect.bisect_left(self._utimes, self._utimes[-1] - horizon_us)
+        # the poses before the latest stay whatever their age: if the latest is a garbage utime far ahead,
+        # a restart goes on from them
+        cut = min(cut, len(self._utimes) - 8)
         if cut > 64:  # trim in batches: deleting one at a time from the front is quadratic
             del self._utimes[:cut], self._poses[:cut]

@@ -12,7 +12,7 @@ from mbot.firmware.controllers import WheelController
 from mbot.firmware.odometry import Odometry, OdometryParams
 from mbot.geometry import wrap_angle
 from mbot.hardware import Board, BoardReading
-from mbot.messages import encoders_to_msg, imu_to_msg, motor_command_from_msg, pose_to_msg
+from mbot.messages import checked_utime, encoders_to_msg, imu_to_msg, motor_command_from_msg, pose_to_msg
 from mbot.runtime import Node, Subscription, Timer
 
 
@@ -21,12 +21,17 @@ class FirmwareParams:
     """`rate_hz`: loop rate (50 to 100 Hz); `command_timeout_s`: the watchdog (no motor command for this
     long stops the motors); `idle_speed_mps`: with a zero command, wheels slower than this are switched off
     instead of held by the PID; `max_plausible_speed_mps`: a tick jump implying a faster wheel (a board
-    reset) re-baselines the encoders instead of entering odometry."""
+    reset) re-baselines the encoders instead of entering odometry; `command_limit_mps` and
+    `command_limit_radps`: commands are clamped to these, a little beyond what the robot can do (a faster
+    command saturates the motors anyway, and an absurd one, from a corrupt message, must not wind the
+    controller's filters up so far that the robot runs on at full speed for seconds after a stop)."""
 
     rate_hz: float = 50.0
     command_timeout_s: float = 0.5
     idle_speed_mps: float = 0.02
     max_plausible_speed_mps: float = 5.0
+    command_limit_mps: float = 1.2
+    command_limit_radps: float = 2 * math.pi
     odometry: OdometryParams = field(default_factory=OdometryParams)
 
 
@@ -34,6 +39,7 @@ class FirmwareParams:
 class FirmwareStats:
     steps: int = 0
     commands: int = 0
+    commands_clamped: int = 0   # commands beyond the command limits
     watchdog_stops: int = 0     # times the watchdog stopped a moving command
     board_losses: int = 0       # times the board stopped answering
     encoder_jumps: int = 0
@@ -80,7 +86,12 @@ class FirmwareNode(Node):
         self.board.set_duty(0.0, 0.0)
 
     def on_command(self, msg: mbot_motor_command_t) -> None:
-        self._command = motor_command_from_msg(msg)
+        v, w = motor_command_from_msg(msg)
+        v_max, w_max = self.params.command_limit_mps, self.params.command_limit_radps
+        if abs(v) > v_max or abs(w) > w_max:
+            self.stats.commands_clamped += 1
+            v, w = max(-v_max, min(v_max, v)), max(-w_max, min(w_max, w))
+        self._command = (v, w)
         self._command_us = self.now_us()
         self.stats.commands += 1
 
@@ -89,7 +100,7 @@ class FirmwareNode(Node):
         self.log.info("odometry reset to (%.3f, %.3f, %.3f)", msg.x, msg.y, msg.theta)
 
     def on_timesync(self, msg: timestamp_t) -> None:
-        self._pi_offset_us = int(msg.utime) - self.now_us()
+        self._pi_offset_us = checked_utime(msg.utime, "timesync") - self.now_us()
 
     def pi_utime(self, board_utime: int) -> int:
         """A board sample time on the Pi's clock."""

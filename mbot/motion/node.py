@@ -17,12 +17,15 @@ from mbot.runtime import Node, Subscription, Timer
 @dataclass(frozen=True)
 class MotionNodeParams:
     """`pose_timeout_s`: odometry older than this stops the robot until it is fresh again; `stop_hold_s`:
-    after stopping, zero commands go out this long, then the controller falls silent (so teleop can drive)."""
+    after stopping, zero commands go out this long, then the controller falls silent (so teleop can drive);
+    `max_path_length_m`: a longer path is refused (no map of the stack is that big; SLAM's grows to 200 m
+    at most), since the follower resamples a path every `interval_m` and would need memory without bound."""
 
     rate_hz: float = 25.0
     pose_timeout_s: float = 0.5
     stop_hold_s: float = 0.5
     status_period_s: float = 0.5
+    max_path_length_m: float = 1000.0
     use_slam: bool = True
     follower: MotionParams = field(default_factory=MotionParams)
 
@@ -82,6 +85,10 @@ class MotionNode(Node):
         if not all(p.is_finite() for p in path):
             self._halt("path has a non-finite pose")
             raise MessageError("robot_path_t holds a NaN or infinite pose")
+        length_m = sum(a.distance_to(b) for a, b in zip(path, path[1:]))
+        if length_m > self.params.max_path_length_m:
+            self._halt("path too long")
+            raise MessageError(f"robot_path_t is {length_m:.3g} m long, more than {self.params.max_path_length_m} m")
         if len(path) < 2:
             self._halt("empty path" if not path else "path has one pose (no path found)",
                        controller_status_t.STATE_IDLE)
@@ -134,7 +141,7 @@ class MotionNode(Node):
         self.follower.clear()
         self._stopped_us = self.now_us()
         self._send(0.0, 0.0)
-        self.log.warning("stopped: %s", reason)
+        self.warn_limited("stopped", "stopped: %s", reason)
         self._set_state(state, reason)
 
     def _hold_stop(self, now: int) -> None:

@@ -9,11 +9,10 @@ from typing import Any
 
 from mbot.messages import MessageError
 from mbot.runtime.node import Node, Subscription
+from mbot.runtime.ratelimit import LogLimiter
 from mbot.runtime.validate import first_nonfinite_field
 
 log = logging.getLogger("mbot.runtime")
-
-LOG_INTERVAL_US = 5_000_000  # a problem on a channel is logged at most once every 5 s
 
 
 @dataclass
@@ -37,7 +36,7 @@ class Dispatcher:
         self.strict = strict
         self._subs: dict[str, list[tuple[Node, Subscription]]] = defaultdict(list)
         self.stats: dict[str, ChannelStats] = defaultdict(ChannelStats)
-        self._last_log_us: dict[tuple[str, str], int] = {}
+        self._limiter = LogLimiter()
         self.timer_errors = 0
 
     def add(self, node: Node) -> None:
@@ -106,10 +105,7 @@ class Dispatcher:
 
     def _rate_limited(self, channel: str, kind: str, now_us: int, fmt: str, *args: Any,
                       exc_info: bool = False) -> None:
-        key = (channel, kind)
-        last = self._last_log_us.get(key)
-        if last is None or now_us - last >= LOG_INTERVAL_US or now_us < last:
-            self._last_log_us[key] = now_us
-            log.warning(fmt, *args)
+        if self._limiter.allow((channel, kind), now_us):
+            log.warning(fmt, *args, extra={"limit_key": (channel, kind)})
             if exc_info:
                 log.debug("traceback of the failure above", exc_info=True)

@@ -7,6 +7,8 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
+from mbot.runtime.ratelimit import LogLimiter
+
 PublishFn = Callable[[str, Any], None]
 ClockFn = Callable[[], int]
 
@@ -52,6 +54,7 @@ class Node:
         self._publish: PublishFn | None = None
         self._clock: ClockFn | None = None
         self.log = logging.getLogger(f"mbot.{self.name}")
+        self._log_limiter = LogLimiter()
 
     def attach(self, publish: PublishFn, clock: ClockFn) -> None:
         self._publish, self._clock = publish, clock
@@ -72,6 +75,15 @@ class Node:
         if self._publish is None:
             raise RuntimeError(f"node {self.name} is not attached to a runner")
         self._publish(channel, msg)
+
+    def warn_limited(self, key: str, fmt: str, *args: Any) -> None:
+        """Log a warning about a problem that bad input can repeat at any rate: at most once every 5 s of
+        runtime time per `key`, saying how many were held back since the last one."""
+        if self._log_limiter.allow(key, self.now_us()):
+            held = self._log_limiter.held_back(key)
+            if held:
+                fmt, args = fmt + " (and %d more since the last)", (*args, held)
+            self.log.warning(fmt, *args, extra={"limit_key": key})
 
     def now_us(self) -> int:
         """The runner's current time in microseconds (wall clock live, simulated clock otherwise)."""

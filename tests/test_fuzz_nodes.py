@@ -1,0 +1,45 @@
+"""Every process node fed generated bad payloads on every channel it subscribes, between valid traffic:
+nothing escapes (strict runner), every bad payload is counted, warnings come at a limited rate, the node's
+buffers stay bounded, and it still does its job afterwards."""
+
+from __future__ import annotations
+
+import pytest
+
+from fuzzrig import (FirmwareRig, MotionRig, PlannerRig, SlamRig, SquareRunRig, ViewerRig, fuzz_rig)
+from mbot import channels
+
+# payloads per channel (deterministic seeds); enough runtime time that an unbounded buffer outgrows its bound
+RIGS = {
+    "firmware": (FirmwareRig, 200),
+    "motion": (MotionRig, 200),
+    "motion without slam": (lambda: MotionRig(use_slam=False), 100),
+    "slam full": (SlamRig, 150),
+    "slam mapping-only from TRUE_POSE": (lambda: SlamRig("mapping_only", channels.TRUE_POSE), 100),
+    "slam mapping-only from SLAM_POSE": (lambda: SlamRig("mapping_only", channels.SLAM_POSE), 100),
+    "slam localization-only": (lambda: SlamRig("localization_only"), 100),
+    "slam action-only": (lambda: SlamRig("action_only"), 100),
+    "planner": (PlannerRig, 200),
+    "botgui": (ViewerRig, 150),
+    "drive-square": (SquareRunRig, 150),
+}
+
+
+@pytest.mark.parametrize("name", RIGS)
+def test_fuzz_every_channel(name):
+    make, per_channel = RIGS[name]
+    rig = make()
+    try:
+        run = fuzz_rig(rig, per_channel, seed=1)
+        rig.check_healthy()
+    finally:
+        rig.close()
+    assert [r.channel for r in run.reports] == [s.channel for s in rig.node.subscriptions()]
+    for report in run.reports:
+        refused_by_runtime = report.undecodable + report.nonfinite
+        # every payload the runtime or the node must refuse is counted, and valid traffic never is
+        assert refused_by_runtime + report.inconsistent <= report.malformed <= report.payloads, report
+        assert report.undecodable > 0 and report.well_formed > 0, report
+    assert run.too_frequent == []
+    for buffer, size in run.max_retained.items():
+        assert size <= run.bounds[buffer], (buffer, size, run.bounds[buffer])
