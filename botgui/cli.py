@@ -12,7 +12,7 @@ from botgui.node import ViewerNode
 from botgui.render import RenderParams
 from botgui.state import ViewerState
 from botgui.viewer import KEY_ACTIONS, Viewer
-from mbot.cli import add_lcm_arguments, positive_float
+from mbot.cli import add_lcm_arguments, output_file, positive_float
 from mbot.errors import UserError
 from mbot.runtime import LiveRunner
 from mbot.runtime.live import wall_clock_us
@@ -24,7 +24,7 @@ MAX_EVENTS_PER_PUMP = 500  # so that a flood of messages cannot freeze the windo
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--snapshot", metavar="PNG",
+    parser.add_argument("--snapshot", metavar="PNG", type=output_file(),
                         help="no window: listen, then write one frame to this PNG and exit")
     parser.add_argument("--duration", type=positive_float, metavar="S",
                         help="with --snapshot: listen this many seconds (default: until the first map)")

@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from mbot.errors import UserError
 
@@ -50,7 +52,8 @@ def positive_int(text: str) -> int:
     return value
 
 
-def _finite_float(text: str) -> float:
+def finite_float(text: str) -> float:
+    """argparse type: a finite number."""
     try:
         value = float(text)
     except ValueError:
@@ -62,7 +65,7 @@ def _finite_float(text: str) -> float:
 
 def positive_float(text: str) -> float:
     """argparse type: a finite number > 0."""
-    value = _finite_float(text)
+    value = finite_float(text)
     if not value > 0:
         raise argparse.ArgumentTypeError(f"{text} is not a positive finite number")
     return value
@@ -70,15 +73,54 @@ def positive_float(text: str) -> float:
 
 def non_negative_float(text: str) -> float:
     """argparse type: a finite number >= 0."""
-    value = _finite_float(text)
+    value = finite_float(text)
     if not value >= 0:
         raise argparse.ArgumentTypeError(f"{text} is not a finite number >= 0")
     return value
 
 
+def output_file(suffix: str | None = None) -> Callable[[str], str]:
+    """argparse type: a file to write, checked before any work is done: it is not a folder, it ends in
+    `suffix` (e.g. '.png') when one is given, and its folder may be written (it is made when missing)."""
+    def output_file(text: str) -> str:
+        path = Path(text)
+        if suffix is not None and path.suffix.lower() != suffix:
+            raise argparse.ArgumentTypeError(f"'{text}' does not end in {suffix}")
+        if path.is_dir():
+            raise argparse.ArgumentTypeError(f"'{text}' is a folder")
+        folder = path.parent
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise argparse.ArgumentTypeError(f"cannot write '{text}': {err.strerror or err}") from None
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise argparse.ArgumentTypeError(f"cannot write '{text}': folder '{folder}' is not writable")
+        return text
+    return output_file
+
+
+def make_output_folder(path: str | Path, option: str) -> Path:
+    """Make the folder an option names for output (with its parents), before any work; UserError if not."""
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UserError(f"{option} {path}: cannot make the folder: {err.strerror or err}") from None
+    return Path(path)
+
+
+LCM_PROVIDERS = ("udpm", "mpudpm", "tcpq", "memq", "file")
+
+
+def lcm_url(text: str) -> str:
+    """argparse type: an LCM URL, provider://network?options."""
+    if text.split("://", 1)[0] not in LCM_PROVIDERS or "://" not in text:
+        raise argparse.ArgumentTypeError(f"'{text}' is not an LCM URL ({', '.join(p + '://...' for p in LCM_PROVIDERS)})")
+    return text
+
+
 def add_lcm_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of every process that talks LCM."""
-    parser.add_argument("--lcm-url", default=None,
+    parser.add_argument("--lcm-url", default=None, type=lcm_url,
                         help="LCM URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0)")
     parser.add_argument("--channel-prefix", default="",
                         help="prefix added to every channel on the wire, e.g. 'ROBOT2_' (default none)")

@@ -5,6 +5,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+# No MBot gets this far from where its frames start (float32 positions keep millimetres only to ~16 km),
+# nor turns this many times (an unwrapped heading of 16000 turns): a message or file that says so is
+# corrupt, and its numbers would swamp every sum they entered (and cos/sin of a huge angle disagree with
+# its wrap).
+MAX_POSITION_M = 1e4
+MAX_ANGLE_RAD = 1e5
+
 
 def wrap_angle(theta_rad: float) -> float:
     """Wrap an angle to (-pi, pi]."""

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from mbot.cli import add_lcm_arguments
 from mbot.errors import UserError
+from mbot.mapfile import read_map
 
 log = logging.getLogger("mbot.launch")
 
@@ -129,10 +130,10 @@ def _wait_for_ports(path: Path, sim: subprocess.Popen, stop: threading.Event) ->
             raise UserError(f"the simulator exited with status {sim.returncode} before announcing its ports")
         try:
             ports = json.loads(path.read_text())
-            if {"board", "lidar"} <= set(ports):
-                return ports
-        except (OSError, ValueError):
-            pass
+        except (OSError, ValueError):   # not written yet, or half written
+            ports = None
+        if isinstance(ports, dict) and all(isinstance(ports.get(k), str) and ports[k] for k in ("board", "lidar")):
+            return ports
         time.sleep(0.05)
     raise UserError("the simulator did not announce its ports" + ("" if not stop.is_set() else " before stop"))
 
@@ -150,6 +151,8 @@ def run(args: argparse.Namespace) -> int:
             if args.profile == "sim":
                 if "sim" in _left_out(args):
                     raise UserError("the sim profile needs its simulator; use --profile robot without one")
+                if args.map:
+                    read_map(args.map)  # a bad map is one line here, before any process starts
                 ports_file = Path(tmp) / "ports.json"
                 world = ("--map", args.map) if args.map else ("--world", args.world)
                 sim = stack.start(ProcessSpec("sim", ("sim", *world, "--seed", str(args.seed),

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import argparse
 
-from mbot.cli import positive_int
+from mbot.cli import output_file, positive_int
 from mbot.mapfile import read_map
 from mbot.mapimage import save_png
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("map_file", help="a .map file")
-    parser.add_argument("--png", help="write the map as a PNG here")
+    parser.add_argument("--png", type=output_file(".png"), help="write the map as a PNG here")
     parser.add_argument("--pixels-per-cell", type=positive_int, default=2, help="PNG scale (default 2)")
 
 

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 
 from mbot.errors import UserError
+from mbot.geometry import MAX_POSITION_M
 from mbot.grid import LOG_ODDS_MAX, LOG_ODDS_MIN, MAX_METERS_PER_CELL, MIN_METERS_PER_CELL, OccupancyGrid
 
 # A sanity bound on the header so a corrupt file cannot ask for gigabytes: 20000 x 20000 cells.
@@ -41,14 +41,16 @@ def read_map(path: str | Path) -> OccupancyGrid:
         meters_per_cell = float(header[4])
     except ValueError:
         raise fail(1, f"header '{lines[0].strip()}' is not 'float float int int float'") from None
-    if not (math.isfinite(origin_x) and math.isfinite(origin_y)):
-        raise fail(1, "origin is not finite")
+    if not (abs(origin_x) <= MAX_POSITION_M and abs(origin_y) <= MAX_POSITION_M):
+        raise fail(1, f"origin ({header[0]}, {header[1]}) is not finite, or beyond {MAX_POSITION_M:g} m")
     if not (0 <= width <= _MAX_SIDE_CELLS and 0 <= height <= _MAX_SIDE_CELLS):
         raise fail(1, f"size {width} x {height} is out of range 0..{_MAX_SIDE_CELLS}")
     if not MIN_METERS_PER_CELL <= meters_per_cell <= MAX_METERS_PER_CELL:
         raise fail(1, f"meters_per_cell {header[4]} is not a positive cell size "
                       f"of {MIN_METERS_PER_CELL:g} to {MAX_METERS_PER_CELL:g} m")
 
+    if len(lines) < height + 1:  # before making room for what a corrupt header may claim
+        raise fail(len(lines) + 1, f"file ends after {len(lines) - 1} of {height} rows")
     cells = np.zeros((height, width), np.int8)
     for row in range(height):
         line_no = row + 2
@@ -58,10 +60,10 @@ def read_map(path: str | Path) -> OccupancyGrid:
         if len(fields) != width:
             raise fail(line_no, f"row {row} has {len(fields)} values, expected {width}")
         try:
-            values = np.array([int(v) for v in fields], dtype=np.int64)
+            values = [int(v) for v in fields]
         except ValueError:
             raise fail(line_no, f"row {row} holds a value that is not an integer") from None
-        if values.size and (values.min() < LOG_ODDS_MIN or values.max() > LOG_ODDS_MAX):
+        if values and (min(values) < LOG_ODDS_MIN or max(values) > LOG_ODDS_MAX):  # before numpy: any size
             raise fail(line_no, f"row {row} holds a log-odds outside {LOG_ODDS_MIN}..{LOG_ODDS_MAX}")
         cells[row] = values
     for extra, line in enumerate(lines[height + 1:], start=height + 2):

@@ -10,7 +10,7 @@ import numpy as np
 from lcmtypes import (exploration_status_t, lidar_t, mbot_encoder_t, mbot_imu_t, mbot_motor_command_t,
                       occupancy_grid_t, odometry_t, particle_t, particles_t, planner_goal_t, pose_xyt_t,
                       robot_path_t, timestamp_t)
-from mbot.geometry import Pose
+from mbot.geometry import MAX_ANGLE_RAD, MAX_POSITION_M, Pose
 from mbot.hardware import BoardReading
 from mbot.grid import MAX_METERS_PER_CELL, MIN_METERS_PER_CELL, OccupancyGrid
 from mbot.scan import LidarScan
@@ -31,13 +31,6 @@ def checked_utime(utime: int, what: str) -> int:
     if not 0 < utime < MAX_UTIME_US:
         raise MessageError(f"{what} utime {utime} is not a clock reading")
     return utime
-
-
-# No MBot gets this far from where its frames start (float32 positions keep millimetres only to ~16 km),
-# nor turns this many times (an unwrapped heading of 16000 turns): a message that says so is corrupt, and
-# its numbers would swamp every sum they entered (and cos/sin of a huge angle disagree with its wrap).
-MAX_POSITION_M = 1e4
-MAX_ANGLE_RAD = 1e5
 
 
 def pose_from_msg(msg: pose_xyt_t | odometry_t) -> Pose:
@@ -90,6 +83,9 @@ def grid_from_msg(msg: occupancy_grid_t) -> OccupancyGrid:
     w, h, n = int(msg.width), int(msg.height), int(msg.num_cells)
     if w < 0 or h < 0 or n != w * h or len(msg.cells) != n:
         raise MessageError(f"occupancy_grid_t {w} x {h} disagrees with num_cells={n} ({len(msg.cells)} cells)")
+    if not (abs(msg.origin_x) <= MAX_POSITION_M and abs(msg.origin_y) <= MAX_POSITION_M):
+        raise MessageError(f"occupancy_grid_t origin ({msg.origin_x:.3g}, {msg.origin_y:.3g}) lies beyond "
+                           f"{MAX_POSITION_M:g} m")
     if not MIN_METERS_PER_CELL <= msg.meters_per_cell <= MAX_METERS_PER_CELL:
         raise MessageError(f"occupancy_grid_t meters_per_cell={msg.meters_per_cell:.3g} is not a positive cell size "
                            f"of {MIN_METERS_PER_CELL:g} to {MAX_METERS_PER_CELL:g} m")

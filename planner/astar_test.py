@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mbot.cli import positive_int
+from mbot.cli import make_output_folder, positive_int
 from mbot.errors import UserError
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
@@ -53,7 +53,7 @@ def read_poses(path: str | Path) -> list[PosePair]:
     if not numbered:
         raise UserError(f"{path}:1: empty file, expected the number of pairs N on the first line")
     first_line, first = numbered[0]
-    if len(first) != 1 or not first[0].isdigit():
+    if len(first) != 1 or not first[0].isdecimal():
         raise UserError(f"{path}:{first_line}: expected the number of pairs N, got '{' '.join(first)}'")
     count = int(first[0])
     rows = numbered[1:]
@@ -211,6 +211,7 @@ def _jobs(args: argparse.Namespace) -> list[tuple[Path, Path]]:
 def run(args: argparse.Namespace) -> int:
     params = astar_params_from_args(args)
     loaded = [(m.name, read_map(m), read_poses(p)) for m, p in _jobs(args)]  # every file read before timing
+    png_folder = make_output_folder(args.png, "--png") if args.png else None
     warm_up()
     reports = []
     for name, grid, pairs in loaded:
@@ -218,7 +219,7 @@ def run(args: argparse.Namespace) -> int:
         print(format_report(report), flush=True)
         if args.png:
             from planner.plot import save_report_pngs
-            for written in save_report_pngs(report, params, Path(args.png)):
+            for written in save_report_pngs(report, params, png_folder):
                 print(f"  wrote {written}")
         reports.append(report)
     if len(reports) > 1:

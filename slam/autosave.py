@@ -52,7 +52,7 @@ def load(prefix: str | Path) -> SavedState:
     grid = read_map(map_path)
     try:
         lines = [ln for ln in pose_path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
-    except OSError as err:
+    except (OSError, UnicodeDecodeError) as err:
         raise UserError(f"{pose_path}: cannot read SLAM pose file: {err}") from None
     fields = lines[0].split() if lines else []
     try:

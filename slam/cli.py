@@ -7,7 +7,8 @@ import dataclasses
 import sys
 
 from mbot import channels
-from mbot.cli import add_lcm_arguments, positive_float, positive_int
+from mbot.cli import (add_lcm_arguments, finite_float, make_output_folder, output_file, positive_float,
+                      positive_int)
 from mbot.errors import UserError
 from mbot.geometry import Pose
 from mbot.mapfile import read_map
@@ -33,7 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log", metavar="FILE", help="run on this LCM log as fast as possible instead of live")
     parser.add_argument("--out", metavar="DIR", default="out/slam",
                         help="with --log: where the map, trajectory, RMS errors and plots go (default out/slam)")
-    parser.add_argument("--record", metavar="FILE", help="with --log: also write the input and SLAM's output here")
+    parser.add_argument("--record", metavar="FILE", type=output_file(),
+                        help="with --log: also write the input and SLAM's output here")
     parser.add_argument("--no-progress", action="store_true", help="with --log: no progress bar")
     parser.add_argument("--particles", type=positive_int, default=ParticleFilterParams.num_particles,
                         help=f"particle count (default {ParticleFilterParams.num_particles})")
@@ -41,12 +43,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"how scans are scored (default {SensorModelParams.model})")
     parser.add_argument("--beams", type=positive_int, default=SensorModelParams.max_beams,
                         help=f"beams scored per particle (default {SensorModelParams.max_beams})")
-    parser.add_argument("--start-pose", nargs=3, type=float, metavar=("X", "Y", "THETA"),
+    parser.add_argument("--start-pose", nargs=3, type=finite_float, metavar=("X", "Y", "THETA"),
                         help="map-frame pose of the first scan (default: TRUE_POSE then if heard, else 0 0 0)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the particle filter (default 0)")
     parser.add_argument("--map-period", type=positive_float, default=1.0, metavar="S",
                         help="publish SLAM_MAP every S seconds (default 1)")
-    parser.add_argument("--autosave", metavar="PREFIX",
+    parser.add_argument("--autosave", metavar="PREFIX", type=output_file(),  # PREFIX.map and PREFIX.pose
                         help="save map and pose to PREFIX.map and PREFIX.pose now and then, and at exit")
     parser.add_argument("--autosave-period", type=positive_float, default=5.0, metavar="S",
                         help="autosave every S seconds (default 5)")
@@ -87,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
     if args.log is None and (args.record or args.no_progress):
         raise UserError("--record and --no-progress only apply with --log")
     node = node_from_args(args)
+    if args.log is not None:
+        make_output_folder(args.out, "--out")
     if args.log is None:
         LiveRunner([node], args.lcm_url, args.channel_prefix).run()
         return 0
@@ -96,6 +100,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
+    if result.feed.events == 0:
+        raise UserError(f"{args.log}: no LIDAR, ODOMETRY or TRUE_POSE events in this file (is it an LCM log?)")
     written = write_outputs(args.out, result)
     counts = node.counts()
     print(f"{args.log}: {result.log_s:.1f} s of log in {result.wall_s:.2f} s ({result.speedup:.0f}x real time); "

@@ -235,3 +235,50 @@ def fuzz_payloads(msg_type: type, seed: int = 0, count: int = 200, max_elements:
         else:
             valid = template(rng) if template is not None else random_message(msg_type, rng)
             yield mutate(valid, rng, max_elements).encode()
+
+
+# ---- files ----------------------------------------------------------------------------------------------
+
+_TEXT_TOKENS = ["1e400", "-1e400", "nan", "inf", "-inf", "99999999999999999999", "-1", "0", "-0", "0x10", "1_0",
+                "\uff11", "\u00b2", "\u0663", "", " ", "\t", "\x00", "{", "}", "[", "]", "\"", ",", ":", "null",
+                "true", "1e-400", "2147483648", "-2147483649"]
+
+
+def file_variants(data: bytes, seed: int = 0, count: int = 200) -> Iterator[bytes]:
+    """Damaged versions of a good file: cut short at every few bytes (every byte for small files), then
+    bytes flipped, junk inserted, stretches deleted or doubled, numbers and words replaced by extreme or
+    foreign tokens, binary junk, nothing, and the text re-encoded. Deterministic for a seed."""
+    rng = random.Random(seed)
+    step = max(1, len(data) // 60)
+    for cut in range(0, len(data), step):
+        yield data[:cut]
+    yield b""
+    yield b"\n\n  \n"
+    yield bytes(rng.randrange(256) for _ in range(300))
+    yield data.decode("latin-1").encode("utf-16")
+    yield data.replace(b"\n", b"\r\n")
+    yield data * 2
+    words = data.split()
+    for k in range(count):
+        kind = k % 5
+        out = bytearray(data)
+        if kind == 0 and out:
+            for _ in range(rng.randrange(1, 6)):
+                out[rng.randrange(len(out))] = rng.randrange(256)
+        elif kind == 1:
+            at = rng.randrange(len(out) + 1)
+            out[at:at] = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 40)))
+        elif kind == 2 and out:
+            a = rng.randrange(len(out))
+            b = min(len(out), a + rng.randrange(1, 40))
+            out[a:b] = b"" if rng.random() < 0.5 else out[a:b] * 2
+        elif words:
+            text = data.decode("latin-1").split(" ") if kind == 3 else None
+            if text is not None:
+                i = rng.randrange(len(text))
+                text[i] = rng.choice(_TEXT_TOKENS) + (text[i][-1:] if text[i].endswith("\n") else "")
+                out = bytearray(" ".join(text).encode("utf-8"))
+            else:
+                i = rng.randrange(len(words))
+                out = bytearray(data.replace(words[i], rng.choice(_TEXT_TOKENS).encode("utf-8"), 1))
+        yield bytes(out)

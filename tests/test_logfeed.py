@@ -105,7 +105,7 @@ def test_truncated_log_delivers_what_it_holds(tmp_path):
     assert [u for u, _ in node.ticks] == list(range(99))
 
 
-def test_corrupt_event_in_the_middle_stops_cleanly(tmp_path):
+def test_corrupt_event_in_the_middle_costs_only_the_events_it_damaged(tmp_path, caplog):
     path = tmp_path / "in.log"
     _write_log(path, [(T0 + k * 1000, "TICK", _tick(k)) for k in range(100)])
     data = bytearray(path.read_bytes())
@@ -113,9 +113,10 @@ def test_corrupt_event_in_the_middle_stops_cleanly(tmp_path):
     data[middle:middle + 40] = b"\xee" * 40
     path.write_bytes(bytes(data))
     node = Clocked()
-    feed_log(path, [node])
+    result = feed_log(path, [node])
     got = [u for u, _ in node.ticks]
-    assert 30 < len(got) < 100 and got == list(range(len(got)))
+    assert 96 <= len(got) < 100 and got == sorted(got) and got[:40] == list(range(40)) and got[-1] == 99
+    assert result.damaged and "log damaged" in caplog.text
 
 
 def test_missing_or_foreign_file_is_a_one_line_error(tmp_path):

@@ -35,6 +35,7 @@ class RplidarDriverParams:
     motor_control: str = "auto"            # DTR (A1 on a USB adapter), falling back to SET_MOTOR_PWM
     motor_pwm: int = 660
     min_beams: int = 100                   # rotations with fewer beams (cut short by a stall) are dropped
+    max_beams: int = 20000                 # so are longer ones (a stalled head whose angle never comes round)
     max_angle_step_deg: float = 30.0       # larger jumps between nodes mean a lost lock
 
     def __post_init__(self) -> None:
@@ -87,6 +88,7 @@ class RplidarDriver:
         self._dtr_works = params.motor_control in ("auto", "dtr")
         self._rotation: list[tuple[float, float, int, float]] | None = None   # angle, mm, quality, arrival us
         self._last_angle: float | None = None
+        self._stalled = False                       # a rotation too long was dropped since the last scan
 
     # ---- life cycle ------------------------------------------------------------------------------------------
     def start(self, now_us: int) -> None:
@@ -293,6 +295,12 @@ class RplidarDriver:
                     self.stats.dropped_rotations += 1
             self._rotation = []
         if self._rotation is not None:
+            if len(self._rotation) >= self.params.max_beams:
+                self.stats.dropped_rotations += 1
+                if not self._stalled:
+                    log.warning("a rotation of more than %d beams (a stalled head?) dropped", self.params.max_beams)
+                self._stalled = True
+                self._rotation = []
             self._rotation.append((node.angle_deg, node.distance_mm, node.quality, arrival_us))
         return scan
 
@@ -309,5 +317,6 @@ class RplidarDriver:
             times = arrival
         times = np.round(times - rp.NODE_SIZE * self._byte_us).astype(np.int64)
         self.stats.scans += 1
+        self._stalled = False
         return LidarScan(int(times[-1]), (mm / 1000.0).astype(np.float32),
                          np.mod(angles, 2 * math.pi).astype(np.float32), times, quality.astype(np.float32))

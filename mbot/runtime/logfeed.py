@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import logging
+import mmap
+import os
+import struct
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-
-import lcm
 
 from mbot.errors import UserError
 from mbot.runtime.node import Node
@@ -35,41 +36,84 @@ class FeedResult:
     damaged: bool = False
 
 
+# An event of an LCM log (https://lcm-proj.github.io/lcm/content/log-file-format.html): a 28-byte header
+# (sync word, event number, timestamp in us, channel length, data length; big-endian), the channel, the data.
+_SYNC = b"\xed\xa1\xda\x01"
+_HEADER = struct.Struct(">4sqqII")
+_MAX_CHANNEL_BYTES = 256   # LCM allows 63; anything much longer is a corrupt header
+
+
 class LogReader:
-    """Iterates the events of a log in file order; a damaged tail ends it with a warning and sets `damaged`."""
+    """Iterates the events of an LCM log in file order, stepping over damage.
+
+    An event counts only when its header is sound and the next event (or the end of the file) begins right
+    after it; anything else (a corrupt event, a truncated tail, junk between events) is skipped up to the
+    next sync word. `damaged` is then set, `skipped_bytes` and `damaged_places` say how much, and one
+    warning is logged when the iteration ends (unless no event was found: a file of junk yields none).
+    """
 
     def __init__(self, path: str | Path, progress: Callable[[float], None] | None = None) -> None:
         self.path = Path(path)
         self.progress = progress
         self.damaged = False
+        self.skipped_bytes = 0
+        self.damaged_places = 0
         if not self.path.is_file():
             raise UserError(f"{self.path}: no such LCM log file")
 
     def __iter__(self) -> Iterator[LogEvent]:
         try:
-            event_log = lcm.EventLog(str(self.path), "r")
-        except (OSError, RuntimeError, ValueError) as err:
+            with open(self.path, "rb") as f:
+                size = os.fstat(f.fileno()).st_size
+                data = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) if size else b""
+        except (OSError, ValueError) as err:
             raise UserError(f"{self.path}: cannot open LCM log: {err}") from None
-        size = max(1, event_log.size())
-        count = 0
+        count = pos = 0
+        in_damage = False
         try:
-            while True:
-                try:
-                    event = event_log.read_next_event()
-                except (OSError, RuntimeError, ValueError) as err:
-                    self.damaged = True
-                    log.warning("%s: log damaged after %d events (%s); stopping there", self.path, count, err)
-                    return
-                if event is None:
-                    return
+            while pos < size:
+                start = data.find(_SYNC, pos)
+                event = None if start < 0 else _event_at(data, start, size)
+                if event is None or start > pos:        # bytes that belong to no event
+                    skip_to = size if start < 0 else start if event is not None else start + 1
+                    self.skipped_bytes += skip_to - pos
+                    self.damaged_places += not in_damage
+                    self.damaged = in_damage = True
+                    pos = skip_to
+                    if event is None:
+                        continue
                 count += 1
+                in_damage = False
                 if self.progress is not None and count % 256 == 0:
-                    self.progress(min(1.0, event_log.tell() / size))
-                yield LogEvent(int(event.timestamp), event.channel, bytes(event.data))
+                    self.progress(min(1.0, start / size))
+                yield event[0]
+                pos = event[1]
         finally:
-            event_log.close()
+            if isinstance(data, mmap.mmap):
+                data.close()
+            if self.damaged and count:  # a file with no event at all is for the caller to report
+                log.warning("%s: log damaged: skipped %d bytes in %d places (%d events read)", self.path,
+                            self.skipped_bytes, self.damaged_places, count)
             if self.progress is not None:
                 self.progress(1.0)
+
+
+def _event_at(data, start: int, size: int) -> tuple[LogEvent, int] | None:
+    """The event whose header begins at `start` and the offset after it, or None when it is not sound."""
+    body = start + _HEADER.size
+    if body > size:
+        return None
+    _sync, _number, utime, channel_len, data_len = _HEADER.unpack_from(data, start)
+    end = body + channel_len + data_len
+    if not 0 < channel_len <= _MAX_CHANNEL_BYTES or end > size:
+        return None
+    if end < size and data[end:end + len(_SYNC)] != _SYNC:
+        return None     # its lengths are wrong: what follows is not the next event
+    try:
+        channel = bytes(data[body:body + channel_len]).decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+    return LogEvent(utime, channel, bytes(data[body + channel_len:end])), end
 
 
 def feed_log(path: str | Path, nodes: Iterable[Node], channels: Iterable[str] | None = None,

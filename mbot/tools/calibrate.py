@@ -9,7 +9,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from mbot.cli import positive_int
+from mbot.cli import output_file, positive_int
 from mbot.errors import UserError
 from mbot.firmware.calibration import MotorCalibration, OdometryCalibration, RobotCalibration
 from mbot.hardware import Board
@@ -152,9 +152,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="simulated robot to calibrate (default 0)")
     parser.add_argument("--no-odometry", action="store_true",
                         help="only the motor sweep; skip the odometry calibration (1 m straight, 2 turns each way)")
-    parser.add_argument("--out", default="mbot_calibration.json", help="calibration file to write "
+    parser.add_argument("--out", type=output_file(), default="mbot_calibration.json", help="calibration file to write "
                                                                        "(default mbot_calibration.json)")
-    parser.add_argument("--png", help="also save the plot (seed Fig. 5) to this PNG")
+    parser.add_argument("--png", type=output_file(".png"), help="also save the plot (seed Fig. 5) to this PNG")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -13,7 +13,7 @@ import numpy as np
 
 from lcmtypes import controller_status_t, mbot_motor_command_t, odometry_t, pose_xyt_t
 from mbot import channels
-from mbot.cli import positive_float, positive_int
+from mbot.cli import output_file, positive_float, positive_int
 from mbot.firmware.calibration import RobotCalibration
 from mbot.geometry import Pose
 from mbot.messages import path_to_msg, pose_from_msg
@@ -270,7 +270,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--live", action="store_true",
                         help="drive the live robot through `mbot motion` on LCM instead of simulating")
     parser.add_argument("--timeout", type=positive_float, default=120.0, help="live: give up after (s)")
-    parser.add_argument("--png", help="save the plots to this PNG")
+    parser.add_argument("--png", type=output_file(".png"), help="save the plots to this PNG")
     from mbot.cli import add_lcm_arguments
     add_lcm_arguments(parser)
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mbot.cli import positive_float, positive_int
+from mbot.cli import output_file, positive_float, positive_int
 from mbot.errors import UserError
 from mbot.firmware.controllers import CONTROLLER_NAMES
 from mbot.geometry import Pose
@@ -159,8 +159,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mode", choices=MODES, default="smooth", help="motion controller mode")
     parser.add_argument("--preset", choices=("slow", "fast"), default="slow", help="seed Table X column")
     parser.add_argument("--no-lidar", action="store_true", help="leave the lidar out (faster)")
-    parser.add_argument("--log", help="record every message to this LCM log")
-    parser.add_argument("--save-map", help="write the world (as driven, start at the origin) to this .map file")
+    parser.add_argument("--log", type=output_file(), help="record every message to this LCM log")
+    parser.add_argument("--save-map", type=output_file(),
+                        help="write the world (as driven, start at the origin) to this .map file")
 
 
 def run(args: argparse.Namespace) -> int:

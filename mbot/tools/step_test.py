@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from mbot import channels
-from mbot.cli import positive_int
+from mbot.cli import output_file, positive_int
 from mbot.firmware.calibration import MotorCalibration, RobotCalibration
 from mbot.firmware.controllers import CONTROLLER_NAMES, make_controller
 from mbot.firmware.controllers.base import wheel_speeds
@@ -239,7 +239,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", help="serial port of a board; default: the simulated robot in-process")
     parser.add_argument("--baud", type=positive_int, default=115200)
     parser.add_argument("--seed", type=int, default=0, help="simulated robot (default 0)")
-    parser.add_argument("--png", help="save the plot to this PNG")
+    parser.add_argument("--png", type=output_file(".png"), help="save the plot to this PNG")
 
 
 def run(args: argparse.Namespace) -> int:
