@@ -37,6 +37,7 @@ class SlamNodeParams:
     autosave_prefix: str | None = None     # save map and pose to PREFIX.map and PREFIX.pose ...
     autosave_period_s: float = 5.0         # ... this often, and at stop
     record_trajectory: bool = False        # keep every estimate and TRUE_POSE for evaluation (log replays)
+    input_timeout_s: float = 2.0           # LIDAR or the pose source silent this long (once heard) is reported
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -44,8 +45,10 @@ class SlamNodeParams:
             raise ValueError(f"pose source must be one of {', '.join(POSE_SOURCES)}, got '{self.pose_source}'")
         if self.pose_source != channels.ODOMETRY and self.slam.mode != MAPPING_ONLY:
             raise ValueError("only mapping-only SLAM takes its poses from a source other than ODOMETRY")
-        if not (self.map_period_s > 0 and self.autosave_period_s > 0 and self.particles_published >= 0):
-            raise ValueError("map and autosave periods must be positive, particles_published non-negative")
+        if not (self.map_period_s > 0 and self.autosave_period_s > 0 and self.particles_published >= 0
+                and self.input_timeout_s > 0):
+            raise ValueError("map and autosave periods and the input timeout must be positive, "
+                             "particles_published non-negative")
 
 
 @dataclass
@@ -60,6 +63,7 @@ class SlamNodeStats:
     scans_without_pose: int = 0      # no pose from the source yet: dropped
     scans_with_held_pose: int = 0    # the source had not reached the scan's time: its latest pose was used
     scans_processed: int = 0
+    input_silences: int = 0          # times LIDAR or the pose source fell silent for input_timeout_s
 
 
 class SlamNode(Node):
@@ -92,6 +96,8 @@ class SlamNode(Node):
         self._scan_order = TimeOrder()
         self._published_updates = 0
         self._warned: set[str] = set()
+        self._heard_us: dict[str, int] = {}    # the inputs watched for silence: when each was last heard
+        self._silent: set[str] = set()
 
     def subscriptions(self) -> Iterable[Subscription]:
         subs = [Subscription(channels.LIDAR, lidar_t, self.on_lidar),
@@ -102,7 +108,8 @@ class SlamNode(Node):
         return subs
 
     def timers(self) -> Iterable[Timer]:
-        timers = [Timer(self.params.map_period_s, self.publish_map)]
+        timers = [Timer(self.params.map_period_s, self.publish_map),
+                  Timer(self.params.input_timeout_s / 4, self.watch_inputs)]
         if self.params.autosave_prefix:
             timers.append(Timer(self.params.autosave_period_s, self.save))
         return timers
@@ -119,6 +126,7 @@ class SlamNode(Node):
     # input
 
     def on_lidar(self, msg: lidar_t) -> None:
+        self._heard(channels.LIDAR)
         self.stats.scans_received += 1
         try:
             scan = scan_from_msg(msg)
@@ -147,6 +155,7 @@ class SlamNode(Node):
         self._process()
 
     def on_odometry(self, msg: odometry_t) -> None:
+        self._heard(channels.ODOMETRY)
         if not self.odometry.add(pose_from_msg(msg)):
             self._warn_once("odometry_order", "dropping odometry whose utime does not increase")
         elif self.odometry.stats.jumps and "odometry_jump" not in self._warned:
@@ -155,6 +164,7 @@ class SlamNode(Node):
             self._process()
 
     def on_true_pose(self, msg: pose_xyt_t) -> None:
+        self._heard(channels.TRUE_POSE)
         pose = pose_from_msg(msg)
         if self.true_pose.add(pose) and self.params.record_trajectory:
             self.truth.append(pose)
@@ -162,8 +172,29 @@ class SlamNode(Node):
             self._process()
 
     def on_slam_pose(self, msg: pose_xyt_t) -> None:
+        self._heard(channels.SLAM_POSE)
         self.slam_pose_in.add(pose_from_msg(msg))
         self._process()
+
+    def watch_inputs(self) -> None:
+        """Say when LIDAR or the pose source, once heard, has been silent for `input_timeout_s`."""
+        now = self.now_us()
+        for channel, heard_us in self._heard_us.items():
+            quiet_s = (now - heard_us) / 1e6
+            if quiet_s >= self.params.input_timeout_s and channel not in self._silent:
+                self._silent.add(channel)
+                self.stats.input_silences += 1
+                self.log.warning("no %s for %.1f s: SLAM is %s", channel, quiet_s,
+                                 "blind" if channel == channels.LIDAR else "without poses")
+
+    def _heard(self, channel: str) -> None:
+        if channel not in (channels.LIDAR, self.params.pose_source):
+            return
+        now = self.now_us()
+        if channel in self._silent:
+            self._silent.discard(channel)
+            self.log.info("%s is back after %.1f s", channel, (now - self._heard_us[channel]) / 1e6)
+        self._heard_us[channel] = now
 
     # processing
 

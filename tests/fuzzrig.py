@@ -354,6 +354,7 @@ class MotionRig(Rig):
         first = len(self.commands)
         for _ in range(20):
             self.publish(channels.ODOMETRY, pose_to_msg(Pose(0, 0, 0), odometry_t, sim.now_us()))
+            self.publish(channels.SLAM_POSE, pose_to_msg(Pose(0, 0, 0), utime=sim.now_us()))
             sim.run_for(0.05)
         assert self.acks[-1].creation_time == utime
         forward = [c for c in self.commands[first:] if c.trans_v > 0.05 and abs(c.angular_v) < 0.5]

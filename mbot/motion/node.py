@@ -16,13 +16,16 @@ from mbot.runtime import Node, Subscription, Timer
 
 @dataclass(frozen=True)
 class MotionNodeParams:
-    """`pose_timeout_s`: odometry older than this stops the robot until it is fresh again; `stop_hold_s`:
+    """`pose_timeout_s`: odometry older than this stops the robot until it is fresh again; `slam_timeout_s`:
+    likewise SLAM_POSE, once it has been heard (SLAM, or the lidar it maps from, has stopped: the robot would
+    drive on by odometry, blind to what is in its way); `stop_hold_s`:
     after stopping, zero commands go out this long, then the controller falls silent (so teleop can drive);
     `max_path_length_m`: a longer path is refused (no map of the stack is that big; SLAM's grows to 200 m
     at most), since the follower resamples a path every `interval_m` and would need memory without bound."""
 
     rate_hz: float = 25.0
     pose_timeout_s: float = 0.5
+    slam_timeout_s: float = 1.0
     stop_hold_s: float = 0.5
     status_period_s: float = 0.5
     max_path_length_m: float = 1000.0
@@ -48,8 +51,9 @@ class MotionNode(Node):
         self.path_utime = 0
         self.paths_received = 0
         self._odometry_rx_us: int | None = None
+        self._slam_rx_us: int | None = None
         self._stopped_us: int | None = None
-        self._stale = False
+        self._stale: str | None = None      # why the input is stale, while it is
 
     def subscriptions(self) -> Iterable[Subscription]:
         subs = [Subscription(channels.CONTROLLER_PATH, robot_path_t, self.on_path, check_finite=False),
@@ -68,6 +72,7 @@ class MotionNode(Node):
 
     def on_slam_pose(self, msg: pose_xyt_t) -> None:
         self.estimate.add_slam(pose_from_msg(msg))
+        self._slam_rx_us = self.now_us()
 
     def on_path(self, msg: robot_path_t) -> None:
         ack = message_received_t()
@@ -102,18 +107,17 @@ class MotionNode(Node):
             self._hold_stop(now)
             return
         pose = self.estimate.current()
-        stale = (pose is None or self._odometry_rx_us is None
-                 or now - self._odometry_rx_us > self.params.pose_timeout_s * 1e6)
+        stale = self._stale_input(now)
         if stale:
-            if not self._stale:
-                self.log.warning("pose input stale: robot stopped")
-            self._stale = True
-            self._set_state(controller_status_t.STATE_STOPPED, "pose input stale")
+            if stale != self._stale:
+                self.log.warning("%s: robot stopped", stale)
+            self._stale = stale
+            self._set_state(controller_status_t.STATE_STOPPED, stale)
             self.follower.stand_still()
             self._send(0.0, 0.0)
             return
         if self._stale:
-            self._stale = False
+            self._stale = None
             self.log.info("pose input fresh again: resuming the path")
             self._set_state(controller_status_t.STATE_FOLLOWING, "resumed")
         v, w = self.follower.update(pose, 1.0 / self.params.rate_hz)
@@ -126,6 +130,16 @@ class MotionNode(Node):
         else:
             self._stopped_us = None
         self._send(v, w)
+
+    def _stale_input(self, now: int) -> str | None:
+        """Why the pose to steer by cannot be trusted now, or None."""
+        p = self.params
+        if (self.estimate.current() is None or self._odometry_rx_us is None
+                or now - self._odometry_rx_us > p.pose_timeout_s * 1e6):
+            return "pose input stale"
+        if self._slam_rx_us is not None and now - self._slam_rx_us > p.slam_timeout_s * 1e6:
+            return "SLAM pose stale"
+        return None
 
     def publish_status(self) -> None:
         msg = controller_status_t()

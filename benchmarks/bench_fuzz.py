@@ -1,0 +1,202 @@
+"""Fuzz cases run, at more payloads than the tests: per channel of every node, per file type, per command.
+
+    .venv/bin/python benchmarks/bench_fuzz.py [--per-channel N] [--seeds S1,S2] [--memory]
+
+Prints one table per kind of input (Markdown, for docs/RELIABILITY.md). Every node must come out healthy
+(it still does its job on valid input); a failing check is printed in the table, not hidden. With
+--memory, each node is fuzzed a second and a third time under tracemalloc and the growth of the traced
+memory between the two is printed (a bounded node stays flat).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import random
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parents[0]))
+sys.path.insert(0, str(HERE.parents[0] / "tests"))
+
+import test_fuzz_cli  # noqa: E402
+import test_fuzz_files  # noqa: E402
+from fuzzrig import fuzz_rig  # noqa: E402
+from test_fuzz_lidar import assert_sane, junk  # noqa: E402
+from test_fuzz_nodes import RIGS  # noqa: E402
+from test_lidar_driver import Bench  # noqa: E402
+
+
+def nodes(per_channel: int, seeds: list[int], memory: bool) -> None:
+    print("| node | channel | type | payloads | undecodable | non-finite | counts disagree | well-formed | "
+          "counted malformed | warnings | healthy after |" + (" memory growth |" if memory else ""))
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|" + ("---:|" if memory else ""))
+    total = 0
+    for name, (make, _) in RIGS.items():
+        for seed in seeds:
+            rig = make()
+            growth = ""
+            try:
+                run = fuzz_rig(rig, per_channel, seed=seed)
+                if memory:
+                    fuzz_rig(rig, per_channel, seed=seed + 100, warm_up=False)
+                    tracemalloc.start()
+                    before = tracemalloc.get_traced_memory()[0]
+                    fuzz_rig(rig, per_channel, seed=seed + 200, warm_up=False)
+                    growth = f" {(tracemalloc.get_traced_memory()[0] - before) / 1e6:+.2f} MB |"
+                    tracemalloc.stop()
+                try:
+                    rig.check_healthy()
+                    healthy = "yes"
+                except AssertionError as err:
+                    healthy = f"NO: {err}"
+                bounded = all(size <= run.bounds[b] for b, size in run.max_retained.items())
+                healthy += "" if bounded and not run.too_frequent else " (buffers or warnings out of bounds)"
+            finally:
+                rig.close()
+            for r in run.reports:
+                total += r.payloads
+                print(f"| {name} (seed {seed}) | {r.channel} | {r.msg_type} | {r.payloads} | {r.undecodable} | "
+                      f"{r.nonfinite} | {r.inconsistent} | {r.well_formed} | {r.malformed} | {r.warnings} | "
+                      f"{healthy} |" + (growth if r is run.reports[0] else (" |" if memory else "")))
+    print(f"\n{total} message payloads\n")
+
+
+FILE_READERS = {
+    ".map (mbot/mapfile.py)": "test_map_files",
+    "calibration JSON (mbot/firmware/calibration.py)": "test_calibration_files",
+    "SLAM autosave .pose and .map (slam/autosave.py)": "test_slam_autosave_files",
+    "astar-test poses (planner/astar_test.py)": "test_astar_test_poses_files",
+}
+
+
+def files(per_file: int, tmp: Path) -> None:
+    test_fuzz_files.FILE_CASES = per_file
+    counted: list[tuple[str, int, int]] = []
+    real = test_fuzz_files.check_reader
+
+    def counting(path, good, read, sound, seed):
+        counts = real(path, good, read, sound, seed)
+        counted.append((path.name, counts["variants"], counts["refused"]))
+        return counts
+
+    test_fuzz_files.check_reader = counting
+    print("| file type | variants read | refused (one-line error) | read as sound |")
+    print("|---|---:|---:|---:|")
+    for label, test_name in FILE_READERS.items():
+        counted.clear()
+        folder = tmp / test_name
+        folder.mkdir(parents=True)
+        getattr(test_fuzz_files, test_name)(folder)
+        variants, refused = sum(c[1] for c in counted), sum(c[2] for c in counted)
+        print(f"| {label} | {variants} | {refused} | {variants - refused} |")
+    test_fuzz_files.check_reader = real
+    log_folder = tmp / "logs"
+    log_folder.mkdir()
+    good = log_folder / "good.log"
+    events = test_fuzz_files.write_small_log(good)
+    reader_cases = recovered = damaged = 0
+    for data in test_fuzz_files.file_variants(good.read_bytes(), 7, per_file):
+        bad = log_folder / "bad.log"
+        bad.write_bytes(data)
+        reader = test_fuzz_files.LogReader(bad)
+        got = {(e.utime, e.channel, e.data) for e in reader}
+        reader_cases += 1
+        damaged += reader.damaged
+        recovered += len(got & set(events))
+    print(f"| LCM log (mbot/runtime/logfeed.py) | {reader_cases} | 0 (damage stepped over: {damaged} damaged, "
+          f"{recovered / (reader_cases * len(events)):.0%} of the events read back) | {reader_cases} |")
+    print()
+
+
+def lidar_line(seconds: float, seed: int) -> None:
+    rng = random.Random(seed)
+    bench = Bench()
+    faults = 0
+    try:
+        bench.run(2.0)
+        for _ in range(round(seconds / 0.01)):
+            roll = rng.random()
+            if roll < 0.3:
+                bench.device.inject_garbage(junk(rng))
+            elif roll < 0.4:
+                bench.device.drop_bytes(rng.randrange(1, 12))
+            faults += roll < 0.4
+            bench.run(0.01)
+        for scan in bench.scans:
+            assert_sane(scan)
+        clean = bench.run(2.0)
+    finally:
+        bench.close()
+    print("| input | faults injected | scans during | scans in 2 s after | resyncs |")
+    print("|---|---:|---:|---:|---:|")
+    print(f"| RPLidar serial line, {seconds:.0f} s | {faults} | {len(bench.scans) - len(clean)} | {len(clean)} | "
+          f"{bench.driver.nodes.resyncs} |\n")
+
+
+def commands(tmp: Path) -> None:
+    (tmp / "folder").mkdir()
+    (tmp / "junk.bin").write_bytes(b"\x00\xff\xfe junk \x89PNG" * 10)
+    (tmp / "text.map").write_text("this is not a map\n")
+    from mbot.cli import main
+    root = logging.getLogger()
+    print("| command | wrong-argument cases | exit 2 with one line |")
+    print("|---|---:|---:|")
+    total = good = 0
+    for command in sorted(test_fuzz_cli.BAD):
+        passed = 0
+        cases = test_fuzz_cli.cases(command)
+        for args in cases:
+            handlers, level = list(root.handlers), root.level
+            capture = Captured()
+            with capture:
+                try:
+                    status = main([command, *(a.format(tmp=tmp) for a in args)])
+                except SystemExit as done:
+                    status = done.code
+            root.handlers[:], root.level = handlers, level
+            passed += status == 2 and len(test_fuzz_cli.error_lines(capture.err)) == 1 and "Traceback" not in capture.err
+        total, good = total + len(cases), good + passed
+        print(f"| mbot {command} | {len(cases)} | {passed} |")
+    print(f"| all | {total} | {good} |\n")
+
+
+class Captured:
+    """stderr (and stdout) of an in-process command."""
+
+    def __enter__(self):
+        import io
+        self._saved = sys.stdout, sys.stderr
+        sys.stdout, sys.stderr = io.StringIO(), io.StringIO()
+        return self
+
+    def __exit__(self, *exc):
+        self.err = sys.stderr.getvalue()
+        sys.stdout, sys.stderr = self._saved
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--per-channel", type=int, default=1000, help="payloads per channel (default 1000)")
+    parser.add_argument("--per-file", type=int, default=2000, help="random variants per file (default 2000)")
+    parser.add_argument("--seeds", default="11", help="comma-separated seeds (default 11)")
+    parser.add_argument("--memory", action="store_true", help="also measure memory growth (slower)")
+    args = parser.parse_args()
+    logging.getLogger().addHandler(logging.NullHandler())   # the nodes' warnings are counted, not shown
+    import tempfile
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        nodes(args.per_channel, [int(s) for s in args.seeds.split(",")], args.memory)
+        files(args.per_file, Path(tmp) / "files")
+        lidar_line(10.0, 3)
+        (Path(tmp) / "cli").mkdir()
+        commands(Path(tmp) / "cli")
+    print(f"({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
