@@ -41,11 +41,13 @@ def nodes(per_channel: int, seeds: list[int], memory: bool) -> None:
             growth = ""
             try:
                 run = fuzz_rig(rig, per_channel, seed=seed)
-                if memory:
+                if memory:  # after a pass that fills the node's windows, the traced memory of one more pass
                     fuzz_rig(rig, per_channel, seed=seed + 100, warm_up=False)
+                    rig.forget()
                     tracemalloc.start()
                     before = tracemalloc.get_traced_memory()[0]
                     fuzz_rig(rig, per_channel, seed=seed + 200, warm_up=False)
+                    rig.forget()
                     growth = f" {(tracemalloc.get_traced_memory()[0] - before) / 1e6:+.2f} MB |"
                     tracemalloc.stop()
                 try:

@@ -104,7 +104,7 @@ class Rig:
     def __init__(self, node: Node, others: tuple[Node, ...] = ()) -> None:
         self.node = node
         self.sim = SimRunner([*others, node])
-        self.rng = random.Random(0)
+        self._sinks: list[list] = []
 
     def feed(self) -> None:
         """Publish one round of valid traffic and run the clock by `feed_period_s`."""
@@ -132,6 +132,17 @@ class Rig:
     def largest(self, channel: str) -> int:
         """The most array elements a fuzz payload of `channel` can carry."""
         return 50 * self.max_elements(channel)
+
+    def collect(self, channel: str, msg_type: type) -> list:
+        """What the node publishes on `channel`, kept for `check_healthy` until `forget`."""
+        sink = self.sim.collect(channel, msg_type)
+        self._sinks.append(sink)
+        return sink
+
+    def forget(self) -> None:
+        """Drop what was collected (so that memory measured is the node's, not the rig's)."""
+        for sink in self._sinks:
+            sink.clear()
 
     def close(self) -> None:
         self.sim.close()
@@ -258,8 +269,8 @@ class FirmwareRig(Rig):
         self.robot = SimRobot(world, start_pose=start, seed=0)
         node = FirmwareNode(SimBoard(self.robot), make_controller("ff-pid", true_calibration(self.robot)))
         super().__init__(node, (SimRobotNode(self.robot),))
-        self.odometry = self.sim.collect(channels.ODOMETRY, odometry_t)
-        self.encoders = self.sim.collect(channels.MBOT_ENCODERS, mbot_encoder_t)
+        self.odometry = self.collect(channels.ODOMETRY, odometry_t)
+        self.encoders = self.collect(channels.MBOT_ENCODERS, mbot_encoder_t)
         self._round = 0
 
     def feed(self) -> None:
@@ -316,9 +327,9 @@ class MotionRig(Rig):
     def __init__(self, use_slam: bool = True) -> None:
         from mbot.motion.node import MotionNode, MotionNodeParams
         super().__init__(MotionNode(MotionNodeParams(use_slam=use_slam)))
-        self.commands = self.sim.collect(channels.MBOT_MOTOR_COMMAND, mbot_motor_command_t)
-        self.acks = self.sim.collect(channels.MSG_CONFIRM, message_received_t)
-        self.status = self.sim.collect(channels.CONTROLLER_STATUS, controller_status_t)
+        self.commands = self.collect(channels.MBOT_MOTOR_COMMAND, mbot_motor_command_t)
+        self.acks = self.collect(channels.MSG_CONFIRM, message_received_t)
+        self.status = self.collect(channels.CONTROLLER_STATUS, controller_status_t)
         self._round = 0
 
     def feed(self) -> None:
@@ -389,7 +400,7 @@ class SlamRig(Rig):
         super().__init__(SlamNode(params, grid=grid))
         self.name = f"slam {mode}" + ("" if pose_source == channels.ODOMETRY else f" from {pose_source}")
         self.drive = SquareLoops()
-        self.poses = self.sim.collect(channels.SLAM_POSE, pose_xyt_t)
+        self.poses = self.collect(channels.SLAM_POSE, pose_xyt_t)
         self.t0_us = self.now()
         self._scan_rng = np.random.default_rng(0)
 
@@ -435,10 +446,15 @@ class SlamRig(Rig):
             self.feed()
         new = self.poses[first:]
         assert len(new) >= 8, f"{len(new)} SLAM poses for 10 scans"
-        last = new[-1]
+        first_pose, last = new[0], new[-1]
         truth = true_pose_at(self.drive, (last.utime - self.t0_us) / 1e6, self.t0_us)
         assert abs(self.now() - last.utime) < 200_000
-        assert math.hypot(last.x - truth.x, last.y - truth.y) < 0.3, (last.x, last.y, truth)
+        if self.node.params.slam.mode == "action_only":  # dead reckoning drifts: it must follow the motion
+            truth0 = true_pose_at(self.drive, (first_pose.utime - self.t0_us) / 1e6, self.t0_us)
+            moved, moved_truly = Pose(first_pose.x, first_pose.y, 0).distance_to(last), truth0.distance_to(truth)
+            assert abs(moved - moved_truly) < 0.05, (moved, moved_truly)
+        else:
+            assert math.hypot(last.x - truth.x, last.y - truth.y) < 0.3, (last.x, last.y, truth)
 
     def retained(self) -> dict[str, tuple[int, int]]:
         node = self.node
@@ -466,7 +482,7 @@ class PlannerRig(Rig):
         from planner.node import PlannerNode
         super().__init__(PlannerNode())
         self.grid = room_grid()
-        self.paths = self.sim.collect(channels.CONTROLLER_PATH, robot_path_t)
+        self.paths = self.collect(channels.CONTROLLER_PATH, robot_path_t)
         self._round = 0
 
     def feed(self) -> None:
@@ -609,7 +625,7 @@ class SquareRunRig(Rig):
     def __init__(self) -> None:
         from mbot.tools.drive_square import SquareRun
         super().__init__(SquareRun(1.0, 1))
-        self.paths = self.sim.collect(channels.CONTROLLER_PATH, robot_path_t)
+        self.paths = self.collect(channels.CONTROLLER_PATH, robot_path_t)
 
     def feed(self) -> None:
         now = self.now()
