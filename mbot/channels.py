@@ -18,3 +18,4 @@ EXPLORATION_STATUS = "EXPLORATION_STATUS"
 # Added by this stack
 CONTROLLER_STATUS = "CONTROLLER_STATUS"
 PLANNER_GOAL = "PLANNER_GOAL"  # planner_goal_t: a goal for `mbot planner`, which answers on CONTROLLER_PATH
+SLAM_STATUS = "SLAM_STATUS"  # slam_status_t: localized or not, particle spread, mode (with every SLAM_POSE)

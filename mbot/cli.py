@@ -21,6 +21,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "drive-square": ("mbot.tools.drive_square", "drive a 1 m square and report its error"),
     "scenario": ("mbot.tools.scenario", "headless simulated-robot scenario, recorded to a log"),
     "slam": ("slam.cli", "SLAM: occupancy-grid mapping and Monte Carlo localization"),
+    "localize": ("explore.localize", "while SLAM is not localized, drive toward long free beams for evidence"),
     "planner": ("planner.cli", "A* planner process: goals to CONTROLLER_PATH"),
     "astar-test": ("planner.astar_test", "the original course's A* test on .map and poses files"),
     "explore": ("explore.cli", "frontier exploration and return home"),

@@ -9,11 +9,12 @@ import numpy as np
 
 from lcmtypes import (exploration_status_t, lidar_t, mbot_encoder_t, mbot_imu_t, mbot_motor_command_t,
                       occupancy_grid_t, odometry_t, particle_t, particles_t, planner_goal_t, pose_xyt_t,
-                      robot_path_t, timestamp_t)
+                      robot_path_t, slam_status_t, timestamp_t)
 from mbot.geometry import Pose
 from mbot.hardware import BoardReading
 from mbot.grid import OccupancyGrid
 from mbot.scan import LidarScan
+from mbot.slam_status import GLOBAL, MAPPING, TRACKING, SlamStatus
 
 
 class MessageError(ValueError):
@@ -163,6 +164,33 @@ def particles_from_msg(msg: particles_t) -> tuple[np.ndarray, np.ndarray]:
     poses = np.array([(p.pose.x, p.pose.y, p.pose.theta) for p in msg.particles], np.float64).reshape(-1, 3)
     weights = np.array([p.weight for p in msg.particles], np.float64)
     return poses, weights
+
+
+_SLAM_MODES = {MAPPING: slam_status_t.MODE_MAPPING, TRACKING: slam_status_t.MODE_TRACKING,
+               GLOBAL: slam_status_t.MODE_GLOBAL}
+_SLAM_MODE_NAMES = {code: name for name, code in _SLAM_MODES.items()}
+
+
+def slam_status_to_msg(status: SlamStatus) -> slam_status_t:
+    msg = slam_status_t()
+    msg.utime = int(status.utime)
+    msg.mode = _SLAM_MODES[status.mode]
+    msg.localized = bool(status.localized)
+    msg.position_spread_m, msg.heading_spread_rad = float(status.position_spread_m), float(status.heading_spread_rad)
+    msg.num_particles = int(status.num_particles)
+    msg.fit_short, msg.fit_long = float(status.fit_short), float(status.fit_long)
+    msg.recoveries = int(status.recoveries)
+    return msg
+
+
+def slam_status_from_msg(msg: slam_status_t) -> SlamStatus:
+    """The status a message carries; raises MessageError on an unknown mode."""
+    mode = _SLAM_MODE_NAMES.get(int(msg.mode))
+    if mode is None:
+        raise MessageError(f"slam_status_t mode {msg.mode} is none of {sorted(_SLAM_MODE_NAMES)}")
+    return SlamStatus(int(msg.utime), mode, bool(msg.localized), float(msg.position_spread_m),
+                      float(msg.heading_spread_rad), int(msg.num_particles), float(msg.fit_short),
+                      float(msg.fit_long), int(msg.recoveries))
 
 
 def motor_command_to_msg(v_mps: float, w_radps: float, utime: int) -> mbot_motor_command_t:

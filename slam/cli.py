@@ -15,6 +15,7 @@ from mbot.progress import ProgressBar
 from mbot.runtime import LiveRunner
 from slam import autosave
 from slam.node import POSE_SOURCES, SlamNode, SlamNodeParams
+from slam.global_localization import GlobalLocalizationParams
 from slam.particle_filter import ParticleFilterParams
 from slam.replay import replay, write_outputs
 from slam.sensor_model import MODELS, SensorModelParams
@@ -28,6 +29,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     mode.add_argument("--map", metavar="FILE.map", help="localization only, on this fixed map")
     mode.add_argument("--action-only", action="store_true",
                       help="dead reckoning through the action model (no sensor model); the map follows it")
+    parser.add_argument("--global", dest="global_start", action="store_true",
+                        help="with --map: start anywhere on the map (particles spread over its free space)")
+    parser.add_argument("--global-particles", type=positive_int, default=GlobalLocalizationParams.global_particles,
+                        metavar="N", help="with --map: particles while not localized "
+                                          f"(default {GlobalLocalizationParams.global_particles})")
+    parser.add_argument("--no-recovery", action="store_true",
+                        help="with --map: never re-spread the particles when the scans stop fitting (kidnapping)")
     parser.add_argument("--pose-source", choices=POSE_SOURCES, default=channels.TRUE_POSE,
                         help="with --mapping-only: the channel whose poses are mapped from (default TRUE_POSE)")
     parser.add_argument("--log", metavar="FILE", help="run on this LCM log as fast as possible instead of live")
@@ -65,10 +73,17 @@ def _mode(args: argparse.Namespace) -> str:
 def node_from_args(args: argparse.Namespace) -> SlamNode:
     """The SLAM node the arguments describe (files read, UserError on a bad one)."""
     mode = _mode(args)
+    if mode != LOCALIZATION_ONLY and (args.global_start or args.no_recovery):
+        raise UserError("--global and --no-recovery need --map (localization on a given map)")
+    if args.global_start and args.start_pose:
+        raise UserError("--global starts anywhere on the map: it takes no --start-pose")
     slam_params = SlamParams(
         mode=mode,
         sensor=dataclasses.replace(SensorModelParams(), model=args.sensor_model, max_beams=args.beams),
-        filter=dataclasses.replace(ParticleFilterParams(), num_particles=args.particles))
+        filter=dataclasses.replace(ParticleFilterParams(), num_particles=args.particles),
+        global_localization=GlobalLocalizationParams(unknown_start=args.global_start,
+                                                     recover_kidnapping=not args.no_recovery,
+                                                     global_particles=args.global_particles))
     grid = read_map(args.map) if args.map else None
     resume = autosave.load(args.resume) if args.resume else None
     params = SlamNodeParams(

@@ -1,4 +1,4 @@
-"""The SLAM node: LIDAR and ODOMETRY in; SLAM_POSE, SLAM_MAP and SLAM_PARTICLES out."""
+"""The SLAM node: LIDAR and ODOMETRY in; SLAM_POSE, SLAM_STATUS, SLAM_MAP and SLAM_PARTICLES out."""
 
 from __future__ import annotations
 
@@ -12,9 +12,11 @@ from lcmtypes import lidar_t, odometry_t, pose_xyt_t
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.messages import MessageError, grid_to_msg, particles_encoded, pose_from_msg, pose_to_msg, scan_from_msg
+from mbot.messages import (MessageError, grid_to_msg, particles_encoded, pose_from_msg, pose_to_msg, scan_from_msg,
+                           slam_status_to_msg)
 from mbot.runtime import Node, Subscription, Timer
 from mbot.scan import LidarScan
+from mbot.slam_status import SlamStatus
 from slam import autosave
 from slam.beams import reference_time_us
 from slam.pose_track import PoseTrack, PoseTrackParams
@@ -88,6 +90,7 @@ class SlamNode(Node):
         self._pending: deque[LidarScan] = deque()
         self._last_scan_utime: int | None = None
         self._published_updates = 0
+        self._status: SlamStatus | None = None   # the last status published
         self._warned: set[str] = set()
 
     def subscriptions(self) -> Iterable[Subscription]:
@@ -184,6 +187,7 @@ class SlamNode(Node):
             self.trajectory.append(pose)
         if self.params.pose_source != channels.SLAM_POSE:
             self.publish(channels.SLAM_POSE, pose_to_msg(pose))
+        self._publish_status(pose)
         if self.slam.stats.filter_updates != self._published_updates:
             self._published_updates = self.slam.stats.filter_updates
             self.publish_particles(pose.utime)
@@ -206,6 +210,18 @@ class SlamNode(Node):
     def publish_map(self) -> None:
         if self.slam is not None and self.slam.grid is not None:
             self.publish(channels.SLAM_MAP, grid_to_msg(self.slam.grid, self.now_us()))
+
+    def _publish_status(self, pose: Pose) -> None:
+        assert self.slam is not None
+        status = self.slam.status(pose.utime)
+        before = self._status
+        if before is not None and status.recoveries > before.recoveries:
+            self.log.warning("the scans no longer fit the particles (kidnapped?): spreading them over the map")
+        elif status.localized and before is not None and not before.localized:
+            self.log.info("localized at (%.2f, %.2f, %.2f); particle spread %.3f m, %.3f rad", pose.x, pose.y,
+                          pose.theta, status.position_spread_m, status.heading_spread_rad)
+        self._status = status
+        self.publish(channels.SLAM_STATUS, slam_status_to_msg(status))
 
     def publish_particles(self, utime: int) -> None:
         count = self.params.particles_published

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,6 +11,7 @@ from mbot.grid import OccupancyGrid
 from slam import _kernels
 from slam.action_model import ActionModel
 from slam.beams import Beams
+from slam.particle_stats import mean_of_best
 from slam.sensor_model import SensorModel
 
 
@@ -113,11 +113,5 @@ class ParticleFilter:
 
     def estimate(self, utime: int = 0) -> Pose:
         """Weighted mean position and circular mean heading of the best `estimate_top_fraction` particles."""
-        poses, weights = self.poses, self.weights
-        fraction = self.params.estimate_top_fraction
-        if fraction < 1.0:
-            k = max(1, math.ceil(fraction * weights.shape[0]))
-            best = np.argpartition(-weights, k - 1)[:k]
-            poses, weights = np.ascontiguousarray(poses[best]), np.ascontiguousarray(weights[best])
-        x, y, theta = _kernels.weighted_mean_pose(poses, weights)
-        return Pose(float(x), float(y), float(theta), int(utime))
+        x, y, theta = mean_of_best(self.poses, self.weights, self.params.estimate_top_fraction)
+        return Pose(x, y, theta, int(utime))

@@ -16,9 +16,11 @@ import numpy as np
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
 from mbot.scan import LidarScan
+from mbot.slam_status import MAPPING, SlamStatus
 from slam.action_model import ActionModel, ActionModelParams
 from slam.beams import BeamCounts, prepare_beams, reference_time_us
 from slam.frames import compose, relative_pose
+from slam.global_localization import GlobalLocalizationParams, RelocalizingFilter, global_sensor_params
 from slam.mapping import Mapper, MappingParams
 from slam.particle_filter import ParticleFilter, ParticleFilterParams
 from slam.sensor_model import SensorModelParams, make_sensor_model
@@ -39,6 +41,7 @@ class SlamParams:
     action: ActionModelParams = ActionModelParams()
     sensor: SensorModelParams = SensorModelParams()
     filter: ParticleFilterParams = ParticleFilterParams()
+    global_localization: GlobalLocalizationParams = GlobalLocalizationParams()  # localization-only mode
     max_scan_interval_s: float = 1.0   # longer gaps between scans get no moving-scan correction
 
     def __post_init__(self) -> None:
@@ -71,8 +74,14 @@ class Slam:
         self.params = params
         self.start_pose = start_pose
         self.mapper = Mapper(params.mapping, None if grid is None else grid.copy())
-        self.filter = ParticleFilter(params.filter, ActionModel(params.action), make_sensor_model(params.sensor),
-                                     np.random.default_rng(seed))
+        action, sensor, rng = ActionModel(params.action), make_sensor_model(params.sensor), np.random.default_rng(seed)
+        if params.mode == LOCALIZATION_ONLY:  # on a fixed map: global localization and kidnapping recovery
+            assert grid is not None
+            global_sensor = make_sensor_model(global_sensor_params(params.sensor, params.global_localization))
+            self.filter: ParticleFilter = RelocalizingFilter(params.filter, params.global_localization, action,
+                                                             sensor, global_sensor, rng, grid)
+        else:
+            self.filter = ParticleFilter(params.filter, action, sensor, rng)
         self.stats = SlamStats()
         self.pose: Pose | None = None          # the latest estimate
         self._odometry: Pose | None = None     # the odometry at the previous scan
@@ -91,6 +100,12 @@ class Slam:
     @property
     def maps(self) -> bool:
         return self.params.mode != LOCALIZATION_ONLY
+
+    def status(self, utime: int) -> SlamStatus:
+        """Whether the pose can be trusted: always when SLAM makes its own map, else as the filter says."""
+        if isinstance(self.filter, RelocalizingFilter):
+            return self.filter.status(utime)
+        return SlamStatus(int(utime), MAPPING, True, num_particles=int(self.filter.poses.shape[0]))
 
     def update(self, scan: LidarScan, odometry: Pose) -> Pose:
         """Take one scan and the odometry pose at its reference time; return the map-frame pose then.
@@ -121,7 +136,11 @@ class Slam:
         if self.params.mode == MAPPING_ONLY:
             return replace(odometry, utime=t_ref)
         pose = replace(self.start_pose, utime=t_ref)
-        self.filter.initialize_gaussian(pose, odometry)
+        if isinstance(self.filter, RelocalizingFilter) and self.params.global_localization.unknown_start:
+            self.filter.start_global(odometry)
+            pose = self.filter.estimate(t_ref)
+        else:
+            self.filter.initialize_gaussian(pose, odometry)
         self._anchor = pose
         return pose
 
