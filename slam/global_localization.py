@@ -55,12 +55,16 @@ class GlobalLocalizationParams:
     sigma_hit_m: float = 0.1                 # the likelihood field while global: wider than when tracking ...
     max_distance_m: float = 0.5
     log_weight_scale: float = 0.1            # ... and its log-likelihoods multiplied by this
+    min_motion_m: float = 0.1                # while global, update after this much motion (as AMCL's defaults
+    min_rotation_rad: float = 0.3            # do): scans from one spot repeat their evidence, not add to it
     resample_below_ess: float = 0.5          # while global, resample only below this effective sample size
     roughen_xy_m: float = 0.01               # jitter after each resampling while global
     roughen_theta_rad: float = 0.01
     converged_position_m: float = 0.05
     converged_heading_rad: float = 0.05
     converged_updates: int = 3
+    min_travel_m: float = 0.5                # ... and the robot must have driven this far while global: a
+                                             # turn in place shows no new view, and look-alike places fool it
     estimator: str = "cluster"               # or "best_fraction", the seed's mean of the best particles
     best_fraction: float = 0.2
     cluster_radius_m: float = 0.2
@@ -86,8 +90,9 @@ class GlobalLocalizationParams:
             raise ValueError(f"log_weight_scale must lie in (0, 1], got {self.log_weight_scale}")
         if min(self.converged_updates, self.kidnap_updates, self.cluster_candidates) < 1:
             raise ValueError("converged_updates, kidnap_updates and cluster_candidates must be at least 1")
-        if min(self.min_clearance_m, self.roughen_xy_m, self.roughen_theta_rad, self.kidnap_drop) < 0:
-            raise ValueError("clearance, roughening and kidnap_drop must be non-negative")
+        if min(self.min_clearance_m, self.roughen_xy_m, self.roughen_theta_rad, self.kidnap_drop,
+               self.min_travel_m) < 0:
+            raise ValueError("clearance, roughening, kidnap_drop and min_travel_m must be non-negative")
         if not (self.converged_position_m > 0 and self.converged_heading_rad > 0
                 and self.cluster_radius_m > 0 and self.cluster_radius_rad > 0):
             raise ValueError("convergence thresholds and cluster radii must be positive")
@@ -187,6 +192,7 @@ class RelocalizingFilter(ParticleFilter):
         self.cluster_share = 1.0            # weight share of the heaviest cluster (global estimate only)
         self._spread_pending = False        # score uniform candidates against the next scan
         self._converged_updates = 0
+        self.travel_m = 0.0                 # odometry distance driven since going global
 
     # state changes
 
@@ -199,6 +205,7 @@ class RelocalizingFilter(ParticleFilter):
         self.localized = False
         self._spread_pending = True
         self._converged_updates = 0
+        self.travel_m = 0.0
         self._scores.localized = False
         self.monitor.reset()
         self.spread = spread(self.poses, self.weights)
@@ -211,8 +218,16 @@ class RelocalizingFilter(ParticleFilter):
     # the filter steps (ParticleFilter.update calls resample, predict, weigh, estimate)
 
     def has_moved(self, odometry: Pose) -> bool:
-        """A pending spread updates at the next scan, moved or not."""
-        return (self._spread_pending and self.odometry is not None) or super().has_moved(odometry)
+        """A pending spread updates at the next scan, moved or not; while global the motion that triggers an
+        update is larger than when tracking."""
+        if self.odometry is None:
+            return False
+        if self.localized:
+            return super().has_moved(odometry)
+        motion = self.action_model.motion(self.odometry, odometry)
+        g = self.global_params
+        return (self._spread_pending or abs(motion.trans) >= g.min_motion_m
+                or abs(motion.rot1) + abs(motion.rot2) >= g.min_rotation_rad)
 
     def resample(self) -> None:
         """Low-variance resampling to the particle count of the state; while global only when the weights
@@ -235,6 +250,11 @@ class RelocalizingFilter(ParticleFilter):
             self.poses[:, 2] = np.remainder(self.poses[:, 2] + g.roughen_theta_rad * noise[:, 2] + np.pi,
                                             2 * np.pi) - np.pi
 
+    def predict(self, odometry: Pose) -> None:
+        if self.odometry is not None:
+            self.travel_m += odometry.distance_to(self.odometry)
+        super().predict(odometry)
+
     def weigh(self, beams: Beams, *map_args) -> None:
         if self._spread_pending:
             self._spread_by_scan(beams, map_args)
@@ -254,7 +274,7 @@ class RelocalizingFilter(ParticleFilter):
         g = self.global_params
         tight = self.spread.position_m <= g.converged_position_m and self.spread.heading_rad <= g.converged_heading_rad
         self._converged_updates = self._converged_updates + 1 if tight else 0
-        if self._converged_updates >= g.converged_updates:
+        if self._converged_updates >= g.converged_updates and self.travel_m >= g.min_travel_m:
             self._go_tracking(fit)
 
     def estimate(self, utime: int = 0) -> Pose:

@@ -19,6 +19,7 @@ from mbot.scan import LidarScan
 from mbot.slam_status import MAPPING, SlamStatus
 from slam.action_model import ActionModel, ActionModelParams
 from slam.beams import BeamCounts, prepare_beams, reference_time_us
+from slam.fixed_map_field import FixedMapField
 from slam.frames import compose, relative_pose
 from slam.global_localization import GlobalLocalizationParams, RelocalizingFilter, global_sensor_params
 from slam.mapping import Mapper, MappingParams
@@ -77,7 +78,7 @@ class Slam:
         action, sensor, rng = ActionModel(params.action), make_sensor_model(params.sensor), np.random.default_rng(seed)
         if params.mode == LOCALIZATION_ONLY:  # on a fixed map: global localization and kidnapping recovery
             assert grid is not None
-            global_sensor = make_sensor_model(global_sensor_params(params.sensor, params.global_localization))
+            global_sensor = FixedMapField(grid, global_sensor_params(params.sensor, params.global_localization))
             self.filter: ParticleFilter = RelocalizingFilter(params.filter, params.global_localization, action,
                                                              sensor, global_sensor, rng, grid)
         else:
