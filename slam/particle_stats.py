@@ -32,7 +32,7 @@ def spread(poses: np.ndarray, weights: np.ndarray) -> Spread:
     mx, my = float(w @ poses[:, 0]), float(w @ poses[:, 1])
     position = math.sqrt(max(0.0, float(w @ ((poses[:, 0] - mx) ** 2 + (poses[:, 1] - my) ** 2))))
     resultant = math.hypot(float(w @ np.cos(poses[:, 2])), float(w @ np.sin(poses[:, 2])))
-    return Spread(position, math.sqrt(-2.0 * math.log(max(resultant, 1e-12))))
+    return Spread(position, math.sqrt(-2.0 * math.log(min(1.0, max(resultant, 1e-12)))))
 
 
 def mean_of_best(poses: np.ndarray, weights: np.ndarray, fraction: float) -> tuple[float, float, float]:
@@ -62,20 +62,21 @@ def densest_cluster(poses: np.ndarray, weights: np.ndarray, radius_m: float, rad
                     candidates: int) -> tuple[tuple[float, float, float], float]:
     """The pose of the heaviest cluster of particles and the share of the total weight it holds.
 
-    Each of the `candidates` heaviest particles is a possible cluster centre; its cluster is every particle
-    within `radius_m` and `radius_rad` of it. The centre whose cluster weighs most wins (ties: the heavier
-    centre), and the estimate is the weighted mean of its cluster, re-centred once on that mean. So a few
-    heavy particles in a wrong place lose to a crowd of good ones, and particles in other places never pull
-    the estimate between two hypotheses, as a plain mean does.
+    The possible cluster centres are the heaviest particle and `candidates` particles drawn by weight
+    (low-variance, so deterministic: where the weight is, not only where the heaviest few are); a centre's
+    cluster is every particle within `radius_m` and `radius_rad` of it. The centre whose cluster weighs most
+    wins (ties: the first drawn), and the estimate is the weighted mean of its cluster, re-centred once on
+    that mean. So a few heavy particles in a wrong place lose to a crowd of good ones, and particles in
+    other places never pull the estimate between two hypotheses, as a plain mean does.
     """
     _check(poses, weights)
     if not (radius_m > 0 and radius_rad > 0 and candidates >= 1):
         raise ValueError("cluster radii must be positive and candidates at least 1")
     w = weights / weights.sum()
-    k = min(candidates, w.shape[0])
-    order = np.argsort(-w, kind="stable")[:k]
-    masses = _near(poses, poses[order], radius_m, radius_rad) @ w
-    centre = poses[order[int(np.argmax(masses))]]
+    drawn = np.minimum(np.searchsorted(np.cumsum(w), (0.5 + np.arange(candidates)) / candidates), w.shape[0] - 1)
+    centres = np.concatenate(([int(np.argmax(w))], drawn))
+    masses = _near(poses, poses[centres], radius_m, radius_rad) @ w
+    centre = poses[centres[int(np.argmax(masses))]]
     for _ in range(2):  # the centre particle's cluster, then the cluster around that cluster's mean
         members = _near(poses, centre[None, :], radius_m, radius_rad)[0]
         if not members.any():  # the mean of a cluster with a hole in the middle: keep the centre
