@@ -6,7 +6,9 @@ this stack against the seed's procedure as the report describes it.
 Each world kind (rooms with boxes, mazes, corridor loops, convex rooms; a new seeded world per start) gets
 `--starts` random starts (uniform over the reachable floor, any heading) and `--kidnaps` kidnappings. A
 start succeeds when SLAM reports localized within 30 s of simulated time and its pose is then within
-0.05 m and 0.05 rad of the truth; a kidnapping succeeds when the same holds 30 s after it. The symmetric
+0.05 m and 0.05 rad of the truth. A kidnapping trial tracks from the true start while turning in place,
+moves the particles to a random wrong pose after 10 s, and succeeds when the same holds 30 s later; false
+alarms are kidnappings detected in the 10 s before. The symmetric
 hall ("surfaces": a plain rectangle) is run too but kept out of the totals: no method can tell its two
 halves apart, and the row shows what the filter does there.
 """
@@ -34,11 +36,17 @@ SEED = GlobalLocalizationParams(
     min_travel_m=0.0, min_motion_m=0.02, min_rotation_rad=0.02, resample_below_ess=1.0,
     roughen_xy_m=0.0, roughen_theta_rad=0.0, sigma_hit_m=0.05, max_distance_m=0.3)
 
+STACK = GlobalLocalizationParams()
 CONFIGS = {
-    "this stack": GlobalLocalizationParams(),
-    "this stack, seed's estimate (best 20 %)": GlobalLocalizationParams(estimator="best_fraction"),
+    "this stack": STACK,
+    "this stack, seed's estimate (best 20 %)": replace(STACK, estimator="best_fraction"),
+    "this stack, no 0.5 m travel before localized": replace(STACK, min_travel_m=0.0),
+    "this stack, updates every 2 cm / 0.02 rad while global": replace(STACK, min_motion_m=0.02,
+                                                                        min_rotation_rad=0.02),
+    "this stack, no candidate scoring (plain uniform spread)": replace(STACK, candidates_per_particle=1),
     "seed procedure": SEED,
 }
+KIDNAP_AT_S = 10.0
 
 
 def _fmt(values: Sequence[float], digits: int = 1) -> str:
@@ -102,11 +110,10 @@ def main() -> None:
             print(f"symmetric hall, {name}", flush=True)
             hall = run_set((SYMMETRIC,), max(1, args.starts // 2), localization, None, args.first_seed)
             rows.append(summarize(f"unknown start in the symmetric hall (not counted), {name}", hall))
-    for name, localization in (("this stack", GlobalLocalizationParams()),
-                               ("no recovery (the seed)", replace(GlobalLocalizationParams(), recover_kidnapping=False))):
+    for name, localization in (("this stack", STACK), ("no recovery (the seed)", replace(STACK, recover_kidnapping=False))):
         print(f"kidnapping, {name}", flush=True)
-        results = run_set(WORLDS, args.kidnaps, localization, 5.0, args.first_seed + 1000)
-        rows.append(summarize(f"kidnapped after 5 s, {name}", results))
+        results = run_set(WORLDS, args.kidnaps, localization, KIDNAP_AT_S, args.first_seed + 1000)
+        rows.append(summarize(f"kidnapped after {KIDNAP_AT_S:.0f} s of tracking, {name}", results))
     print()
     print(HEADER)
     print("\n".join(rows))
