@@ -8,9 +8,9 @@ Each world kind (rooms with boxes, mazes, corridor loops, convex rooms; a new se
 start succeeds when SLAM reports localized within 30 s of simulated time and its pose is then within
 0.05 m and 0.05 rad of the truth. A kidnapping trial tracks from the true start while turning in place,
 moves the particles to a random wrong pose after 10 s, and succeeds when the same holds 30 s later; false
-alarms are kidnappings detected in the 10 s before. The symmetric
-hall ("surfaces": a plain rectangle) is run too but kept out of the totals: no method can tell its two
-halves apart, and the row shows what the filter does there.
+alarms are kidnappings detected in the 10 s before. The symmetric hall ("surfaces": a plain rectangle) is
+run too but kept out of the totals: no method can tell its two halves apart, and the row shows what the
+filter does there.
 """
 
 from __future__ import annotations

@@ -55,6 +55,19 @@ class TrialParams:
     max_error_rad: float = 0.05
     localization: GlobalLocalizationParams = GlobalLocalizationParams()
     drive: LocalizeDriveParams = LocalizeDriveParams()
+    snapshot_times_s: tuple[float, ...] = ()  # keep the particles at these times (since the start or kidnapping)
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """The filter at one moment of a trial: its particles, its estimate and the truth."""
+
+    t_s: float
+    poses: np.ndarray
+    weights: np.ndarray
+    estimate: Pose
+    truth: Pose
+    mode: str
 
 
 @dataclass
@@ -74,6 +87,8 @@ class TrialResult:
     sim_s: float = 0.0
     wall_s: float = 0.0
     errors: list[tuple[float, float, float]] = field(default_factory=list)  # (t s, m, rad) per SLAM_POSE
+    snapshots: list[Snapshot] = field(default_factory=list)
+    world: World | None = None
 
     @property
     def success(self) -> bool:
@@ -87,22 +102,37 @@ class TrialResult:
 
 
 class _Observer(Node):
-    """Records SLAM's status changes and the error of every SLAM_POSE against the robot's true pose."""
+    """Records SLAM's status changes, the error of every SLAM_POSE against the robot's true pose, and the
+    particles at the snapshot times (seconds after `t0_us`, checked every 50 ms)."""
 
     name = "trial_observer"
 
-    def __init__(self, robot: SimRobot) -> None:
+    def __init__(self, robot: SimRobot, slam: SlamNode, snapshot_times_s: tuple[float, ...], t0_us: int) -> None:
         super().__init__()
-        self.robot = robot
-        self.t0_us = 0
+        self.robot, self.slam = robot, slam
+        self.t0_us = t0_us
         self.localized: bool | None = None
         self.localized_since_us: int | None = None
         self.lost_at_us: list[int] = []     # when SLAM went from localized to not
         self.errors: list[tuple[int, float, float]] = []
+        self.due_s = sorted(snapshot_times_s)
+        self.snapshots: list[Snapshot] = []
 
     def subscriptions(self):
         return [Subscription(channels.SLAM_STATUS, slam_status_t, self.on_status),
                 Subscription(channels.SLAM_POSE, pose_xyt_t, self.on_pose)]
+
+    def timers(self):
+        return [Timer(0.05, self.snapshot)] if self.due_s else []
+
+    def snapshot(self) -> None:
+        t_s = (self.now_us() - self.t0_us) / 1e6
+        slam = self.slam.slam
+        while self.due_s and t_s >= self.due_s[0] and slam is not None and slam.pose is not None:
+            self.due_s.pop(0)
+            pf = slam.filter
+            self.snapshots.append(Snapshot(t_s, pf.poses.copy(), pf.weights.copy(), slam.pose, self.robot.pose,
+                                           slam.status(0).mode))
 
     def on_status(self, msg: slam_status_t) -> None:
         status = slam_status_from_msg(msg)
@@ -158,11 +188,12 @@ def run_trial(params: TrialParams) -> TrialResult:
                                    seed=params.seed),
                     grid=surveyed_map(world))
     driver = LocalizeDriveNode(replace(params.drive, seed=params.seed))
-    result = TrialResult(params, start)
+    result = TrialResult(params, start, world=world)
     with HeadlessRobot(world, start, HeadlessParams(seed=params.seed), extra_nodes=[slam, driver]) as bot:
-        observer = bot.add(_Observer(bot.robot))
         runner = bot.runner
         begin_us = t0 = runner.now_us()
+        kidnap_us = t0 + round((params.kidnap_at_s or 0.0) * 1e6)   # snapshot times count from there
+        observer = bot.add(_Observer(bot.robot, slam, params.snapshot_times_s, kidnap_us))
         if kidnap:
             assert params.kidnap_at_s is not None
             turner = bot.add(_Turner(params.turn_rate_radps))
@@ -174,7 +205,7 @@ def run_trial(params: TrialParams) -> TrialResult:
             wrong = next(q for q in (pf.free_space.sample(1, rng)[0] for _ in range(1000))  # type: ignore[attr-defined]
                          if math.hypot(q[0] - truth.x, q[1] - truth.y) >= params.min_kidnap_distance_m)
             pf.initialize_gaussian(Pose(*wrong), pf.odometry)
-            t0 = runner.now_us()
+            t0 = observer.t0_us = runner.now_us()
             runner.run_while(lambda: len(observer.lost_at_us) == result.false_alarms, params.duration_s, step_s=0.05)
             turner.active = False
             if len(observer.lost_at_us) > result.false_alarms:
@@ -196,5 +227,6 @@ def run_trial(params: TrialParams) -> TrialResult:
         elif wrong_at[-1] < result.errors[-1][0]:
             result.estimate_right_after_s = next(t for t, _, _ in result.errors if t > wrong_at[-1])
     result.legs = len(driver.legs)
+    result.snapshots = observer.snapshots
     result.wall_s = time.perf_counter() - wall0
     return result

@@ -296,11 +296,15 @@ class LocalizeDriveNode(Node):
         self._send(v, w, now)
 
     def _blocked_ahead(self, remaining_m: float) -> bool:
-        """Whether the newest scan shows something within the tight clearance before the leg's end."""
-        if self._scan is None:
+        """Whether the newest scan shows something within the tight clearance before the leg's end.
+
+        Only scans begun since the drive did (the robot then faces the leg's way) count: before, the leg's
+        own check on the scan at rest holds."""
+        scan = self._scan
+        if scan is None or len(scan) == 0 or int(scan.times_us.min()) < self._since_us:
             return False
         p = self.params
-        points = scan_points(self._scan, p.min_range_m)
+        points = scan_points(scan, p.min_range_m)
         travel = free_travel(points, np.zeros(1), p.robot_radius_m + p.tight_margin_m, remaining_m)
         blocked = bool(travel[0] < remaining_m - p.goal_tolerance_m)
         if blocked:

@@ -14,7 +14,7 @@ class slam_status_t(object):
     GLOBAL (particles spread over the given map: not localized yet, or again after a kidnapping).
     The spreads are of the weighted particle set: rms distance from its mean (m), circular std of heading (rad).
     fit_short and fit_long: short- and long-term averages of the scan's log-likelihood per beam (the
-    kidnapping detector compares them; 0 before the first filter update).
+    kidnapping detector compares them; both the latest fit while GLOBAL, 0 before the first filter update).
     """
 
     __slots__ = ["utime", "mode", "localized", "position_spread_m", "heading_spread_rad", "num_particles", "fit_short", "fit_long", "recoveries"]

@@ -16,8 +16,9 @@ class SlamStatus:
 
     The spreads are those of the weighted particle set: rms distance of the particles from their mean
     (metres) and circular standard deviation of their headings (radians). `fit_short` and `fit_long` are
-    short- and long-term averages of the scan's log-likelihood per beam (0 before the first filter update);
-    a kidnapping shows as `fit_short` falling well below `fit_long`. `recoveries` counts the kidnappings
+    short- and long-term averages of the scan's log-likelihood per beam while tracking (0 before the first
+    filter update, both the latest fit while global); a kidnapping shows as `fit_short` falling well below
+    `fit_long`. `recoveries` counts the kidnappings
     detected (particles spread over the map again) since start.
     """
 

@@ -15,6 +15,7 @@ from mbot.progress import ProgressBar
 from mbot.runtime import LiveRunner
 from slam import autosave
 from slam.node import POSE_SOURCES, SlamNode, SlamNodeParams
+from slam.free_space import FreeSpace
 from slam.global_localization import GlobalLocalizationParams
 from slam.particle_filter import ParticleFilterParams
 from slam.replay import replay, write_outputs
@@ -85,6 +86,11 @@ def node_from_args(args: argparse.Namespace) -> SlamNode:
                                                      recover_kidnapping=not args.no_recovery,
                                                      global_particles=args.global_particles))
     grid = read_map(args.map) if args.map else None
+    if grid is not None and args.global_start:
+        clearance = slam_params.global_localization.min_clearance_m
+        if len(FreeSpace(grid, clearance)) == 0:
+            raise UserError(f"{args.map} has no free cell {clearance} m from walls and unknown space: "
+                            "nowhere to start global localization")
     resume = autosave.load(args.resume) if args.resume else None
     params = SlamNodeParams(
         slam=slam_params,

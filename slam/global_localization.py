@@ -263,7 +263,7 @@ class RelocalizingFilter(ParticleFilter):
         fit = scan_fit(self._scores.last, self._beams_scored(beams))
         self.spread = spread(self.poses, self.weights)
         if self.localized:
-            if self.monitor.add(fit) and self.global_params.recover_kidnapping:
+            if self.monitor.add(fit) and self.global_params.recover_kidnapping and len(self.free_space):
                 self.recoveries += 1
                 self._go_global()
                 self._spread_by_scan(beams, map_args)

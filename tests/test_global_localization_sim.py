@@ -11,6 +11,7 @@ from lcmtypes import slam_status_t
 from mbot import channels
 from mbot.cli import main
 from mbot.geometry import Pose
+from mbot.grid import OccupancyGrid
 from mbot.headless import HeadlessParams, HeadlessRobot
 from mbot.mapfile import write_map
 from mbot.messages import MessageError, motor_command_to_msg, slam_status_from_msg, slam_status_to_msg
@@ -120,6 +121,12 @@ def test_slam_cli_refuses_global_options_that_do_not_fit(args, words, tmp_path, 
         args = ["--map", str(tmp_path / "w.map"), *args]
     assert main(["slam", *args, "--log", str(tmp_path / "none.log")]) == 2
     assert words in capsys.readouterr().err
+
+
+def test_slam_cli_refuses_global_localization_on_a_map_without_free_space(tmp_path, capsys):
+    write_map(OccupancyGrid(np.full((20, 20), 100, np.int8), 0.0, 0.0, 0.05), tmp_path / "solid.map")
+    assert main(["slam", "--map", str(tmp_path / "solid.map"), "--global", "--log", str(tmp_path / "x.log")]) == 2
+    assert "nowhere to start global localization" in capsys.readouterr().err
 
 
 def test_surveyed_map_keeps_only_wall_faces_occupied():
