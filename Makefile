@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/python scripts/runtime_smoke.py out
+	$(BIN)/mbot slam --log logs/obstacle_slam_10mx10m_5cm.log --out out/slam
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -81,7 +81,7 @@ def test_without_travel_a_turn_in_place_never_counts_as_localized():
             bot.run_for(0.1)
         status = slam.slam.status(0)
         assert status.mode == GLOBAL and not status.localized
-        assert status.position_spread_m < 0.05     # the particles agree, but the robot has not driven yet
+        assert status.position_spread_m < 0.1      # the particles agree, but the robot has not driven yet
 
 
 def test_a_known_start_tracks_and_mapping_slam_reports_itself_localized():

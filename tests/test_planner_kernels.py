@@ -194,10 +194,12 @@ def clear(clearance, x0, y0, x1, y1, radius) -> bool:
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.lists(st.floats(-1.0, 13.0), min_size=4, max_size=4), st.integers(0, 2**32 - 1))
-def test_segment_cost_matches_the_cells_a_segment_crosses(coords, seed):
-    clearance = np.random.default_rng(seed).random((12, 12))
-    x0, y0, x1, y1 = coords
+@given(st.integers(0, 2**32 - 1), st.sampled_from([0.02, 1.0, 14.0]))
+def test_segment_cost_matches_the_cells_a_segment_crosses(seed, reach):
+    rng = np.random.default_rng(seed)
+    clearance = rng.random((12, 12))
+    x0, y0 = rng.uniform(-1.0, 13.0, 2)   # random reals: (almost) never through a lattice point
+    x1, y1 = np.clip([x0, y0] + rng.uniform(-reach, reach, 2), -1.0, 13.0)
     assume(not passes_near_a_lattice_point(x0, y0, x1, y1))
     cells = touched_cells(x0, y0, x1, y1)
     safe = all(0 <= i < 12 and 0 <= j < 12 and clearance[j, i] > 0.2 for i, j in cells)
@@ -240,7 +242,9 @@ def test_segment_through_a_corner_checks_both_side_cells():
 def test_polyline_cost_covers_single_points_and_every_segment():
     clearance = np.ones((4, 4))
     clearance[3, 0] = 0.0
-    cost = lambda xs, ys: _kernels.polyline_cost(clearance, np.array(xs), np.array(ys), 0.5, 0.0, 1.0, 1.0)  # noqa: E731
+    def cost(xs, ys):
+        return _kernels.polyline_cost(clearance, np.array(xs), np.array(ys), 0.5, 0.0, 1.0, 1.0)
+
     assert cost([1.5], [1.5]) == 0.0 and cost([0.5], [3.5]) == np.inf and cost([5.0], [0.5]) == np.inf
     assert cost([0.5, 3.5, 3.5], [0.5, 0.5, 3.5]) == pytest.approx(6.0)
     assert cost([0.5, 3.5, 0.5], [0.5, 0.5, 3.5]) == np.inf   # the second segment ends in the blocked cell

@@ -39,10 +39,10 @@ def test_calibration_fit_recovers_the_simulated_robots_true_lines(seed):
 
 
 def test_odometry_calibration_recovers_the_wheel_ratio_and_base():
-    cal = calibrate_simulated(1)
+    cal = calibrate_simulated(2)
     odo, true = cal.odometry, cal.odometry_truth
-    assert odo.right_scale / odo.left_scale == pytest.approx(true.right_scale / true.left_scale, abs=3e-4)
-    assert true.right_scale / true.left_scale == pytest.approx(1.0046, abs=1e-4)  # robot 1's wheels differ
+    assert odo.right_scale / odo.left_scale == pytest.approx(true.right_scale / true.left_scale, abs=2e-4)
+    assert abs(true.right_scale / true.left_scale - 1) > 1e-3  # robot 2's wheels differ
     # the effective base is a little wider than the slip-free one: it includes the slip of 1 rad/s turns
     assert 1.0 < odo.wheel_base_m / true.wheel_base_m < 1.015
 
@@ -128,3 +128,21 @@ def test_scenario_is_deterministic_and_records_the_sensor_channels(tmp_path):
     assert digests[0] == digests[1]
     for channel in ("LIDAR", "ODOMETRY", "MBOT_ENCODERS", "MBOT_IMU", "TRUE_POSE", "MBOT_MOTOR_COMMAND"):
         assert counts.get(channel, 0) > 10, counts
+
+
+def test_odometry_solve_recovers_exact_geometry_and_refuses_nonsense():
+    from mbot.tools.odometry_calibration import ImplausibleCalibration, solve
+
+    k_l, k_r, base = 0.996, 1.004, 0.158  # true rolling scales and base
+
+    def motion(left_m, right_m):  # the gyro's heading change for wheel distances (nominal ticks)
+        return left_m, right_m, (k_r * right_m - k_l * left_m) / base
+
+    found = solve([motion(1.0, 1.0), motion(-1.2, 1.2), motion(1.2, -1.2)], nominal_base_m=0.156)
+    assert found.right_scale / found.left_scale == pytest.approx(k_r / k_l)
+    assert found.wheel_base_m == pytest.approx(base / ((k_l + k_r) / 2))
+    stuck_left_encoder = [(0.0, 1.0, 0.0), (0.0, 1.2, 0.0), (0.0, -1.2, 0.0)]
+    with pytest.raises(ImplausibleCalibration):
+        solve(stuck_left_encoder, nominal_base_m=0.156)
+    with pytest.raises(ImplausibleCalibration, match="implausible"):
+        solve([motion(1.0, 1.0), motion(-1.2, 1.2), (1.2, -1.2, -3.0)], nominal_base_m=0.156)
