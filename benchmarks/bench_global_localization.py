@@ -34,7 +34,7 @@ SEED = GlobalLocalizationParams(
     candidates_per_particle=1, log_weight_scale=1.0, estimator="best_fraction", best_fraction=0.2,
     converged_position_m=math.sqrt(0.1), converged_heading_rad=math.sqrt(0.1), converged_updates=1,
     min_travel_m=0.0, min_motion_m=0.02, min_rotation_rad=0.02, resample_below_ess=1.0,
-    roughen_xy_m=0.0, roughen_theta_rad=0.0, sigma_hit_m=0.05, max_distance_m=0.3)
+    roughen_xy_m=0.0, roughen_theta_rad=0.0, sigma_hit_m=0.05, max_distance_m=0.3, spread_outlier_share=0.0)
 
 STACK = GlobalLocalizationParams()
 CONFIGS = {

@@ -60,6 +60,7 @@ class GlobalLocalizationParams:
     resample_below_ess: float = 0.5          # while global, resample only below this effective sample size
     roughen_xy_m: float = 0.01               # jitter after each resampling while global
     roughen_theta_rad: float = 0.01
+    spread_outlier_share: float = 0.01       # the spread leaves out the farthest particles holding this weight
     converged_position_m: float = 0.05
     converged_heading_rad: float = 0.05
     converged_updates: int = 3
@@ -84,6 +85,8 @@ class GlobalLocalizationParams:
             raise ValueError(f"best_fraction must lie in (0, 1], got {self.best_fraction}")
         if not (0 < self.fit_long_rate <= self.fit_short_rate <= 1):
             raise ValueError("need 0 < fit_long_rate <= fit_short_rate <= 1")
+        if not 0 <= self.spread_outlier_share < 1:
+            raise ValueError(f"spread_outlier_share must lie in [0, 1), got {self.spread_outlier_share}")
         if not 0 < self.resample_below_ess <= 1:
             raise ValueError(f"resample_below_ess must lie in (0, 1], got {self.resample_below_ess}")
         if not 0 < self.log_weight_scale <= 1:
@@ -208,7 +211,7 @@ class RelocalizingFilter(ParticleFilter):
         self.travel_m = 0.0
         self._scores.localized = False
         self.monitor.reset()
-        self.spread = spread(self.poses, self.weights)
+        self.spread = spread(self.poses, self.weights, self.global_params.spread_outlier_share)
 
     def _go_tracking(self, fit: float) -> None:
         self.localized = True
@@ -261,14 +264,14 @@ class RelocalizingFilter(ParticleFilter):
         super().weigh(beams, *map_args)
         assert self._scores.last is not None
         fit = scan_fit(self._scores.last, self._beams_scored(beams))
-        self.spread = spread(self.poses, self.weights)
+        self.spread = spread(self.poses, self.weights, self.global_params.spread_outlier_share)
         if self.localized:
             if self.monitor.add(fit) and self.global_params.recover_kidnapping and len(self.free_space):
                 self.recoveries += 1
                 self._go_global()
                 self._spread_by_scan(beams, map_args)
                 super().weigh(beams, *map_args)
-                self.spread = spread(self.poses, self.weights)
+                self.spread = spread(self.poses, self.weights, self.global_params.spread_outlier_share)
             return
         self.monitor.short = self.monitor.long = fit  # reported while global; the detector restarts when localized
         g = self.global_params

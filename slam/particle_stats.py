@@ -25,14 +25,43 @@ def _check(poses: np.ndarray, weights: np.ndarray) -> None:
         raise ValueError(f"need poses (n, 3) and weights (n,) with n >= 1, got {poses.shape} and {weights.shape}")
 
 
-def spread(poses: np.ndarray, weights: np.ndarray) -> Spread:
-    """The spread of particles `poses` ((n, 3)) with non-negative `weights` ((n,), any positive sum)."""
+def _circular_std(headings: np.ndarray, w: np.ndarray) -> float:
+    resultant = math.hypot(float(w @ np.cos(headings)), float(w @ np.sin(headings)))
+    return math.sqrt(-2.0 * math.log(min(1.0, max(resultant, 1e-12))))
+
+
+def _nearest_share(deviation: np.ndarray, w: np.ndarray, share: float) -> np.ndarray:
+    """Weights of the particles nearest by `deviation` that hold `share` of the weight, renormalised (a
+    particle straddling the cut counts in full); the others get 0."""
+    order = np.argsort(deviation, kind="stable")
+    before = np.cumsum(w[order]) - w[order]   # weight of the particles nearer than each one
+    kept = np.zeros_like(w)
+    kept[order] = np.where(before < share, w[order], 0.0)
+    return kept / kept.sum()
+
+
+def spread(poses: np.ndarray, weights: np.ndarray, outlier_share: float = 0.0) -> Spread:
+    """The spread of particles `poses` ((n, 3)) with non-negative `weights` ((n,), any positive sum).
+
+    With `outlier_share` > 0 the particles farthest from the mean, holding that share of the weight, are
+    left out (positions and headings each by their own deviation): a thousandth of the weight on a
+    look-alike place 3 m away adds 0.1 m to the rms spread of a set that otherwise agrees to a centimetre.
+    """
     _check(poses, weights)
+    if not 0 <= outlier_share < 1:
+        raise ValueError(f"outlier_share must lie in [0, 1), got {outlier_share}")
     w = weights / weights.sum()
     mx, my = float(w @ poses[:, 0]), float(w @ poses[:, 1])
-    position = math.sqrt(max(0.0, float(w @ ((poses[:, 0] - mx) ** 2 + (poses[:, 1] - my) ** 2))))
-    resultant = math.hypot(float(w @ np.cos(poses[:, 2])), float(w @ np.sin(poses[:, 2])))
-    return Spread(position, math.sqrt(-2.0 * math.log(min(1.0, max(resultant, 1e-12)))))
+    squared = (poses[:, 0] - mx) ** 2 + (poses[:, 1] - my) ** 2
+    heading_w = w
+    if outlier_share > 0:
+        mean_heading = math.atan2(float(w @ np.sin(poses[:, 2])), float(w @ np.cos(poses[:, 2])))
+        turn = np.abs(np.remainder(poses[:, 2] - mean_heading + math.pi, 2 * math.pi) - math.pi)
+        heading_w = _nearest_share(turn, w, 1.0 - outlier_share)
+        w = _nearest_share(squared, w, 1.0 - outlier_share)
+        mx, my = float(w @ poses[:, 0]), float(w @ poses[:, 1])
+        squared = (poses[:, 0] - mx) ** 2 + (poses[:, 1] - my) ** 2
+    return Spread(math.sqrt(max(0.0, float(w @ squared))), _circular_std(poses[:, 2], heading_w))
 
 
 def mean_of_best(poses: np.ndarray, weights: np.ndarray, fraction: float) -> tuple[float, float, float]:

@@ -95,6 +95,39 @@ def test_spread_matches_a_reference(n, seed):
     assert got.heading_rad == pytest.approx(heading, abs=1e-6)
 
 
+def test_spread_can_leave_out_a_small_share_of_far_outliers():
+    rng = np.random.default_rng(2)
+    near = np.column_stack((rng.normal(1.0, 0.01, 999), rng.normal(2.0, 0.01, 999), rng.normal(0.5, 0.01, 999)))
+    poses = np.vstack((near, [[4.0, -1.0, -2.6]]))
+    weights = np.ones(1000)
+    plain, trimmed = spread(poses, weights), spread(poses, weights, outlier_share=0.01)
+    assert plain.position_m > 0.1 and plain.heading_rad > 0.06
+    reference = spread(near, np.ones(999))
+    assert trimmed.position_m < reference.position_m and trimmed.heading_rad < reference.heading_rad
+    assert trimmed.position_m > 0.01 and trimmed.heading_rad > 0.007
+    with pytest.raises(ValueError):
+        spread(poses, weights, outlier_share=1.0)
+
+
+@given(st.integers(2, 40), st.floats(0.01, 0.5), st.integers(0, 10_000))
+def test_trimmed_spread_matches_a_reference(n, share, seed):
+    rng = np.random.default_rng(seed)
+    poses = np.column_stack((rng.normal(0, 1, n), rng.normal(0, 1, n), rng.uniform(-3, 3, n)))
+    weights = rng.random(n) + 0.01
+    w = weights / weights.sum()
+    mx, my = w @ poses[:, 0], w @ poses[:, 1]
+    d2 = (poses[:, 0] - mx) ** 2 + (poses[:, 1] - my) ** 2
+    kept, total = [], 0.0
+    for k in sorted(range(n), key=lambda k: (d2[k], k)):
+        if total < 1 - share:
+            kept.append(k)
+        total += w[k]
+    kw = w[kept] / w[kept].sum()
+    kx, ky = kw @ poses[kept, 0], kw @ poses[kept, 1]
+    rms = math.sqrt(kw @ ((poses[kept, 0] - kx) ** 2 + (poses[kept, 1] - ky) ** 2))
+    assert spread(poses, weights, share).position_m == pytest.approx(rms, abs=1e-9)
+
+
 def test_spread_of_identical_particles_is_zero_and_of_opposite_headings_is_bounded():
     poses = np.tile([1.0, 2.0, 3.0], (5, 1))
     assert spread(np.tile([0.0, 0.0, -2.9], (5, 1)), np.ones(5)).heading_rad == 0.0  # the resultant rounds above 1
