@@ -22,4 +22,5 @@ cp "$out/drive_square_slam/slam_vs_true.png" "$out/fig14_slam_vs_odometry.png"
 "$bin/python" scripts/fig16_astar_path.py "$out/fig16_astar_path.png"
 "$bin/mbot" mission --out "$out/mission" -q
 cp "$out/mission/mission.png" "$out/exploration_mission.png"
+"$bin/python" scripts/plot_global_localization.py "$out/global_localization.png"
 echo "figures in $out"
