@@ -8,11 +8,11 @@ from collections.abc import Iterable
 import numpy as np
 
 from lcmtypes import (exploration_status_t, lidar_t, occupancy_grid_t, odometry_t, particles_t, pose_xyt_t,
-                      robot_path_t)
+                      robot_path_t, slam_status_t)
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.messages import (exploration_status_names, grid_from_msg, motor_command_to_msg, particles_from_msg,
-                           path_from_msg, goal_to_msg, pose_from_msg, scan_from_msg)
+                           path_from_msg, goal_to_msg, pose_from_msg, scan_from_msg, slam_status_from_msg)
 from mbot.runtime import Node, Subscription, Timer
 from botgui.state import ViewerState
 from botgui.teleop import Teleop
@@ -36,10 +36,11 @@ class ViewerNode(Node):
             Subscription(channels.ODOMETRY, odometry_t, self._pose_handler(channels.ODOMETRY)),
             Subscription(channels.TRUE_POSE, pose_xyt_t, self._pose_handler(channels.TRUE_POSE)),
             Subscription(channels.LIDAR, lidar_t, self._on_lidar),
-            # checked here with numpy: the runtime's per-field check costs ~20 ms for 1000 particles
+            # checked here, particle by particle: one bad particle is dropped, not the whole set
             Subscription(channels.SLAM_PARTICLES, particles_t, self._on_particles, check_finite=False),
             Subscription(channels.CONTROLLER_PATH, robot_path_t, self._on_path),
             Subscription(channels.EXPLORATION_STATUS, exploration_status_t, self._on_exploration),
+            Subscription(channels.SLAM_STATUS, slam_status_t, self._on_slam_status),
         ]
 
     def timers(self) -> Iterable[Timer]:
@@ -103,6 +104,10 @@ class ViewerNode(Node):
     def _on_path(self, msg: robot_path_t) -> None:
         self.state.set_path(path_from_msg(msg))
         self.state.heard(channels.CONTROLLER_PATH, self.now_us())
+
+    def _on_slam_status(self, msg: slam_status_t) -> None:
+        self.state.set_slam_status(slam_status_from_msg(msg))
+        self.state.heard(channels.SLAM_STATUS, self.now_us())
 
     def _on_exploration(self, msg: exploration_status_t) -> None:
         self.state.set_exploration(*exploration_status_names(msg))

@@ -66,7 +66,10 @@ def status_lines(state: ViewerState, now_us: int, note: str = "") -> str:
     pose = state.ray_pose()
     pose_text = "pose: -" if pose is None else (f"pose x={pose.x:+.2f} y={pose.y:+.2f} "
                                                  f"θ={math.degrees(wrap_angle(pose.theta)):+.0f}°")
-    head = " | ".join(part for part in (state_text, pose_text, note) if part)
+    slam = state.slam_status
+    slam_text = "" if slam is None else (f"SLAM {slam.mode}" + ("" if slam.localized else
+                                         f" NOT LOCALIZED (spread {slam.position_spread_m:.2f} m)"))
+    head = " | ".join(part for part in (state_text, slam_text, pose_text, note) if part)
     cells = []
     for channel in STATUS_CHANNELS:
         age = state.activity.age_s(channel, now_us)

@@ -12,6 +12,7 @@ from mbot import channels
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
 from mbot.scan import LidarScan
+from mbot.slam_status import SlamStatus
 
 
 @dataclass(frozen=True)
@@ -105,6 +106,7 @@ class ViewerState:
         self.particles = np.zeros((0, 3))
         self.path: list[Pose] = []
         self.exploration: tuple[str, str] | None = None
+        self.slam_status: SlamStatus | None = None
         self.goal: Pose | None = None
         self.activity = ChannelActivity(params.rate_window_s)
 
@@ -147,6 +149,9 @@ class ViewerState:
 
     def set_path(self, path: list[Pose]) -> None:
         self.path = path
+
+    def set_slam_status(self, status: SlamStatus) -> None:
+        self.slam_status = status
 
     def set_exploration(self, state: str, status: str) -> None:
         self.exploration = (state, status)

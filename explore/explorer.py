@@ -99,6 +99,7 @@ class ExplorationParams:
     pose_timeout_s: float = 1.0
     map_timeout_s: float = 3.0
     max_stale_s: float = 30.0
+    max_unlocalized_s: float = 60.0       # SLAM lost on its map (a kidnapping) this long: exploration fails
     home_tolerance_m: float = 0.05
     max_home_failures: int = 10           # maps in a row without a path home before failing
     tick_period_s: float = 0.05
@@ -109,7 +110,7 @@ class ExplorationParams:
     def __post_init__(self) -> None:
         positive = ("frontier_reached_m", "confirm_timeout_s", "progress_timeout_s",
                     "progress_min_m", "progress_min_rad", "back_off_m", "back_off_speed_mps", "rotate_rate_radps",
-                    "pose_timeout_s", "map_timeout_s", "max_stale_s", "home_tolerance_m", "tick_period_s",
+                    "pose_timeout_s", "map_timeout_s", "max_stale_s", "max_unlocalized_s", "home_tolerance_m", "tick_period_s",
                     "waiting_report_s",
                     "status_period_s")
         for name in positive:
@@ -225,6 +226,7 @@ class Explorer:
         self._controller_heard = False
         self._waiting_since_us: int | None = None
         self._waiting_said_us = 0
+        self.localized: bool | None = None     # SLAM_STATUS's word; None until heard (SLAM without it)
 
     # --- outputs
 
@@ -265,6 +267,13 @@ class Explorer:
         if out is not None and creation_time == out.utime and not out.confirmed:
             out.confirmed = True
             self._progress_us = max(self._progress_us, now_us)
+
+    def on_localization(self, localized: bool, now_us: int) -> None:
+        """SLAM_STATUS: whether SLAM knows where the robot is on its map. Exploration waits while it does
+        not (an unknown start, a kidnapping), and the localization driver moves the robot meanwhile."""
+        self.localized = localized
+        if self.state == State.INITIALIZING:
+            self._try_start(now_us)
 
     def on_controller_status(self, path_utime: int, reached: bool, now_us: int) -> None:
         """The motion controller's CONTROLLER_STATUS: the path it follows (or last followed), and whether it
@@ -328,12 +337,13 @@ class Explorer:
             self._waiting_since_us = self._waiting_said_us = now_us
         elif now_us - self._waiting_said_us >= self.params.waiting_report_s * 1e6:
             self._waiting_said_us = now_us
-            missing = " and ".join(name for name, value in (("SLAM_POSE", self.pose), ("SLAM_MAP", self.grid))
-                                   if value is None)
+            missing = " and ".join(name for name, value in (("SLAM_POSE", self.pose), ("SLAM_MAP", self.grid),
+                                                            ("localization", self.localized is not False))
+                                   if not value)
             log.warning("no %s after %.0f s: waiting", missing, (now_us - self._waiting_since_us) / 1e6)
 
     def _try_start(self, now_us: int) -> None:
-        if self.pose is None or self.grid is None:
+        if self.pose is None or self.grid is None or self.localized is False:
             return
         assert self.home is not None
         log.info("home is (%.2f, %.2f, %.2f); exploring", self.home.x, self.home.y, self.home.theta)
@@ -547,23 +557,29 @@ class Explorer:
         assert self._pose_rx_us is not None and self._map_rx_us is not None
         pose_age = (now_us - self._pose_rx_us) / 1e6
         map_age = (now_us - self._map_rx_us) / 1e6
-        if pose_age <= p.pose_timeout_s and map_age <= p.map_timeout_s:
+        lost = self.localized is False
+        if pose_age <= p.pose_timeout_s and map_age <= p.map_timeout_s and not lost:
             if self._stale_since_us is not None:
                 self._stale_since_us = None
-                log.info("SLAM pose and map fresh again: re-planning")
+                log.info("SLAM pose and map fresh and localized again: re-planning")
                 self._resume(now_us)
             return False
+        limit_s = p.max_unlocalized_s if lost else p.max_stale_s
         if self._stale_since_us is None:
             self._stale_since_us = now_us
             self.stats.stale_stops += 1
-            what = "pose" if pose_age > p.pose_timeout_s else "map"
-            log.warning("SLAM %s stale (%.1f s old): robot stopped", what, max(pose_age, map_age))
+            if lost:
+                log.warning("SLAM is not localized: robot stopped until it is")
+            else:
+                what = "pose" if pose_age > p.pose_timeout_s else "map"
+                log.warning("SLAM %s stale (%.1f s old): robot stopped", what, max(pose_age, map_age))
             if self._manoeuvre is not None:
                 self._manoeuvre = None
                 self._commands.append(Drive(0.0, 0.0))
             self._stop(now_us)
-        elif now_us - self._stale_since_us > p.max_stale_s * 1e6:
-            self._fail(f"SLAM pose or map stale for more than {p.max_stale_s:.0f} s", now_us)
+        elif now_us - self._stale_since_us > limit_s * 1e6:
+            self._fail(f"SLAM not localized for more than {limit_s:.0f} s" if lost else
+                       f"SLAM pose or map stale for more than {limit_s:.0f} s", now_us)
         else:
             self._resend(now_us)
         return True

@@ -1,14 +1,15 @@
-"""The exploration node: SLAM_POSE, SLAM_MAP, MSG_CONFIRM and CONTROLLER_STATUS in; CONTROLLER_PATH,
+"""The exploration node: SLAM_POSE, SLAM_MAP, SLAM_STATUS, MSG_CONFIRM and CONTROLLER_STATUS in; CONTROLLER_PATH,
 MBOT_MOTOR_COMMAND (recovery manoeuvres only) and EXPLORATION_STATUS out. The logic is `explore.explorer`."""
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 
-from lcmtypes import controller_status_t, message_received_t, occupancy_grid_t, pose_xyt_t
+from lcmtypes import controller_status_t, message_received_t, occupancy_grid_t, pose_xyt_t, slam_status_t
 from mbot import channels
 from explore.explorer import Drive, ExplorationParams, Explorer, Report, SendPath
-from mbot.messages import exploration_status_to_msg, grid_from_msg, motor_command_to_msg, path_to_msg, pose_from_msg
+from mbot.messages import (exploration_status_to_msg, grid_from_msg, motor_command_to_msg, path_to_msg, pose_from_msg,
+                           slam_status_from_msg)
 from mbot.runtime import Node, Subscription, Timer
 
 
@@ -26,7 +27,8 @@ class ExplorationNode(Node):
         return [Subscription(channels.SLAM_POSE, pose_xyt_t, self.on_pose),
                 Subscription(channels.SLAM_MAP, occupancy_grid_t, self.on_map),
                 Subscription(channels.MSG_CONFIRM, message_received_t, self.on_confirm),
-                Subscription(channels.CONTROLLER_STATUS, controller_status_t, self.on_controller_status)]
+                Subscription(channels.CONTROLLER_STATUS, controller_status_t, self.on_controller_status),
+                Subscription(channels.SLAM_STATUS, slam_status_t, self.on_slam_status)]
 
     def timers(self) -> Iterable[Timer]:
         return (Timer(self.params.tick_period_s, self.tick), Timer(self.params.status_period_s, self.publish_status))
@@ -46,6 +48,10 @@ class ExplorationNode(Node):
         if msg.channel == channels.CONTROLLER_PATH:
             self.explorer.on_confirm(int(msg.creation_time), self.now_us())
             self._flush()
+
+    def on_slam_status(self, msg: slam_status_t) -> None:
+        self.explorer.on_localization(slam_status_from_msg(msg).localized, self.now_us())
+        self._flush()
 
     def on_controller_status(self, msg: controller_status_t) -> None:
         self.explorer.on_controller_status(int(msg.path_utime), msg.state == controller_status_t.STATE_REACHED,

@@ -22,7 +22,7 @@ log = logging.getLogger("mbot.launch")
 
 PORTS_TIMEOUT_S = 60.0   # how long the simulator may take to announce its pseudo-terminals
 STOP_GRACE_S = 8.0       # how long children get to stop after SIGTERM before they are killed
-PROCESS_NAMES = ("sim", "firmware", "lidar", "slam", "planner", "motion", "explore", "botgui")
+PROCESS_NAMES = ("sim", "firmware", "lidar", "slam", "planner", "motion", "explore", "localize", "botgui")
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="sim profile: world and robot variation")
     parser.add_argument("--board-port", default="/dev/ttyS1", help="robot profile: the board's serial port")
     parser.add_argument("--lidar-port", default="/dev/ttyUSB0", help="robot profile: the lidar's serial port")
+    parser.add_argument("--localize", metavar="FILE.map",
+                        help="instead of exploring, localize from an unknown start on this map (SLAM global "
+                             "localization and the localization driver); then click goals in the viewer")
     parser.add_argument("--without", action="append", default=[], choices=PROCESS_NAMES, metavar="NAME",
                         help=f"leave a process out (repeatable): {', '.join(PROCESS_NAMES)}")
     parser.add_argument("--no-gui", action="store_true", help="same as --without botgui")
@@ -57,10 +60,10 @@ def plan(args: argparse.Namespace, ports: dict[str, str] | None) -> list[Process
     specs = [
         ProcessSpec("firmware", ("firmware", "--port", board)),
         ProcessSpec("lidar", ("lidar", "--port", lidar)),
-        ProcessSpec("slam", ("slam",)),
+        ProcessSpec("slam", ("slam", "--map", args.localize, "--global") if args.localize else ("slam",)),
         ProcessSpec("planner", ("planner",)),
         ProcessSpec("motion", ("motion",)),
-        ProcessSpec("explore", ("explore",)),
+        ProcessSpec("localize", ("localize",)) if args.localize else ProcessSpec("explore", ("explore",)),
         ProcessSpec("botgui", ("botgui",)),
     ]
     return [s for s in specs if s.name not in _left_out(args)]

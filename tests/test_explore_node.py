@@ -316,3 +316,44 @@ def test_waiting_for_slam_is_reported_and_nothing_is_sent(caplog):
     assert [r.getMessage() for r in caplog.records] == ["no SLAM_MAP after 2 s: waiting", "no SLAM_MAP after 4 s: waiting"]
     assert {(m.state, m.status) for m in rig.status} == {(State.INITIALIZING, Status.IN_PROGRESS)}
     rig.sim.close()
+
+
+def _slam_status(localized: bool, utime: int):
+    from mbot.messages import slam_status_to_msg
+    from mbot.slam_status import GLOBAL, TRACKING, SlamStatus
+    return slam_status_to_msg(SlamStatus(utime, TRACKING if localized else GLOBAL, localized))
+
+
+def test_exploration_waits_for_slam_to_localize_then_starts():
+    rig = Rig()
+    rig.sim.publish(channels.SLAM_STATUS, _slam_status(False, 0))
+    rig.run(2.0)
+    assert rig.explorer.state == State.INITIALIZING and rig.paths == []
+    rig.sim.publish(channels.SLAM_STATUS, _slam_status(True, rig.sim.now_us()))
+    rig.run(0.5)
+    assert rig.explorer.state == State.EXPLORING_MAP and len(rig.paths) == 1 and len(rig.paths[0].path) > 1
+    rig.sim.close()
+
+
+def test_losing_localization_stops_the_robot_and_regaining_it_resumes(rig):
+    rig.sim.publish(channels.SLAM_STATUS, _slam_status(True, 0))
+    rig.run(0.5)
+    assert len(rig.paths) == 1
+    rig.sim.publish(channels.SLAM_STATUS, _slam_status(False, rig.sim.now_us()))  # a kidnapping
+    rig.run(1.0)
+    assert len(rig.paths) == 2 and len(rig.paths[1].path) == 1 and rig.motor == []
+    rig.run(5.0)
+    assert len(rig.paths) == 2 and rig.explorer.state == State.EXPLORING_MAP  # holds still, sends nothing
+    rig.sim.publish(channels.SLAM_STATUS, _slam_status(True, rig.sim.now_us()))
+    rig.run(0.5)
+    assert len(rig.paths) == 3 and len(rig.paths[2].path) > 1
+
+
+def test_unlocalized_for_too_long_fails_with_the_reason():
+    rig = Rig(ExplorationParams(max_unlocalized_s=4.0))
+    rig.run(0.5)
+    rig.sim.publish(channels.SLAM_STATUS, _slam_status(False, rig.sim.now_us()))
+    rig.run(6.0)
+    assert rig.explorer.state == State.FAILED_EXPLORATION
+    assert rig.explorer.reason == "SLAM not localized for more than 4 s"
+    rig.sim.close()

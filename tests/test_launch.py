@@ -65,3 +65,24 @@ def test_sim_profile_needs_its_simulator(lcm_url):
     proc = _launch(lcm_url, "--without", "sim")
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2 and "needs its simulator" in out
+
+
+def test_localize_profile_runs_global_localization_instead_of_exploration(lcm_url, tmp_path):
+    from lcmtypes import slam_status_t
+    from mbot.mapfile import write_map
+    from mbot.sim.worlds import make_world
+
+    world, _start = make_world("convex", 0)
+    write_map(world.to_grid(), tmp_path / "world.map")
+    proc = _launch(lcm_url, "--no-gui", "--localize", str(tmp_path / "world.map"))
+    listener = Listener(lcm_url)
+    try:
+        assert listener.spin_until(lambda: listener.on("SLAM_STATUS") or proc.poll() is not None, 120)
+        assert proc.poll() is None
+        assert slam_status_t.decode(listener.on("SLAM_STATUS")[0]).mode == slam_status_t.MODE_GLOBAL
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=90)
+    assert proc.returncode == 0, out
+    assert "started localize" in out and "started explore" not in out
+    assert "slam --map" in out and "--global" in out
