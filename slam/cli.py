@@ -16,6 +16,9 @@ from mbot.progress import ProgressBar
 from mbot.runtime import LiveRunner
 from slam import autosave
 from slam.node import POSE_SOURCES, SlamNode, SlamNodeParams
+from slam.free_space import FreeSpace
+from slam.global_localization import GlobalLocalizationParams
+from slam.mapping import MappingParams
 from slam.particle_filter import ParticleFilterParams
 from slam.replay import replay, write_outputs
 from slam.sensor_model import MODELS, SensorModelParams
@@ -29,6 +32,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     mode.add_argument("--map", metavar="FILE.map", help="localization only, on this fixed map")
     mode.add_argument("--action-only", action="store_true",
                       help="dead reckoning through the action model (no sensor model); the map follows it")
+    parser.add_argument("--global", dest="global_start", action="store_true",
+                        help="with --map: start anywhere on the map (particles spread over its free space)")
+    parser.add_argument("--global-particles", type=positive_int, default=GlobalLocalizationParams.global_particles,
+                        metavar="N", help="with --map: particles while not localized "
+                                          f"(default {GlobalLocalizationParams.global_particles})")
+    parser.add_argument("--no-recovery", action="store_true",
+                        help="with --map: never re-spread the particles when the scans stop fitting (kidnapping)")
     parser.add_argument("--pose-source", choices=POSE_SOURCES, default=channels.TRUE_POSE,
                         help="with --mapping-only: the channel whose poses are mapped from (default TRUE_POSE)")
     parser.add_argument("--log", metavar="FILE", help="run on this LCM log as fast as possible instead of live")
@@ -43,6 +53,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"how scans are scored (default {SensorModelParams.model})")
     parser.add_argument("--beams", type=positive_int, default=SensorModelParams.max_beams,
                         help=f"beams scored per particle (default {SensorModelParams.max_beams})")
+    parser.add_argument("--map-size", nargs=2, type=positive_float, metavar=("W", "H"),
+                        default=(MappingParams.width_m, MappingParams.height_m),
+                        help=f"initial map size in metres, centred on the start; it grows as needed "
+                             f"(default {MappingParams.width_m:g} {MappingParams.height_m:g})")
+    parser.add_argument("--cell-size", type=positive_float, default=MappingParams.meters_per_cell, metavar="M",
+                        help=f"map cell size in metres (default {MappingParams.meters_per_cell})")
     parser.add_argument("--start-pose", nargs=3, type=finite_float, metavar=("X", "Y", "THETA"),
                         help="map-frame pose of the first scan (default: TRUE_POSE then if heard, else 0 0 0)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the particle filter (default 0)")
@@ -67,11 +83,25 @@ def _mode(args: argparse.Namespace) -> str:
 def node_from_args(args: argparse.Namespace) -> SlamNode:
     """The SLAM node the arguments describe (files read, UserError on a bad one)."""
     mode = _mode(args)
+    if mode != LOCALIZATION_ONLY and (args.global_start or args.no_recovery):
+        raise UserError("--global and --no-recovery need --map (localization on a given map)")
+    if args.global_start and args.start_pose:
+        raise UserError("--global starts anywhere on the map: it takes no --start-pose")
     slam_params = SlamParams(
         mode=mode,
+        mapping=dataclasses.replace(MappingParams(), width_m=args.map_size[0], height_m=args.map_size[1],
+                                    meters_per_cell=args.cell_size),
         sensor=dataclasses.replace(SensorModelParams(), model=args.sensor_model, max_beams=args.beams),
-        filter=dataclasses.replace(ParticleFilterParams(), num_particles=args.particles))
+        filter=dataclasses.replace(ParticleFilterParams(), num_particles=args.particles),
+        global_localization=GlobalLocalizationParams(unknown_start=args.global_start,
+                                                     recover_kidnapping=not args.no_recovery,
+                                                     global_particles=args.global_particles))
     grid = read_map(args.map) if args.map else None
+    if grid is not None and args.global_start:
+        clearance = slam_params.global_localization.min_clearance_m
+        if len(FreeSpace(grid, clearance)) == 0:
+            raise UserError(f"{args.map} has no free cell {clearance} m from walls and unknown space: "
+                            "nowhere to start global localization")
     resume = autosave.load(args.resume) if args.resume else None
     params = SlamNodeParams(
         slam=slam_params,

@@ -1,4 +1,4 @@
-"""The SLAM node: LIDAR and ODOMETRY in; SLAM_POSE, SLAM_MAP and SLAM_PARTICLES out."""
+"""The SLAM node: LIDAR and ODOMETRY in; SLAM_POSE, SLAM_STATUS, SLAM_MAP and SLAM_PARTICLES out."""
 
 from __future__ import annotations
 
@@ -13,11 +13,13 @@ from mbot import channels
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
 from mbot.messages import (MessageError, checked_utime, grid_to_msg, particles_encoded, pose_from_msg, pose_to_msg,
-                           scan_from_msg)
+                           scan_from_msg, slam_status_to_msg)
 from mbot.runtime import Node, Subscription, Timer
 from mbot.scan import LidarScan
+from mbot.slam_status import SlamStatus
 from slam import autosave
 from slam.beams import reference_time_us
+from slam.frames import compose, relative_pose
 from slam.pose_track import PoseTrack, PoseTrackParams
 from slam.slam import LOCALIZATION_ONLY, MAPPING_ONLY, Slam, SlamParams
 from slam.time_order import Order, TimeOrder
@@ -91,10 +93,13 @@ class SlamNode(Node):
         self.source = {channels.ODOMETRY: self.odometry, channels.TRUE_POSE: self.true_pose,
                        channels.SLAM_POSE: self.slam_pose_in}[params.pose_source]
         self.trajectory: list[Pose] = []   # every estimate, with record_trajectory
+        self.dead_reckoning: list[Pose] = []  # the source pose at each scan, moved to start where SLAM did
         self.truth: list[Pose] = []        # every TRUE_POSE, with record_trajectory
         self._pending: deque[LidarScan] = deque()
         self._scan_order = TimeOrder()
+        self._first_source: Pose | None = None
         self._published_updates = 0
+        self._status: SlamStatus | None = None   # the last status published
         self._warned: set[str] = set()
         self._heard_us: dict[str, int] = {}    # the inputs watched for silence: when each was last heard
         self._silent: set[str] = set()
@@ -225,8 +230,12 @@ class SlamNode(Node):
         self._warn_bad_beams(before)
         if self.params.record_trajectory:
             self.trajectory.append(pose)
+            first_estimate, first_source = self.trajectory[0], self._first_source or source_pose
+            self._first_source = first_source
+            self.dead_reckoning.append(compose(first_estimate, relative_pose(first_source, source_pose), pose.utime))
         if self.params.pose_source != channels.SLAM_POSE:
             self.publish(channels.SLAM_POSE, pose_to_msg(pose))
+        self._publish_status(pose)
         if self.slam.stats.filter_updates != self._published_updates:
             self._published_updates = self.slam.stats.filter_updates
             self.publish_particles(pose.utime)
@@ -249,6 +258,18 @@ class SlamNode(Node):
     def publish_map(self) -> None:
         if self.slam is not None and self.slam.grid is not None:
             self.publish(channels.SLAM_MAP, grid_to_msg(self.slam.grid, self.now_us()))
+
+    def _publish_status(self, pose: Pose) -> None:
+        assert self.slam is not None
+        status = self.slam.status(pose.utime)
+        before = self._status
+        if before is not None and status.recoveries > before.recoveries:
+            self.log.warning("the scans no longer fit the particles (kidnapped?): spreading them over the map")
+        elif status.localized and before is not None and not before.localized:
+            self.log.info("localized at (%.2f, %.2f, %.2f); particle spread %.3f m, %.3f rad", pose.x, pose.y,
+                          pose.theta, status.position_spread_m, status.heading_spread_rad)
+        self._status = status
+        self.publish(channels.SLAM_STATUS, slam_status_to_msg(status))
 
     def publish_particles(self, utime: int) -> None:
         count = self.params.particles_published

@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from mbot.geometry import Pose
-from mbot.grid import OccupancyGrid
 from slam import _kernels
 from slam.action_model import ActionModel
 from slam.beams import Beams
+from slam.mapping import Mapper
+from slam.particle_stats import mean_of_best
 from slam.sensor_model import SensorModel
 
 
@@ -99,25 +99,19 @@ class ParticleFilter:
         self.action_model.apply(self.poses, self.action_model.motion(self.odometry, odometry), self.rng)
         self.odometry = odometry
 
-    def weigh(self, beams: Beams, grid: OccupancyGrid, grid_version: int) -> None:
-        log_weights = self.sensor_model.log_weights(self.poses, beams, grid, grid_version)
+    def weigh(self, beams: Beams, world_map: Mapper) -> None:
+        log_weights = self.sensor_model.log_weights(self.poses, beams, world_map)
         _kernels.normalize_log_weights(log_weights + np.log(self.weights), self.weights)
 
-    def update(self, odometry: Pose, beams: Beams, grid: OccupancyGrid, grid_version: int) -> Pose:
-        """One full filter step; returns the pose estimate at the time of `odometry`."""
+    def update(self, odometry: Pose, beams: Beams, world_map: Mapper) -> Pose:
+        """One full filter step on the mapper's map; returns the pose estimate at the time of `odometry`."""
         self.resample()
         self.predict(odometry)
-        self.weigh(beams, grid, grid_version)
+        self.weigh(beams, world_map)
         self.updates += 1
         return self.estimate(odometry.utime)
 
     def estimate(self, utime: int = 0) -> Pose:
         """Weighted mean position and circular mean heading of the best `estimate_top_fraction` particles."""
-        poses, weights = self.poses, self.weights
-        fraction = self.params.estimate_top_fraction
-        if fraction < 1.0:
-            k = max(1, math.ceil(fraction * weights.shape[0]))
-            best = np.argpartition(-weights, k - 1)[:k]
-            poses, weights = np.ascontiguousarray(poses[best]), np.ascontiguousarray(weights[best])
-        x, y, theta = _kernels.weighted_mean_pose(poses, weights)
-        return Pose(float(x), float(y), float(theta), int(utime))
+        x, y, theta = mean_of_best(self.poses, self.weights, self.params.estimate_top_fraction)
+        return Pose(x, y, theta, int(utime))
