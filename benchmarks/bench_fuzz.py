@@ -143,7 +143,6 @@ def commands(tmp: Path) -> None:
     (tmp / "folder").mkdir()
     (tmp / "junk.bin").write_bytes(b"\x00\xff\xfe junk \x89PNG" * 10)
     (tmp / "text.map").write_text("this is not a map\n")
-    from mbot.cli import main
     root = logging.getLogger()
     print("| command | wrong-argument cases | exit 2 with one line |")
     print("|---|---:|---:|")
@@ -155,10 +154,7 @@ def commands(tmp: Path) -> None:
             handlers, level = list(root.handlers), root.level
             capture = Captured()
             with capture:
-                try:
-                    status = main([command, *(a.format(tmp=tmp) for a in args)])
-                except SystemExit as done:
-                    status = done.code
+                status = test_fuzz_cli.run_main([command, *(a.format(tmp=tmp) for a in args)])
             root.handlers[:], root.level = handlers, level
             passed += status == 2 and len(test_fuzz_cli.error_lines(capture.err)) == 1 and "Traceback" not in capture.err
         total, good = total + len(cases), good + passed

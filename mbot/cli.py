@@ -138,6 +138,9 @@ def _top_parser() -> ArgumentParser:
 def _configure_logging(verbose: bool, quiet: bool) -> None:
     level = logging.DEBUG if verbose else logging.WARNING if quiet else logging.INFO
     logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
+    # -v is for the stack's own debug lines: numba alone writes thousands while it compiles a kernel
+    for library in ("numba", "matplotlib", "PIL"):
+        logging.getLogger(library).setLevel(max(level, logging.INFO))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

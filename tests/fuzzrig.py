@@ -567,6 +567,10 @@ class ViewerRig(Rig):
             msg = exploration_status_t()
             msg.utime, msg.state, msg.status = now, exploration_status_t.STATE_EXPLORING_MAP, 0
             return msg
+        if channel == channels.SLAM_STATUS:
+            from mbot.messages import slam_status_to_msg
+            from mbot.slam_status import TRACKING, SlamStatus
+            return slam_status_to_msg(SlamStatus(now, TRACKING, True, 0.05, 0.02, 300))
         raise KeyError(channel)
 
     def feed(self) -> None:
@@ -659,3 +663,136 @@ class SquareRunRig(Rig):
             self.publish(channels.CONTROLLER_STATUS, self.status(controller_status_t.STATE_REACHED, self.now()))
             self.sim.run_for(0.1)
             assert node.done and node.trace.reached
+
+
+# ---- exploration (explore/, fuzzed here; its code is its helper's) --------------------------------------
+
+def half_known_room() -> OccupancyGrid:
+    """The room's map with its right half still unknown: frontiers to explore."""
+    grid = room_grid()
+    grid.cells[:, grid.width // 2:] = 0
+    return grid
+
+
+class ExplorationRig(Rig):
+    """The explorer with SLAM_POSE at 10 Hz, a half-known map and SLAM_STATUS every second, and a motion
+    controller that acknowledges each path it sends."""
+
+    name = "explore"
+
+    def __init__(self) -> None:
+        from explore.node import ExplorationNode
+        super().__init__(ExplorationNode())
+        self.grid = half_known_room()
+        self.paths = self.collect(channels.CONTROLLER_PATH, robot_path_t)
+        self.status = self.collect(channels.EXPLORATION_STATUS, exploration_status_t)
+        self._round = 0
+        self._acknowledged = 0
+
+    def slam_status(self, localized: bool = True):
+        from mbot.messages import slam_status_to_msg
+        from mbot.slam_status import MAPPING, SlamStatus
+        return slam_status_to_msg(SlamStatus(self.now(), MAPPING, localized, 0.02, 0.01, 100))
+
+    def feed(self) -> None:
+        self._round += 1
+        now = self.now()
+        self.publish(channels.SLAM_POSE, pose_to_msg(Pose(0.0, 0.0, 0.0), utime=now))
+        if self._round % 10 == 1:
+            self.publish(channels.SLAM_MAP, grid_to_msg(self.grid, now))
+            self.publish(channels.SLAM_STATUS, self.slam_status())
+        for path in self.paths[self._acknowledged:]:
+            ack = message_received_t()
+            ack.utime, ack.creation_time, ack.channel = now, path.utime, channels.CONTROLLER_PATH
+            self.publish(channels.MSG_CONFIRM, ack)
+        self._acknowledged = len(self.paths)
+        self.sim.run_for(self.feed_period_s)
+
+    def template(self, channel: str) -> Template | None:
+        if channel == channels.SLAM_MAP:
+            return lambda rng: grid_to_msg(self.grid, self.now())
+        if channel == channels.SLAM_STATUS:
+            return lambda rng: self.slam_status(rng.random() < 0.8)
+        if channel == channels.MSG_CONFIRM:
+            def confirm(rng):
+                msg = message_received_t()
+                msg.utime, msg.channel = self.now(), channels.CONTROLLER_PATH
+                msg.creation_time = self.paths[-1].utime if self.paths else self.now()
+                return msg
+            return confirm
+        if channel == channels.CONTROLLER_STATUS:
+            def status(rng):
+                msg = controller_status_t()
+                msg.utime, msg.state, msg.detail = self.now(), controller_status_t.STATE_FOLLOWING, "following"
+                msg.path_utime = self.paths[-1].utime if self.paths else 0
+                return msg
+            return status
+        return lambda rng: pose_to_msg(Pose(rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), 0.0), utime=self.now())
+
+    def check_healthy(self) -> None:
+        from explore.explorer import State
+        before, paths_before = len(self.status), len(self.paths)
+        for _ in range(30):
+            self.feed()
+        assert len(self.status) - before >= 3, "exploration status about once a second"
+        state = State(self.status[-1].state)
+        if state in (State.INITIALIZING, State.EXPLORING_MAP, State.RETURNING_HOME):
+            assert len(self.paths) > paths_before or self.node.explorer.state is not State.EXPLORING_MAP or \
+                self.paths, "an exploring robot is sent somewhere"
+
+
+class LocalizeDriveRig(Rig):
+    """`mbot localize`'s driver while SLAM says it is not localized: odometry at 50 Hz, a scan of the room
+    every 0.1 s, SLAM_STATUS every 0.5 s."""
+
+    name = "localize"
+    feed_period_s = 0.1
+
+    def __init__(self) -> None:
+        from explore.localize import LocalizeDriveNode
+        super().__init__(LocalizeDriveNode())
+        self.grid = room_grid()
+        self.commands = self.collect(channels.MBOT_MOTOR_COMMAND, mbot_motor_command_t)
+        self._round = 0
+
+    def slam_status(self, localized: bool):
+        from mbot.messages import slam_status_to_msg
+        from mbot.slam_status import GLOBAL, TRACKING, SlamStatus
+        return slam_status_to_msg(SlamStatus(self.now(), TRACKING if localized else GLOBAL, localized, 1.0, 1.0, 500))
+
+    def feed(self, localized: bool = False) -> None:
+        self._round += 1
+        now = self.now()
+        for k in range(5):
+            self.publish(channels.ODOMETRY, pose_to_msg(Pose(0.0, 0.0, 0.0), odometry_t, now + 20_000 * k))
+            if k == 0:
+                self.publish(channels.LIDAR, room_scan_msg(now))
+            self.sim.run_for(0.02)
+        if self._round % 5 == 0:
+            self.publish(channels.SLAM_STATUS, self.slam_status(localized))
+            self.publish(channels.SLAM_POSE, pose_to_msg(Pose(0.0, 0.0, 0.0), utime=now))
+        if self._round % 10 == 0:
+            self.publish(channels.SLAM_MAP, grid_to_msg(self.grid, now))
+
+    def template(self, channel: str) -> Template | None:
+        if channel == channels.SLAM_STATUS:
+            return lambda rng: self.slam_status(rng.random() < 0.2)
+        if channel == channels.LIDAR:
+            return lambda rng: room_scan_msg(self.now())
+        if channel == channels.SLAM_MAP:
+            return lambda rng: grid_to_msg(self.grid, self.now())
+        msg_type = odometry_t if channel == channels.ODOMETRY else pose_xyt_t
+        return lambda rng: pose_to_msg(Pose(rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), 0.0), msg_type, self.now())
+
+    def check_healthy(self) -> None:
+        first = len(self.commands)
+        for _ in range(30):   # 3 s not localized: it turns or drives
+            self.feed()
+        assert any(c.trans_v != 0.0 or c.angular_v != 0.0 for c in self.commands[first:]), "the driver moves"
+        for _ in range(10):   # localized: it stops and falls silent
+            self.feed(localized=True)
+        assert self.commands[-1].trans_v == 0.0 and self.commands[-1].angular_v == 0.0
+
+    def retained(self) -> dict[str, tuple[int, int]]:
+        node = self.node
+        return {"visited leg ends": (len(node._visited), node.params.visited_memory)}

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 import re
+import signal
 import subprocess
 
 import pytest
@@ -48,7 +49,9 @@ BAD: dict[str, list[list[str]]] = {
              ["--map", MISSING], ["--map", FOLDER], ["--map", JUNK], ["--resume", "{tmp}/missing"],
              ["--log", MISSING], ["--log", FOLDER], ["--log", JUNK], ["--log", LOG, "--out", "/proc/no-such-dir/o"],
              ["--log", LOG, "--record", UNWRITABLE], ["--autosave", UNWRITABLE], ["--record", "x.log"],
-             ["--mapping-only", "--action-only"], ["--pose-source", "GPS"], ["--sensor-model", "x"]],
+             ["--mapping-only", "--action-only"], ["--pose-source", "GPS"], ["--sensor-model", "x"],
+             ["--map-size", "0", "5"], ["--map-size", "nan", "5"], ["--cell-size", "0"], ["--global"],
+             ["--map", MAP, "--global", "--start-pose", "0", "0", "0"], ["--global-particles", "0"]],
     "planner": [*(["--robot-radius", n] for n in ("-1", "nan", "inf", "x")), ["--cost-distance", "-0.1"],
                 ["--cost-exponent", "nan"], ["--snap-radius", "inf"], ["--goal-reached", "-1"],
                 ["--connectivity", "6"], ["--lcm-url", "nope"]],
@@ -62,8 +65,14 @@ BAD: dict[str, list[list[str]]] = {
                ["--seed", "abc"], ["--world", "nowhere"], ["--lcm-url", "x"]],
     "map": [[], [MISSING], [FOLDER], [JUNK], [TEXT], [MAP, "--png", UNWRITABLE], [MAP, "--png", FOLDER],
             [MAP, "--png", "{tmp}/map.bmp"], *([MAP, "--pixels-per-cell", n] for n in ("0", "-1", "x"))],
-    "explore": [[]],
-    "mission": [[]],
+    "explore": [*(["--robot-radius", n] for n in ("-1", "nan", "x")), ["--min-frontier", "nan"],
+                ["--size-weight", "abc"], ["--max-failures", "0"], *(["--progress-timeout", n] for n in NUMBERS),
+                ["--team-number", "x"], ["--connectivity", "5"], ["--lcm-url", "x"]],
+    "mission": [["--world", "moon"], ["--map", MISSING], ["--map", JUNK], ["--map", FOLDER], ["--particles", "0"],
+                *(["--max-time", n] for n in NUMBERS), *(["--message-loss", n] for n in ("2", "1", "-0.1", "nan")),
+                ["--out", "/proc/no-such-dir/o"], ["--out", JUNK], ["--seed", "x"]],
+    "localize": [*(["--speed", n] for n in NUMBERS), ["--margin", "-1"], ["--max-drive", "0"], ["--seed", "x"],
+                 ["--lcm-url", "x"]],
 }
 LOG_LINE = re.compile(r"^\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d+ (DEBUG|INFO|WARNING) ")
 PROGRESS_BAR = re.compile(r"\[[#.]+\] +\d+%$")
@@ -92,9 +101,26 @@ def restore_logging():
 
 
 def cases(command: str) -> list[list[str]]:
-    explore = command in ("explore", "mission")   # not on this branch: any argument is refused alike
-    generic = [] if explore else [["--no-such-option"], ["-v", "-q"], ["stray-positional-argument"]]
-    return BAD[command] + generic
+    return BAD[command] + [["--no-such-option"], ["-v", "-q"], ["stray-positional-argument"]]
+
+
+class Hung(Exception):
+    pass
+
+
+def run_main(argv: list[str], limit_s: int = 20) -> int:
+    """`mbot.cli.main(argv)`'s status; a command that gets going instead of refusing is stopped as Hung."""
+    def hung(*_):
+        raise Hung(" ".join(argv))
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(limit_s)
+    try:
+        return main(argv)
+    except SystemExit as done:   # argparse's own exit
+        return done.code
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 def test_every_command_has_its_wrong_arguments():
@@ -105,10 +131,7 @@ def test_every_command_has_its_wrong_arguments():
 def test_wrong_arguments_give_one_line_and_status_2(command, files, capsys, restore_logging):
     for args in cases(command):
         argv = [command, *(a.format(tmp=files) for a in args)]
-        try:
-            status = main(argv)
-        except SystemExit as done:   # argparse's own exit
-            status = done.code
+        status = run_main(argv)
         out, err = capsys.readouterr()
         lines = error_lines(err)
         assert status == 2, (argv, status, err)

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import pytest
 
-from fuzzrig import (FirmwareRig, MotionRig, PlannerRig, SlamRig, SquareRunRig, ViewerRig, fuzz_rig)
+from fuzzrig import (ExplorationRig, FirmwareRig, LocalizeDriveRig, MotionRig, PlannerRig, SlamRig, SquareRunRig,
+                     ViewerRig, fuzz_rig)
 from mbot import channels
 
 # payloads per channel (deterministic seeds); enough runtime time that an unbounded buffer outgrows its bound
@@ -22,7 +23,11 @@ RIGS = {
     "planner": (PlannerRig, 200),
     "botgui": (ViewerRig, 150),
     "drive-square": (SquareRunRig, 150),
+    "explore": (ExplorationRig, 100),
+    "localize": (LocalizeDriveRig, 100),
 }
+# Found by the fuzz in code another helper owns (explore/), reported there; anything else must not happen.
+KNOWN_FLOODS = {"explore": ("SLAM is not localized: robot stopped until it is",)}
 
 
 @pytest.mark.parametrize("name", RIGS)
@@ -40,6 +45,18 @@ def test_fuzz_every_channel(name):
         # every payload the runtime or the node must refuse is counted, and valid traffic never is
         assert refused_by_runtime + report.inconsistent <= report.malformed <= report.payloads, report
         assert report.undecodable > 0 and report.well_formed > 0, report
-    assert run.too_frequent == []
+    known = KNOWN_FLOODS.get(name, ())
+    assert [t for t in run.too_frequent if not any(k in t for k in known)] == []
     for buffer, size in run.max_retained.items():
         assert size <= run.bounds[buffer], (buffer, size, run.bounds[buffer])
+
+
+@pytest.mark.xfail(strict=True, reason="explore/ logs every loss of localization; a flapping SLAM_STATUS floods "
+                                       "the log (Node.warn_limited would hold it to once per 5 s)")
+def test_explore_holds_a_flapping_localization_to_one_warning_every_five_seconds():
+    rig = ExplorationRig()
+    try:
+        run = fuzz_rig(rig, 100, seed=1)
+    finally:
+        rig.close()
+    assert run.too_frequent == []
