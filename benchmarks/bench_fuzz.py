@@ -32,8 +32,8 @@ from test_lidar_driver import Bench  # noqa: E402
 
 def nodes(per_channel: int, seeds: list[int], memory: bool) -> None:
     print("| node | channel | type | payloads | undecodable | non-finite | counts disagree | well-formed | "
-          "counted malformed | warnings | healthy after |" + (" memory growth |" if memory else ""))
-    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|" + ("---:|" if memory else ""))
+          "counted malformed | runtime s | warnings | healthy after |" + (" memory growth |" if memory else ""))
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|" + ("---:|" if memory else ""))
     total = 0
     for name, (make, _) in RIGS.items():
         for seed in seeds:
@@ -62,7 +62,8 @@ def nodes(per_channel: int, seeds: list[int], memory: bool) -> None:
             for r in run.reports:
                 total += r.payloads
                 print(f"| {name} (seed {seed}) | {r.channel} | {r.msg_type} | {r.payloads} | {r.undecodable} | "
-                      f"{r.nonfinite} | {r.inconsistent} | {r.well_formed} | {r.malformed} | {r.warnings} | "
+                      f"{r.nonfinite} | {r.inconsistent} | {r.well_formed} | {r.malformed} | {r.runtime_s:.0f} | "
+                      f"{r.warnings} | "
                       f"{healthy} |" + (growth if r is run.reports[0] else (" |" if memory else "")))
     print(f"\n{total} message payloads\n")
 
@@ -156,7 +157,8 @@ def commands(tmp: Path) -> None:
             with capture:
                 status = test_fuzz_cli.run_main([command, *(a.format(tmp=tmp) for a in args)])
             root.handlers[:], root.level = handlers, level
-            passed += status == 2 and len(test_fuzz_cli.error_lines(capture.err)) == 1 and "Traceback" not in capture.err
+            lines = test_fuzz_cli.error_lines(capture.err)
+            passed += status == 2 and len(lines) == 1 and "Traceback" not in capture.err
         total, good = total + len(cases), good + passed
         print(f"| mbot {command} | {len(cases)} | {passed} |")
     print(f"| all | {total} | {good} |\n")

@@ -115,7 +115,8 @@ LCM_PROVIDERS = ("udpm", "mpudpm", "tcpq", "memq", "file")
 def lcm_url(text: str) -> str:
     """argparse type: an LCM URL, provider://network?options."""
     if text.split("://", 1)[0] not in LCM_PROVIDERS or "://" not in text:
-        raise argparse.ArgumentTypeError(f"'{text}' is not an LCM URL ({', '.join(p + '://...' for p in LCM_PROVIDERS)})")
+        providers = ", ".join(p + "://..." for p in LCM_PROVIDERS)
+        raise argparse.ArgumentTypeError(f"'{text}' is not an LCM URL ({providers})")
     return text
 
 

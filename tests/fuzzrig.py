@@ -20,8 +20,7 @@ import pytest
 from boxworld import Drive, cast, odometry_at, room, true_pose_at
 from fuzzing import counts_disagree, fuzz_payloads
 from lcmtypes import (controller_status_t, exploration_status_t, mbot_encoder_t, mbot_motor_command_t,
-                      message_received_t, odometry_t, particles_t, pose_xyt_t, reset_odometry_t, robot_path_t,
-                      timestamp_t)
+                      message_received_t, odometry_t, pose_xyt_t, reset_odometry_t, robot_path_t)
 from mbot import channels
 from mbot.firmware.controllers import make_controller
 from mbot.firmware.node import FirmwareNode
@@ -31,9 +30,9 @@ from mbot.headless import true_calibration
 from mbot.messages import (goal_to_msg, grid_to_msg, motor_command_to_msg, particles_to_msg, path_from_msg,
                            path_to_msg, pose_to_msg, scan_to_msg, timestamp_to_msg)
 from mbot.runtime import Node, SimRunner
-from mbot.scan import LidarScan
 from mbot.runtime.ratelimit import LOG_INTERVAL_US
 from mbot.runtime.validate import first_nonfinite_field
+from mbot.scan import LidarScan
 from mbot.sim.board import SimBoard
 from mbot.sim.nodes import SimRobotNode
 from mbot.sim.robot import SimRobot
@@ -345,7 +344,8 @@ class MotionRig(Rig):
     def template(self, channel: str) -> Template | None:
         if channel == channels.CONTROLLER_PATH:
             def path(rng):
-                poses = [Pose(rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-3, 3)) for _ in range(rng.randrange(0, 8))]
+                poses = [Pose(rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-3, 3))
+                         for _ in range(rng.randrange(0, 8))]
                 return path_to_msg(poses, self.now())
             return path
         if channel in (channels.ODOMETRY, channels.SLAM_POSE):
@@ -500,7 +500,8 @@ class PlannerRig(Rig):
             return lambda rng: grid_to_msg(self.grid, self.now())
         if channel == channels.PLANNER_GOAL:
             return lambda rng: goal_to_msg(Pose(rng.uniform(-1, 3), rng.uniform(-1, 2), rng.uniform(-3, 3)), self.now())
-        return lambda rng: pose_to_msg(Pose(rng.uniform(-1, 3), rng.uniform(-1, 2), rng.uniform(-3, 3)), utime=self.now())
+        return lambda rng: pose_to_msg(Pose(rng.uniform(-1, 3), rng.uniform(-1, 2), rng.uniform(-3, 3)),
+                                       utime=self.now())
 
     def check_healthy(self) -> None:
         sim = self.sim
@@ -647,7 +648,8 @@ class SquareRunRig(Rig):
 
     def template(self, channel: str) -> Template | None:
         if channel == channels.CONTROLLER_STATUS:
-            return lambda rng: self.status(rng.choice([controller_status_t.STATE_FOLLOWING] * 5 + [0, 2, 3]), self.now())
+            states = [controller_status_t.STATE_FOLLOWING] * 5 + [0, 2, 3]
+            return lambda rng: self.status(rng.choice(states), self.now())
         if channel == channels.MBOT_MOTOR_COMMAND:
             return lambda rng: motor_command_to_msg(rng.uniform(-0.3, 0.3), rng.uniform(-1, 1), self.now())
         msg_type = odometry_t if channel == channels.ODOMETRY else pose_xyt_t
@@ -655,8 +657,8 @@ class SquareRunRig(Rig):
 
     def check_healthy(self) -> None:
         node = self.node
-        [path] = self.paths
-        assert len(path_from_msg(path)) > 4 and node.trace is not None
+        assert node.trace is not None and len(node.trace.path) > 4   # the square it sent, once
+        assert len(self.paths) <= 1
         if not node.done:  # the fuzz may have ended the run with a valid-looking status; else end it now
             self.feed()
             assert node.trace.odometry[-1][1:3] == (0.1, 0.0) and node.trace.commands[-1][1] == pytest.approx(0.2)

@@ -55,7 +55,8 @@ def test_map_files(tmp_path):
 
     def sound(grid):
         return (grid.cells.dtype == np.int8 and grid.cells.ndim == 2 and math.isfinite(grid.origin_x_m)
-                and math.isfinite(grid.origin_y_m) and MIN_METERS_PER_CELL <= grid.meters_per_cell <= MAX_METERS_PER_CELL)
+                and math.isfinite(grid.origin_y_m)
+                and MIN_METERS_PER_CELL <= grid.meters_per_cell <= MAX_METERS_PER_CELL)
 
     counts = check_reader(tmp_path / "bad.map", good.read_bytes(), read_map, sound, seed=1)
     assert counts["refused"] > counts["variants"] // 2

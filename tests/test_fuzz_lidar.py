@@ -28,7 +28,8 @@ def junk(rng: random.Random) -> bytes:
         n = rng.randrange(1, 40)
         return rp.encode_nodes(np.array([rng.uniform(0, 360) for _ in range(n)]),
                                np.array([rng.choice([0.0, 1.0, 65535 / 4, rng.uniform(0, 16000)]) for _ in range(n)]),
-                               np.array([rng.randrange(64) for _ in range(n)]), np.array([rng.random() < 0.3 for _ in range(n)]))
+                               np.array([rng.randrange(64) for _ in range(n)]),
+                               np.array([rng.random() < 0.3 for _ in range(n)]))
     if kind == 3:                      # a health or info answer nobody asked for
         return rng.choice([rp.HEALTH_DESCRIPTOR.encode() + rp.Health(2, 7).encode(),
                            rp.INFO_DESCRIPTOR.encode() + rp.DeviceInfo().encode()])
