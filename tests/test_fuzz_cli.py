@@ -8,10 +8,11 @@ import logging
 import re
 import signal
 import subprocess
+import sys
 
 import pytest
 
-from conftest import REPO
+from conftest import REPO, subprocess_env
 from mbot.cli import COMMANDS, main
 
 MISSING, FOLDER, JUNK, TEXT = "{tmp}/missing.map", "{tmp}/folder", "{tmp}/junk.bin", "{tmp}/text.map"
@@ -146,7 +147,7 @@ def test_wrong_arguments_give_one_line_and_status_2(command, files, capsys, rest
     ["calibrate", "--png", UNWRITABLE],
 ])
 def test_a_real_process_says_the_same(argv):
-    result = subprocess.run([str(REPO / ".venv" / "bin" / "python"), "-m", "mbot.cli", *argv], capture_output=True,
-                            text=True, timeout=60)
+    result = subprocess.run([sys.executable, "-m", "mbot.cli", *argv], capture_output=True, text=True, timeout=60,
+                            env=subprocess_env())
     lines = error_lines(result.stderr)
     assert result.returncode == 2 and len(lines) == 1 and "error" in lines[0] and result.stdout == "", result

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import math
 import subprocess
+import sys
 from pathlib import Path
 
 import lcm
 import numpy as np
 import pytest
 
-from conftest import REPO
+from conftest import REPO, subprocess_env
 from fuzzing import file_variants
 from mbot import launch
 from mbot.errors import UserError
@@ -182,8 +183,8 @@ def test_lcm_log_commands_on_damaged_empty_and_foreign_files(tmp_path):
     (tmp_path / "foreign.log").write_text("this is not an LCM log\n" * 50)
 
     def mbot(*args):
-        return subprocess.run([str(REPO / ".venv" / "bin" / "python"), "-m", "mbot.cli", *args], cwd=tmp_path,
-                              capture_output=True, text=True, timeout=120)
+        return subprocess.run([sys.executable, "-m", "mbot.cli", *args], cwd=tmp_path, capture_output=True,
+                              text=True, timeout=120, env=subprocess_env())
 
     done = mbot("slam", "--log", str(damaged), "--no-progress", "--out", str(tmp_path / "out"), "-q")
     assert done.returncode == 0 and "Traceback" not in done.stderr and "log damaged" in done.stderr
