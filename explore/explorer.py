@@ -44,6 +44,7 @@ from explore.path_check import first_unsafe_m, path_ahead
 from explore.targets import choose_target
 from mbot.geometry import Pose, wrap_angle
 from mbot.grid import OccupancyGrid
+from mbot.runtime.ratelimit import LogLimiter
 from planner.astar import AStarParams, PlanFailure, path_costs, plan_path
 from planner.distance import DistanceGrid
 
@@ -227,6 +228,7 @@ class Explorer:
         self._waiting_since_us: int | None = None
         self._waiting_said_us = 0
         self.localized: bool | None = None     # SLAM_STATUS's word; None until heard (SLAM without it)
+        self._log_limiter = LogLimiter()
 
     # --- outputs
 
@@ -561,18 +563,23 @@ class Explorer:
         if pose_age <= p.pose_timeout_s and map_age <= p.map_timeout_s and not lost:
             if self._stale_since_us is not None:
                 self._stale_since_us = None
-                log.info("SLAM pose and map fresh and localized again: re-planning")
+                if self._log_limiter.allow("resumed", now_us):
+                    log.info("SLAM pose and map fresh and localized again: re-planning")
                 self._resume(now_us)
             return False
         limit_s = p.max_unlocalized_s if lost else p.max_stale_s
         if self._stale_since_us is None:
             self._stale_since_us = now_us
             self.stats.stale_stops += 1
-            if lost:
-                log.warning("SLAM is not localized: robot stopped until it is")
-            else:
-                what = "pose" if pose_age > p.pose_timeout_s else "map"
-                log.warning("SLAM %s stale (%.1f s old): robot stopped", what, max(pose_age, map_age))
+            # SLAM_STATUS or a lossy link can flap at any rate: one line every few seconds at most
+            if self._log_limiter.allow("stopped", now_us):
+                held = self._log_limiter.held_back("stopped")
+                again = f" ({held} more stops since the last line)" if held else ""
+                if lost:
+                    log.warning("SLAM is not localized: robot stopped until it is%s", again)
+                else:
+                    what = "pose" if pose_age > p.pose_timeout_s else "map"
+                    log.warning("SLAM %s stale (%.1f s old): robot stopped%s", what, max(pose_age, map_age), again)
             if self._manoeuvre is not None:
                 self._manoeuvre = None
                 self._commands.append(Drive(0.0, 0.0))

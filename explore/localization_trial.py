@@ -226,7 +226,7 @@ def run_trial(params: TrialParams) -> TrialResult:
             result.estimate_right_after_s = 0.0
         elif wrong_at[-1] < result.errors[-1][0]:
             result.estimate_right_after_s = next(t for t, _, _ in result.errors if t > wrong_at[-1])
-    result.legs = len(driver.legs)
+    result.legs = driver.legs_chosen
     result.snapshots = observer.snapshots
     result.wall_s = time.perf_counter() - wall0
     return result

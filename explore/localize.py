@@ -55,6 +55,7 @@ class LocalizeDriveParams:
     tight_margin_m: float = 0.03          # when no leg keeps the full margin (a narrow corridor)
     min_drive_m: float = 0.15             # the best leg is shorter: turn in place instead
     max_drive_m: float = 1.5              # longer legs are cut: the next scan at rest chooses again
+    legs_kept: int = 100                  # the latest legs kept for inspection (a long search makes many)
     turn_in_place_rad: float = math.pi / 2
     min_range_m: float = 0.15             # returns at or below this are the lidar's blind zone
     speed_mps: float = 0.2
@@ -82,6 +83,8 @@ class LocalizeDriveParams:
             raise ValueError("speed, turn rate, rate and max drive must be positive")
         if min(self.robot_radius_m, self.safety_margin_m, self.tight_margin_m, self.min_drive_m) < 0:
             raise ValueError("radius, margins and min drive must be non-negative")
+        if self.legs_kept < 1:
+            raise ValueError(f"legs_kept must be at least 1, got {self.legs_kept}")
         if not 0 < self.long_beam_fraction <= 1:
             raise ValueError(f"long_beam_fraction must lie in (0, 1], got {self.long_beam_fraction}")
 
@@ -147,7 +150,8 @@ class LocalizeDriveNode(Node):
         self.rng = np.random.default_rng(params.seed)
         self.phase = Phase.IDLE
         self.status: SlamStatus | None = None
-        self.legs: list[Leg] = []                  # every leg chosen, in order
+        self.legs: deque[Leg] = deque(maxlen=params.legs_kept)  # the latest legs chosen, in order
+        self.legs_chosen = 0
         self._status_rx_us: int | None = None
         self._odometry: Pose | None = None
         self._odometry_rx_us: int | None = None
@@ -236,6 +240,7 @@ class LocalizeDriveNode(Node):
         leg = plan_leg(points, p, self.rng, lambda h, d: self._is_revisit(odometry, h, d),
                        self._map_check())
         self.legs.append(leg)
+        self.legs_chosen += 1
         self.log.info("%s: turning %+.0f deg, then %.2f m", leg.reason, math.degrees(leg.heading_rad),
                       leg.distance_m)
         self._leg = leg

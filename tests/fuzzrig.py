@@ -797,4 +797,5 @@ class LocalizeDriveRig(Rig):
 
     def retained(self) -> dict[str, tuple[int, int]]:
         node = self.node
-        return {"visited leg ends": (len(node._visited), node.params.visited_memory)}
+        return {"visited leg ends": (len(node._visited), node.params.visited_memory),
+                "legs": (len(node.legs), node.params.legs_kept)}

@@ -27,9 +27,6 @@ RIGS = {
     "localize": (LocalizeDriveRig, 100),
 }
 # Found by the fuzz in code another helper owns (explore/), reported there; anything else must not happen.
-KNOWN_FLOODS = {"explore": ("SLAM is not localized: robot stopped until it is",)}
-
-
 @pytest.mark.parametrize("name", RIGS)
 def test_fuzz_every_channel(name):
     make, per_channel = RIGS[name]
@@ -45,14 +42,11 @@ def test_fuzz_every_channel(name):
         # every payload the runtime or the node must refuse is counted, and valid traffic never is
         assert refused_by_runtime + report.inconsistent <= report.malformed <= report.payloads, report
         assert report.undecodable > 0 and report.well_formed > 0, report
-    known = KNOWN_FLOODS.get(name, ())
-    assert [t for t in run.too_frequent if not any(k in t for k in known)] == []
+    assert run.too_frequent == []
     for buffer, size in run.max_retained.items():
         assert size <= run.bounds[buffer], (buffer, size, run.bounds[buffer])
 
 
-@pytest.mark.xfail(strict=True, reason="explore/ logs every loss of localization; a flapping SLAM_STATUS floods "
-                                       "the log (Node.warn_limited would hold it to once per 5 s)")
 def test_explore_holds_a_flapping_localization_to_one_warning_every_five_seconds():
     rig = ExplorationRig()
     try:
