@@ -149,3 +149,49 @@ def test_gui_ticks_pump_real_lcm_and_repeat_teleop_until_stopped(lcm_url):
         assert len(commands()) == count  # stopped: nothing more
     finally:
         runner.close()
+
+
+def test_a_real_window_on_a_virtual_display_teleoperates_from_the_keyboard(lcm_url):
+    """The window itself (TkAgg on Xvfb), keys typed by xdotool: skipped where either tool is absent."""
+    import shutil
+
+    import pytest
+
+    from lcmtypes import mbot_motor_command_t
+
+    xvfb, xdotool = shutil.which("Xvfb"), shutil.which("xdotool")
+    if xvfb is None or xdotool is None:
+        pytest.skip("needs Xvfb and xdotool (Debian packages xvfb, xdotool)")
+    display = f":{50 + os.getpid() % 40}"
+    server = subprocess.Popen([xvfb, display, "-screen", "0", "1280x1024x24"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)
+    env = subprocess_env(DISPLAY=display, MPLBACKEND="TkAgg")
+    proc = _botgui("--lcm-url", lcm_url, env=env)
+    listener = Listener(lcm_url, channels.MBOT_MOTOR_COMMAND)
+    try:
+        def window() -> str | None:
+            found = subprocess.run([xdotool, "search", "--name", "BotGUI"], capture_output=True, text=True,
+                                   env=env).stdout.split()
+            return found[0] if found else None
+
+        assert listener.spin_until(lambda: window() is not None or proc.poll() is not None, 60)
+        assert proc.poll() is None, proc.communicate()[1]
+        win = window()
+
+        def commands():
+            return [mbot_motor_command_t.decode(d) for d in listener.on(channels.MBOT_MOTOR_COMMAND)]
+
+        def key(name):
+            subprocess.run([xdotool, "key", "--window", win, name], env=env, check=True)
+
+        assert listener.spin_until(lambda: any(c.trans_v > 0 for c in commands()), 20, action=lambda: key("w"))
+        assert listener.spin_until(lambda: commands()[-1].trans_v == 0 and commands()[-1].angular_v == 0, 20,
+                                   action=lambda: key("space"))
+        proc.terminate()
+        _, err = proc.communicate(timeout=20)
+        assert proc.returncode == 0 and "Traceback" not in err, err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        server.terminate()
+        server.wait()
