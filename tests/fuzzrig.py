@@ -250,10 +250,6 @@ def room_scan_msg(utime: int, pose: Pose = Pose(0.0, 0.0, 0.0), beams: int = 180
                                  times.astype(np.int64), np.full(beams, 47.0, np.float32)))
 
 
-def pose_template(msg_type: type, pose: Callable[[], Pose], utime: Callable[[], int]) -> Template:
-    return lambda rng: pose_to_msg(pose(), msg_type, utime())
-
-
 # ---- the firmware ---------------------------------------------------------------------------------------
 
 class FirmwareRig(Rig):

@@ -11,7 +11,7 @@ from lcmtypes import mbot_encoder_t, mbot_imu_t, odometry_t, reset_odometry_t, t
 from mbot import channels
 from mbot.firmware.calibration import MotorCalibration
 from mbot.firmware.controllers import make_controller
-from mbot.firmware.node import FirmwareNode, FirmwareParams
+from mbot.firmware.node import FirmwareNode
 from mbot.firmware.board_server import BoardServerNode
 from mbot.firmware.serial_board import SerialBoard
 from mbot.geometry import Pose

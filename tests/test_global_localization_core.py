@@ -10,7 +10,6 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
 from slam import _global_kernels, _kernels
 from slam.beams import Beams

@@ -10,7 +10,6 @@ import pytest
 from lcmtypes import slam_status_t
 from mbot import channels
 from mbot.cli import main
-from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
 from mbot.headless import HeadlessParams, HeadlessRobot
 from mbot.mapfile import write_map

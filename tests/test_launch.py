@@ -8,8 +8,6 @@ import signal
 import subprocess
 import sys
 
-import pytest
-
 from conftest import subprocess_env
 from lcmtypes import exploration_status_t
 from livebus import Listener

@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 import serial
 
-from mbot.geometry import Pose
 from mbot.lidar import protocol as rp
 from mbot.lidar.driver import RplidarDriver, RplidarDriverParams, State
 from mbot.ptyport import PtyPort

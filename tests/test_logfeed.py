@@ -101,7 +101,7 @@ def test_truncated_log_delivers_what_it_holds(tmp_path):
     data = path.read_bytes()
     path.write_bytes(data[: len(data) - 7])
     node = Clocked()
-    result = feed_log(path, [node])
+    feed_log(path, [node])
     assert [u for u, _ in node.ticks] == list(range(99))
 
 

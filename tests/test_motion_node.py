@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from lcmtypes import controller_status_t, mbot_motor_command_t, message_received_t, odometry_t, robot_path_t
+from lcmtypes import controller_status_t, mbot_motor_command_t, message_received_t, odometry_t
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.messages import path_to_msg, pose_to_msg

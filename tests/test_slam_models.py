@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from boxworld import Drive, cast, room, scan_at, true_pose_at
+from boxworld import Drive, room, scan_at
 from mbot.geometry import Pose
 from mbot.scan import LidarScan
 from slam.action_model import ActionModel, ActionModelParams, Motion, decompose

@@ -53,11 +53,6 @@ class SimImu:
         self._heading_error_rad = 0.0
         self._last_us: int | None = None
 
-    @property
-    def heading_error_rad(self) -> float:
-        """How far the integrated heading has drifted from the true heading change (bias and noise)."""
-        return self._heading_error_rad
-
     def sample(self, time_us: int, heading_change_rad: float, yaw_rate_radps: float, heading_rad: float,
                forward_accel_mps2: float, lateral_accel_mps2: float) -> ImuSample:
         """A reading at `time_us`; `heading_change_rad` is the true unwrapped rotation since power-up."""

@@ -22,7 +22,7 @@ from mbot.motion.follower import MODES, MotionParams
 from mbot.motion.node import MotionNodeParams
 from mbot.sim.cli import load_world, parse_pose
 from mbot.sim.world import World
-from mbot.sim.worlds import GENERATORS, WALL_M, make_world
+from mbot.sim.worlds import GENERATORS, WALL_M
 
 DRIVES = ("stationary", "square", "circuit", "waypoints")
 

@@ -178,7 +178,7 @@ def live(port: str, baudrate: int):
 def summary(trace: StepTrace, sequence: str) -> str:
     """Per segment: commanded and mean measured robot velocity over the segment's second half."""
     a = trace.arrays()
-    t, (v_cmd, w_cmd) = a["t_s"], a["command"].T
+    t = a["t_s"]
     left, right = a["measured_mps"].T
     base = RobotParams().wheel_base_m
     v_meas, w_meas = (left + right) / 2, (right - left) / base
