@@ -9,19 +9,39 @@ import numpy as np
 
 from lcmtypes import (exploration_status_t, lidar_t, mbot_encoder_t, mbot_imu_t, mbot_motor_command_t,
                       occupancy_grid_t, odometry_t, particle_t, particles_t, planner_goal_t, pose_xyt_t,
-                      robot_path_t, timestamp_t)
-from mbot.geometry import Pose
+                      robot_path_t, slam_status_t, timestamp_t)
+from mbot.geometry import MAX_ANGLE_RAD, MAX_POSITION_M, Pose
 from mbot.hardware import BoardReading
-from mbot.grid import OccupancyGrid
+from mbot.grid import MAX_METERS_PER_CELL, MIN_METERS_PER_CELL, OccupancyGrid
 from mbot.scan import LidarScan
+from mbot.slam_status import GLOBAL, MAPPING, TRACKING, SlamStatus
 
 
 class MessageError(ValueError):
     """A decoded message whose content cannot be used (inconsistent sizes, impossible values)."""
 
 
+# utimes are microseconds since 1970; beyond 2**62 (the year 148,000) sums of times and offsets could
+# overflow the int64 fields they are published in.
+MAX_UTIME_US = 2**62
+
+
+def checked_utime(utime: int, what: str) -> int:
+    """`utime` when it can be a clock reading (0 < utime < MAX_UTIME_US), else MessageError naming `what`."""
+    utime = int(utime)
+    if not 0 < utime < MAX_UTIME_US:
+        raise MessageError(f"{what} utime {utime} is not a clock reading")
+    return utime
+
+
 def pose_from_msg(msg: pose_xyt_t | odometry_t) -> Pose:
-    return Pose(float(msg.x), float(msg.y), float(msg.theta), int(msg.utime))
+    """The pose a message carries; MessageError when it lies beyond MAX_POSITION_M or MAX_ANGLE_RAD (a NaN
+    passes: callers that take non-finite poses check them themselves)."""
+    x, y, theta = float(msg.x), float(msg.y), float(msg.theta)
+    if abs(x) > MAX_POSITION_M or abs(y) > MAX_POSITION_M or abs(theta) > MAX_ANGLE_RAD:
+        raise MessageError(f"{type(msg).__name__} pose ({x:.3g}, {y:.3g}, {theta:.3g}) lies beyond "
+                           f"{MAX_POSITION_M:g} m or {MAX_ANGLE_RAD:g} rad")
+    return Pose(x, y, theta, int(msg.utime))
 
 
 def pose_to_msg(pose: Pose, msg_type: type = pose_xyt_t, utime: int | None = None):
@@ -64,6 +84,12 @@ def grid_from_msg(msg: occupancy_grid_t) -> OccupancyGrid:
     w, h, n = int(msg.width), int(msg.height), int(msg.num_cells)
     if w < 0 or h < 0 or n != w * h or len(msg.cells) != n:
         raise MessageError(f"occupancy_grid_t {w} x {h} disagrees with num_cells={n} ({len(msg.cells)} cells)")
+    if not (abs(msg.origin_x) <= MAX_POSITION_M and abs(msg.origin_y) <= MAX_POSITION_M):
+        raise MessageError(f"occupancy_grid_t origin ({msg.origin_x:.3g}, {msg.origin_y:.3g}) lies beyond "
+                           f"{MAX_POSITION_M:g} m")
+    if not MIN_METERS_PER_CELL <= msg.meters_per_cell <= MAX_METERS_PER_CELL:
+        raise MessageError(f"occupancy_grid_t meters_per_cell={msg.meters_per_cell:.3g} is not a positive cell size "
+                           f"of {MIN_METERS_PER_CELL:g} to {MAX_METERS_PER_CELL:g} m")
     cells = np.asarray(msg.cells, dtype=np.int8).reshape(h, w)
     try:
         return OccupancyGrid(cells, _from_float32(msg.origin_x), _from_float32(msg.origin_y),
@@ -163,6 +189,33 @@ def particles_from_msg(msg: particles_t) -> tuple[np.ndarray, np.ndarray]:
     poses = np.array([(p.pose.x, p.pose.y, p.pose.theta) for p in msg.particles], np.float64).reshape(-1, 3)
     weights = np.array([p.weight for p in msg.particles], np.float64)
     return poses, weights
+
+
+_SLAM_MODES = {MAPPING: slam_status_t.MODE_MAPPING, TRACKING: slam_status_t.MODE_TRACKING,
+               GLOBAL: slam_status_t.MODE_GLOBAL}
+_SLAM_MODE_NAMES = {code: name for name, code in _SLAM_MODES.items()}
+
+
+def slam_status_to_msg(status: SlamStatus) -> slam_status_t:
+    msg = slam_status_t()
+    msg.utime = int(status.utime)
+    msg.mode = _SLAM_MODES[status.mode]
+    msg.localized = bool(status.localized)
+    msg.position_spread_m, msg.heading_spread_rad = float(status.position_spread_m), float(status.heading_spread_rad)
+    msg.num_particles = int(status.num_particles)
+    msg.fit_short, msg.fit_long = float(status.fit_short), float(status.fit_long)
+    msg.recoveries = int(status.recoveries)
+    return msg
+
+
+def slam_status_from_msg(msg: slam_status_t) -> SlamStatus:
+    """The status a message carries; raises MessageError on an unknown mode."""
+    mode = _SLAM_MODE_NAMES.get(int(msg.mode))
+    if mode is None:
+        raise MessageError(f"slam_status_t mode {msg.mode} is none of {sorted(_SLAM_MODE_NAMES)}")
+    return SlamStatus(int(msg.utime), mode, bool(msg.localized), float(msg.position_spread_m),
+                      float(msg.heading_spread_rad), int(msg.num_particles), float(msg.fit_short),
+                      float(msg.fit_long), int(msg.recoveries))
 
 
 def motor_command_to_msg(v_mps: float, w_radps: float, utime: int) -> mbot_motor_command_t:

@@ -7,7 +7,8 @@ import dataclasses
 import sys
 
 from mbot import channels
-from mbot.cli import add_lcm_arguments, positive_float, positive_int
+from mbot.cli import (add_lcm_arguments, finite_float, make_output_folder, output_file, positive_float,
+                      positive_int)
 from mbot.errors import UserError
 from mbot.geometry import Pose
 from mbot.mapfile import read_map
@@ -15,6 +16,8 @@ from mbot.progress import ProgressBar
 from mbot.runtime import LiveRunner
 from slam import autosave
 from slam.node import POSE_SOURCES, SlamNode, SlamNodeParams
+from slam.free_space import FreeSpace
+from slam.global_localization import GlobalLocalizationParams
 from slam.mapping import MappingParams
 from slam.particle_filter import ParticleFilterParams
 from slam.replay import replay, write_outputs
@@ -29,12 +32,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     mode.add_argument("--map", metavar="FILE.map", help="localization only, on this fixed map")
     mode.add_argument("--action-only", action="store_true",
                       help="dead reckoning through the action model (no sensor model); the map follows it")
+    parser.add_argument("--global", dest="global_start", action="store_true",
+                        help="with --map: start anywhere on the map (particles spread over its free space)")
+    parser.add_argument("--global-particles", type=positive_int, default=GlobalLocalizationParams.global_particles,
+                        metavar="N", help="with --map: particles while not localized "
+                                          f"(default {GlobalLocalizationParams.global_particles})")
+    parser.add_argument("--no-recovery", action="store_true",
+                        help="with --map: never re-spread the particles when the scans stop fitting (kidnapping)")
     parser.add_argument("--pose-source", choices=POSE_SOURCES, default=channels.TRUE_POSE,
                         help="with --mapping-only: the channel whose poses are mapped from (default TRUE_POSE)")
     parser.add_argument("--log", metavar="FILE", help="run on this LCM log as fast as possible instead of live")
     parser.add_argument("--out", metavar="DIR", default="out/slam",
                         help="with --log: where the map, trajectory, RMS errors and plots go (default out/slam)")
-    parser.add_argument("--record", metavar="FILE", help="with --log: also write the input and SLAM's output here")
+    parser.add_argument("--record", metavar="FILE", type=output_file(),
+                        help="with --log: also write the input and SLAM's output here")
     parser.add_argument("--no-progress", action="store_true", help="with --log: no progress bar")
     parser.add_argument("--particles", type=positive_int, default=ParticleFilterParams.num_particles,
                         help=f"particle count (default {ParticleFilterParams.num_particles})")
@@ -48,12 +59,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"(default {MappingParams.width_m:g} {MappingParams.height_m:g})")
     parser.add_argument("--cell-size", type=positive_float, default=MappingParams.meters_per_cell, metavar="M",
                         help=f"map cell size in metres (default {MappingParams.meters_per_cell})")
-    parser.add_argument("--start-pose", nargs=3, type=float, metavar=("X", "Y", "THETA"),
+    parser.add_argument("--start-pose", nargs=3, type=finite_float, metavar=("X", "Y", "THETA"),
                         help="map-frame pose of the first scan (default: TRUE_POSE then if heard, else 0 0 0)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the particle filter (default 0)")
     parser.add_argument("--map-period", type=positive_float, default=1.0, metavar="S",
                         help="publish SLAM_MAP every S seconds (default 1)")
-    parser.add_argument("--autosave", metavar="PREFIX",
+    parser.add_argument("--autosave", metavar="PREFIX", type=output_file(),  # PREFIX.map and PREFIX.pose
                         help="save map and pose to PREFIX.map and PREFIX.pose now and then, and at exit")
     parser.add_argument("--autosave-period", type=positive_float, default=5.0, metavar="S",
                         help="autosave every S seconds (default 5)")
@@ -72,13 +83,25 @@ def _mode(args: argparse.Namespace) -> str:
 def node_from_args(args: argparse.Namespace) -> SlamNode:
     """The SLAM node the arguments describe (files read, UserError on a bad one)."""
     mode = _mode(args)
+    if mode != LOCALIZATION_ONLY and (args.global_start or args.no_recovery):
+        raise UserError("--global and --no-recovery need --map (localization on a given map)")
+    if args.global_start and args.start_pose:
+        raise UserError("--global starts anywhere on the map: it takes no --start-pose")
     slam_params = SlamParams(
         mode=mode,
         mapping=dataclasses.replace(MappingParams(), width_m=args.map_size[0], height_m=args.map_size[1],
                                     meters_per_cell=args.cell_size),
         sensor=dataclasses.replace(SensorModelParams(), model=args.sensor_model, max_beams=args.beams),
-        filter=dataclasses.replace(ParticleFilterParams(), num_particles=args.particles))
+        filter=dataclasses.replace(ParticleFilterParams(), num_particles=args.particles),
+        global_localization=GlobalLocalizationParams(unknown_start=args.global_start,
+                                                     recover_kidnapping=not args.no_recovery,
+                                                     global_particles=args.global_particles))
     grid = read_map(args.map) if args.map else None
+    if grid is not None and args.global_start:
+        clearance = slam_params.global_localization.min_clearance_m
+        if len(FreeSpace(grid, clearance)) == 0:
+            raise UserError(f"{args.map} has no free cell {clearance} m from walls and unknown space: "
+                            "nowhere to start global localization")
     resume = autosave.load(args.resume) if args.resume else None
     params = SlamNodeParams(
         slam=slam_params,
@@ -96,6 +119,8 @@ def run(args: argparse.Namespace) -> int:
     if args.log is None and (args.record or args.no_progress):
         raise UserError("--record and --no-progress only apply with --log")
     node = node_from_args(args)
+    if args.log is not None:
+        make_output_folder(args.out, "--out")
     if args.log is None:
         LiveRunner([node], args.lcm_url, args.channel_prefix).run()
         return 0
@@ -105,6 +130,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
+    if result.feed.events == 0:
+        raise UserError(f"{args.log}: no LIDAR, ODOMETRY or TRUE_POSE events in this file (is it an LCM log?)")
     written = write_outputs(args.out, result)
     counts = node.counts()
     print(f"{args.log}: {result.log_s:.1f} s of log in {result.wall_s:.2f} s ({result.speedup:.0f}x real time); "

@@ -1,4 +1,4 @@
-"""The SLAM node: LIDAR and ODOMETRY in; SLAM_POSE, SLAM_MAP and SLAM_PARTICLES out."""
+"""The SLAM node: LIDAR and ODOMETRY in; SLAM_POSE, SLAM_STATUS, SLAM_MAP and SLAM_PARTICLES out."""
 
 from __future__ import annotations
 
@@ -14,14 +14,17 @@ from lcmtypes import lidar_t, odometry_t, pose_xyt_t
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.messages import MessageError, grid_to_msg, particles_encoded, pose_from_msg, pose_to_msg, scan_from_msg
+from mbot.messages import (MessageError, checked_utime, grid_to_msg, particles_encoded, pose_from_msg, pose_to_msg,
+                           scan_from_msg, slam_status_to_msg)
 from mbot.runtime import Node, Subscription, Timer
 from mbot.scan import LidarScan
+from mbot.slam_status import SlamStatus
 from slam import autosave
 from slam.beams import reference_time_us
 from slam.frames import compose, relative_pose
 from slam.pose_track import PoseTrack, PoseTrackParams
 from slam.slam import LOCALIZATION_ONLY, MAPPING_ONLY, Slam, SlamParams
+from slam.time_order import Order, TimeOrder
 
 POSE_SOURCES = (channels.ODOMETRY, channels.TRUE_POSE, channels.SLAM_POSE)
 
@@ -35,11 +38,11 @@ class SlamNodeParams:
     start_pose: Pose | None = None         # None: the true pose at the first scan if TRUE_POSE is heard, else 0 0 0
     map_period_s: float = 1.0
     max_hold_s: float = 0.2                # a source pose older than this is never held for a scan (dropped instead)
-    resync_after_scans: int = 10           # this many scans in a row older than the latest: the clock stepped back
     particles_published: int = 200         # at most this many particles in each SLAM_PARTICLES (0: none)
     autosave_prefix: str | None = None     # save map and pose to PREFIX.map and PREFIX.pose ...
     autosave_period_s: float = 5.0         # ... this often, and at stop
     record_trajectory: bool = False        # keep every estimate and TRUE_POSE for evaluation (log replays)
+    input_timeout_s: float = 2.0           # LIDAR or the pose source silent this long (once heard) is reported
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -47,10 +50,10 @@ class SlamNodeParams:
             raise ValueError(f"pose source must be one of {', '.join(POSE_SOURCES)}, got '{self.pose_source}'")
         if self.pose_source != channels.ODOMETRY and self.slam.mode != MAPPING_ONLY:
             raise ValueError("only mapping-only SLAM takes its poses from a source other than ODOMETRY")
-        if not (self.map_period_s > 0 and self.autosave_period_s > 0 and self.particles_published >= 0):
-            raise ValueError("map and autosave periods must be positive, particles_published non-negative")
-        if not self.max_hold_s >= 0:
-            raise ValueError(f"max_hold_s must be >= 0, got {self.max_hold_s}")
+        if not (self.map_period_s > 0 and self.autosave_period_s > 0 and self.particles_published >= 0
+                and self.input_timeout_s > 0 and self.max_hold_s >= 0):
+            raise ValueError("map and autosave periods and the input timeout must be positive, "
+                             "particles_published and max_hold_s non-negative")
 
 
 @dataclass
@@ -60,10 +63,12 @@ class SlamNodeStats:
     scans_received: int = 0
     scans_malformed: int = 0         # num_ranges disagreeing with the arrays (also counted by the runtime)
     scans_repeated: int = 0          # utime equal to the previous scan's: dropped
-    scans_out_of_order: int = 0      # utime older than the previous scan's: dropped (until resync_after_scans)
+    scans_out_of_order: int = 0      # utime older than the previous scan's: dropped
+    scan_clock_restarts: int = 0     # the lidar's clock went back (see slam.time_order): a new start
     scans_without_pose: int = 0      # no source pose within max_hold_s of the scan (none yet, silent, clocks apart)
     scans_with_held_pose: int = 0    # the source had not reached the scan's time: its latest pose was used
     scans_processed: int = 0
+    input_silences: int = 0          # times LIDAR or the pose source fell silent for input_timeout_s
 
 
 class SlamNode(Node):
@@ -97,12 +102,15 @@ class SlamNode(Node):
         self.dead_reckoning: list[Pose] = []  # the source pose at each scan, moved to start where SLAM did
         self.truth: list[Pose] = []        # every TRUE_POSE, with record_trajectory
         self._pending: deque[LidarScan] = deque()
-        self._last_scan_utime: int | None = None
-        self._scans_out_of_order_run = 0              # scans dropped as out of order since the last accepted
-        self._stepped_scan_utime: int | None = None   # the first scan accepted after such a run
+        self._scan_order = TimeOrder()
+        self._scans_late = 0                          # scans dropped as a little late since the last accepted
+        self._stepped_scan_utime: int | None = None   # the first scan accepted after a run of them
         self._first_source: Pose | None = None
         self._published_updates = 0
+        self._status: SlamStatus | None = None   # the last status published
         self._warned: set[str] = set()
+        self._heard_us: dict[str, int] = {}    # the inputs watched for silence: when each was last heard
+        self._silent: set[str] = set()
 
     def subscriptions(self) -> Iterable[Subscription]:
         subs = [Subscription(channels.LIDAR, lidar_t, self.on_lidar),
@@ -113,7 +121,8 @@ class SlamNode(Node):
         return subs
 
     def timers(self) -> Iterable[Timer]:
-        timers = [Timer(self.params.map_period_s, self.publish_map)]
+        timers = [Timer(self.params.map_period_s, self.publish_map),
+                  Timer(self.params.input_timeout_s / 4, self.watch_inputs)]
         if self.params.autosave_prefix:
             timers.append(Timer(self.params.autosave_period_s, self.save))
         return timers
@@ -131,35 +140,40 @@ class SlamNode(Node):
     # input
 
     def on_lidar(self, msg: lidar_t) -> None:
+        self._heard(channels.LIDAR)
         self.stats.scans_received += 1
         try:
             scan = scan_from_msg(msg)
         except MessageError:
             self.stats.scans_malformed += 1
             raise  # the runtime counts and logs it as a malformed message
-        last = self._last_scan_utime
-        if last is not None and scan.utime <= last:
-            if scan.utime == last:
+        checked_utime(scan.utime, "lidar_t")
+        order = self._scan_order.offer(scan.utime, scan)
+        if order is Order.RESTART:
+            # the lidar's clock went back (or the scans before were stamped far ahead): start again there
+            self.stats.scan_clock_restarts += 1
+            self.stats.scans_out_of_order -= self._scan_order.restart_after - 1  # counted when held
+            self.stats.scans_without_pose += len(self._pending)
+            self._pending.clear()
+            self._pending.extend(self._scan_order.take_held())
+            self._warn_once("scan_restart", "scan utimes went back by more than a second: starting again there")
+        elif order is not Order.NEXT:
+            if order is Order.REPEATED:
                 self.stats.scans_repeated += 1
-                return
-            self.stats.scans_out_of_order += 1
-            self._scans_out_of_order_run += 1
-            if self._scans_out_of_order_run < self.params.resync_after_scans:
-                self._warn_once("scan_order", "dropping scans whose utime does not increase")
-                return
-            self.log.warning("%d scans in a row older than the latest: following the lidar's new clock",
-                             self._scans_out_of_order_run)
-        if self._scans_out_of_order_run:
-            # the lidar's clock stepped: poses stamped before the step are of the old clock
-            self._scans_out_of_order_run = 0
-            self._stepped_scan_utime = scan.utime
-            for track in (self.odometry, self.true_pose, self.slam_pose_in):
-                track.forget()
-        self._last_scan_utime = scan.utime
-        self._pending.append(scan)
+            else:
+                self.stats.scans_out_of_order += 1
+                self._scans_late += order is Order.LATE
+            self._warn_once("scan_order", "dropping scans whose utime does not increase")
+            return
+        else:
+            if self._scans_late > 1:  # the lidar's clock stepped back a little: this scan does not follow the last
+                self._stepped_scan_utime = scan.utime
+            self._pending.append(scan)
+        self._scans_late = 0
         self._process()
 
     def on_odometry(self, msg: odometry_t) -> None:
+        self._heard(channels.ODOMETRY)
         if not self.odometry.add(pose_from_msg(msg)):
             self._warn_once("odometry_order", "dropping odometry whose utime does not increase")
         elif self.odometry.stats.jumps and "odometry_jump" not in self._warned:
@@ -168,6 +182,7 @@ class SlamNode(Node):
             self._process()
 
     def on_true_pose(self, msg: pose_xyt_t) -> None:
+        self._heard(channels.TRUE_POSE)
         pose = pose_from_msg(msg)
         if self.true_pose.add(pose) and self.params.record_trajectory:
             self.truth.append(pose)
@@ -175,8 +190,29 @@ class SlamNode(Node):
             self._process()
 
     def on_slam_pose(self, msg: pose_xyt_t) -> None:
+        self._heard(channels.SLAM_POSE)
         self.slam_pose_in.add(pose_from_msg(msg))
         self._process()
+
+    def watch_inputs(self) -> None:
+        """Say when LIDAR or the pose source, once heard, has been silent for `input_timeout_s`."""
+        now = self.now_us()
+        for channel, heard_us in self._heard_us.items():
+            quiet_s = (now - heard_us) / 1e6
+            if quiet_s >= self.params.input_timeout_s and channel not in self._silent:
+                self._silent.add(channel)
+                self.stats.input_silences += 1
+                self.log.warning("no %s for %.1f s: SLAM is %s", channel, quiet_s,
+                                 "blind" if channel == channels.LIDAR else "without poses")
+
+    def _heard(self, channel: str) -> None:
+        if channel not in (channels.LIDAR, self.params.pose_source):
+            return
+        now = self.now_us()
+        if channel in self._silent:
+            self._silent.discard(channel)
+            self.log.info("%s is back after %.1f s", channel, (now - self._heard_us[channel]) / 1e6)
+        self._heard_us[channel] = now
 
     # processing
 
@@ -232,6 +268,7 @@ class SlamNode(Node):
             self.dead_reckoning.append(compose(first_estimate, relative_pose(first_source, source_pose), pose.utime))
         if self.params.pose_source != channels.SLAM_POSE:
             self.publish(channels.SLAM_POSE, pose_to_msg(pose))
+        self._publish_status(pose)
         if self.slam.stats.filter_updates != self._published_updates:
             self._published_updates = self.slam.stats.filter_updates
             self.publish_particles(pose.utime)
@@ -256,6 +293,18 @@ class SlamNode(Node):
     def publish_map(self) -> None:
         if self.slam is not None and self.slam.grid is not None:
             self.publish(channels.SLAM_MAP, grid_to_msg(self.slam.grid, self.now_us()))
+
+    def _publish_status(self, pose: Pose) -> None:
+        assert self.slam is not None
+        status = self.slam.status(pose.utime)
+        before = self._status
+        if before is not None and status.recoveries > before.recoveries:
+            self.log.warning("the scans no longer fit the particles (kidnapped?): spreading them over the map")
+        elif status.localized and before is not None and not before.localized:
+            self.log.info("localized at (%.2f, %.2f, %.2f); particle spread %.3f m, %.3f rad", pose.x, pose.y,
+                          pose.theta, status.position_spread_m, status.heading_spread_rad)
+        self._status = status
+        self.publish(channels.SLAM_STATUS, slam_status_to_msg(status))
 
     def publish_particles(self, utime: int) -> None:
         count = self.params.particles_published
@@ -303,4 +352,4 @@ class SlamNode(Node):
     def _warn_once(self, key: str, message: str) -> None:
         if key not in self._warned:
             self._warned.add(key)
-            self.log.warning("%s (counted; see the summary at exit)", message)
+            self.log.warning("%s (counted; see the summary at exit)", message, extra={"limit_key": key})

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 from mbot.geometry import Pose
 from slam.frames import compose, interpolate, relative_pose
+from slam.time_order import Order, TimeOrder
 
 IDENTITY = Pose(0.0, 0.0, 0.0)
 
@@ -18,6 +19,8 @@ class PoseTrackParams:
 
     horizon_s: float = 10.0
     correct_jumps: bool = False         # odometry: continue smoothly across a jump instead of following it
+    restart_backstep_s: float = 1.0     # poses this much older than the latest ...
+    restart_after: int = 3              # ... this many in a row: the source's clock went back (see TimeOrder)
     jump_min_m: float = 0.05            # a step this long ...
     jump_speed_mps: float = 3.0         # ... faster than this (well above the MBot's ~1 m/s) is a jump
     jump_min_rad: float = 0.2           # likewise for turns
@@ -28,7 +31,8 @@ class PoseTrackParams:
 class PoseTrackStats:
     accepted: int = 0
     repeated: int = 0        # a utime already seen: dropped
-    out_of_order: int = 0    # a utime older than the latest: dropped
+    out_of_order: int = 0    # a utime older than the latest: dropped (or held, see TimeOrder)
+    restarts: int = 0        # the source's clock went back: the track started again
     jumps: int = 0           # steps too large to be motion (corrected when correct_jumps)
     jumps_followed: int = 0  # corrected jumps judged afterwards to be motion (`judge_jump`): followed after all
     not_finite: int = 0
@@ -38,10 +42,15 @@ class PoseTrack:
     """Poses in time order; `at(utime)` interpolates between the two around `utime`.
 
     With `correct_jumps`, a step no robot can make (an odometry reset, say) is taken as no motion: later
-    poses are re-expressed so that the track continues from where it was. A step right after samples were
-    dropped as out of order is never a jump: the sender's clock stepped back, so the step's utimes say
-    nothing of how long the robot took to make it; the history before such a step is forgotten, so that no
-    pose is interpolated across it; `forget` does the same when another sender's clock was seen to step.
+    poses are re-expressed so that the track continues from where it was.
+
+    When the source's clock goes back (`TimeOrder`), the track goes on from the new poses. When they are older
+    than all of it (a log looped), or several poses lie after their time and the raw pose goes on from where
+    it was (the clock stepped back), every older pose is dropped (nothing is interpolated across the step) and,
+    with `correct_jumps`, the track goes on from its latest pose; else the poses after their time are dropped
+    (garbage utimes far ahead) and it goes on from where it was at their time. A pose accepted after a run of poses dropped as a little late (the clock stepped
+    back by less than `restart_backstep_s`) likewise starts the history again, and its step is never taken
+    for a jump: the utimes say nothing of how long the robot took to make it.
 
     A corrected jump may also be motion the odometry missed (it stood frozen while the robot moved): until
     `judge_jump` settles it, `unjudged_jump_utime` says from when, and `as_if_followed` gives any later pose
@@ -55,7 +64,8 @@ class PoseTrack:
         self._poses: list[Pose] = []
         self._correction = IDENTITY   # corrected pose = correction composed with the raw pose
         self._last_raw: Pose | None = None
-        self._clock_stepped = False    # samples were dropped as out of order since the last accepted one
+        self._order = TimeOrder(round(params.restart_backstep_s * 1e6), params.restart_after)
+        self._late_run = 0             # poses dropped as a little late since the last accepted one
         self._unjudged: tuple[int, Pose, Pose] | None = None   # last corrected jump: utime, correction before, after
 
     def __len__(self) -> int:
@@ -74,18 +84,45 @@ class PoseTrack:
         if not pose.is_finite():
             self.stats.not_finite += 1
             return False
-        if self._utimes and pose.utime <= self._utimes[-1]:
-            if pose.utime == self._utimes[-1]:
-                self.stats.repeated += 1
-                return False
-            self.stats.out_of_order += 1
-            self._clock_stepped = True
+        order = self._order.offer(pose.utime, pose)
+        if order is Order.REPEATED:
+            self.stats.repeated += 1
             return False
-        clock_stepped, self._clock_stepped = self._clock_stepped, False
-        if clock_stepped:
-            self._utimes.clear()
-            self._poses.clear()
-        elif self._last_raw is not None and self._is_jump(self._last_raw, pose):
+        if order in (Order.LATE, Order.HELD):
+            self.stats.out_of_order += 1
+            self._late_run += order is Order.LATE
+            return False
+        if order is Order.RESTART:
+            self._restart(self._order.take_held())
+            return True
+        if self._late_run > 1:   # a run of them, not one overtaken: the clock stepped back a little
+            self._last_raw = None
+            del self._utimes[:], self._poses[:]
+        self._late_run = 0
+        self._append(pose)
+        return True
+
+    def _restart(self, poses: list[Pose]) -> None:
+        self.stats.restarts += 1
+        first = poses[0]
+        keep = bisect.bisect_left(self._utimes, first.utime)
+        # the clock stepped back (poses of the old clock after the new ones' time, the raw pose going on where
+        # it was), or a log looped; else the newest were garbage utimes far ahead, to be dropped
+        last = self._last_raw
+        going_on = last is not None and math.hypot(first.x - last.x, first.y - last.y) <= self.params.jump_min_m \
+            and abs(math.remainder(first.theta - last.theta, 2 * math.pi)) <= self.params.jump_min_rad
+        stepped = keep == 0 or (going_on and len(self._utimes) - keep > 1)
+        if self.params.correct_jumps:
+            here = self.latest if stepped else self.at(first.utime)
+            self._correction = compose(here, relative_pose(first, IDENTITY))
+        self._last_raw, self._late_run = None, 0
+        del self._utimes[0 if stepped else keep:], self._poses[0 if stepped else keep:]
+        for pose in poses:
+            self._append(pose)
+        self.stats.out_of_order -= len(poses) - 1  # counted when held; taken after all
+
+    def _append(self, pose: Pose) -> None:
+        if self._last_raw is not None and self._is_jump(self._last_raw, pose):
             self.stats.jumps += 1
             if self.params.correct_jumps:
                 # choose the correction that maps this raw pose onto the previous corrected one
@@ -99,13 +136,6 @@ class PoseTrack:
         self._poses.append(corrected)
         self.stats.accepted += 1
         self._trim()
-        return True
-
-    def forget(self) -> None:
-        """Drop the history: the clocks stepped, so the next sample starts the track again (no jump judged)."""
-        self._utimes.clear()
-        self._poses.clear()
-        self._clock_stepped = True
 
     @property
     def unjudged_jump_utime(self) -> int | None:
@@ -154,5 +184,8 @@ class PoseTrack:
     def _trim(self) -> None:
         horizon_us = round(self.params.horizon_s * 1e6)
         cut = bisect.bisect_left(self._utimes, self._utimes[-1] - horizon_us)
+        # the poses before the latest stay whatever their age: if the latest is a garbage utime far ahead,
+        # a restart goes on from them
+        cut = min(cut, len(self._utimes) - 8)
         if cut > 64:  # trim in batches: deleting one at a time from the front is quadratic
             del self._utimes[:cut], self._poses[:cut]

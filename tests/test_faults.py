@@ -61,7 +61,7 @@ SURVIVED = [
     ("odometry-silent:12:3", (12.9, 15.0)),
     ("odometry-frozen:12:3", (12.8, 15.0)),
     ("message-loss", None),
-    # scans older than the newest seen are dropped until 10 in a row say the lidar's clock stepped back
+    # three scans in a row more than a second older than the newest: the lidar's clock went back, SLAM goes on
     ("utime-back:12:5", None),
     ("utime-forward:12:5", None),             # the step back comes when the clock returns, at 17 s
     ("utime-back:12:inf:3600", None),
@@ -77,8 +77,8 @@ def test_the_mission_survives_the_fault_without_touching_a_wall(fault, still):
     if still is not None:
         assert watch.travel_m(*still) < 0.005                  # stopped while its input was bad
         assert watch.travel_m(still[1], result.sim_s) > 0.3    # and went on afterwards
-    else:
-        assert result.stats.stale_stops == (0 if fault.startswith("message-loss") else 1)
+    elif fault.startswith("utime"):
+        assert result.slam_counts["scan_clock_restarts"] >= 1 and result.slam_counts["odometry_restarts"] >= 1
     assert result.stats.back_offs == 0 and result.stats.rotations == 0   # never driven blind
 
 

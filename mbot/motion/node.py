@@ -16,17 +16,22 @@ from mbot.runtime import Node, Subscription, Timer
 
 @dataclass(frozen=True)
 class MotionNodeParams:
-    """`pose_timeout_s`: odometry older than this stops the robot until it is fresh again; `odometry_stuck_s`:
-    odometry unchanged, bit for bit, while the robot is told to move for this long (frozen odometry or
-    stalled wheels; the MBot's odometry changes within 60 ms of a start) stops it until the odometry
-    changes; `stop_hold_s`: after stopping, zero commands go out this long, then the controller falls silent
-    (so teleop can drive)."""
+    """`pose_timeout_s`: odometry older than this stops the robot until it is fresh again; `slam_timeout_s`:
+    likewise SLAM_POSE, once it has been heard (SLAM, or the lidar it maps from, has stopped: the robot would
+    drive on by odometry, blind to what is in its way); `odometry_stuck_s`: odometry unchanged, bit for bit,
+    this long while the robot is told to move (frozen odometry or stalled wheels; the MBot's odometry changes
+    within 60 ms of a start) stops it until the odometry changes; `stop_hold_s`:
+    after stopping, zero commands go out this long, then the controller falls silent (so teleop can drive);
+    `max_path_length_m`: a longer path is refused (no map of the stack is that big; SLAM's grows to 200 m
+    at most), since the follower resamples a path every `interval_m` and would need memory without bound."""
 
     rate_hz: float = 25.0
     pose_timeout_s: float = 0.5
+    slam_timeout_s: float = 1.0
     odometry_stuck_s: float = 0.3
     stop_hold_s: float = 0.5
     status_period_s: float = 0.5
+    max_path_length_m: float = 1000.0
     use_slam: bool = True
     follower: MotionParams = field(default_factory=MotionParams)
 
@@ -49,12 +54,13 @@ class MotionNode(Node):
         self.path_utime = 0
         self.paths_received = 0
         self._odometry_rx_us: int | None = None
+        self._slam_rx_us: int | None = None
         self._odometry_last: tuple[float, float, float] | None = None
         self._odometry_changed_us = 0
         self._moving_since_us: int | None = None   # since when the commands sent have not been zero
         self._stuck = False                         # odometry stuck while moving: stopped until it changes
         self._stopped_us: int | None = None
-        self._stale = False
+        self._stale: str | None = None      # why the input is stale, while it is
 
     def subscriptions(self) -> Iterable[Subscription]:
         subs = [Subscription(channels.CONTROLLER_PATH, robot_path_t, self.on_path, check_finite=False),
@@ -77,6 +83,7 @@ class MotionNode(Node):
 
     def on_slam_pose(self, msg: pose_xyt_t) -> None:
         self.estimate.add_slam(pose_from_msg(msg))
+        self._slam_rx_us = self.now_us()
 
     def on_path(self, msg: robot_path_t) -> None:
         ack = message_received_t()
@@ -94,6 +101,10 @@ class MotionNode(Node):
         if not all(p.is_finite() for p in path):
             self._halt("path has a non-finite pose")
             raise MessageError("robot_path_t holds a NaN or infinite pose")
+        length_m = sum(a.distance_to(b) for a, b in zip(path, path[1:]))
+        if length_m > self.params.max_path_length_m:
+            self._halt("path too long")
+            raise MessageError(f"robot_path_t is {length_m:.3g} m long, more than {self.params.max_path_length_m} m")
         if len(path) < 2:
             self._halt("empty path" if not path else "path has one pose (no path found)",
                        controller_status_t.STATE_IDLE)
@@ -107,22 +118,17 @@ class MotionNode(Node):
             self._hold_stop(now)
             return
         pose = self.estimate.current()
-        stale = (pose is None or self._odometry_rx_us is None
-                 or now - self._odometry_rx_us > self.params.pose_timeout_s * 1e6)
-        moving_us = 0 if self._moving_since_us is None else now - max(self._moving_since_us, self._odometry_changed_us)
-        unchanged_heard = self._odometry_rx_us is not None and self._odometry_rx_us > self._odometry_changed_us
-        self._stuck = self._stuck or (unchanged_heard and moving_us > self.params.odometry_stuck_s * 1e6)
-        if stale or self._stuck:
-            detail = "pose input stale" if stale else "odometry not changing while driving"
-            if self.detail != detail:
-                self.log.warning("%s: robot stopped", detail)
-            self._stale = True
-            self._set_state(controller_status_t.STATE_STOPPED, detail)
+        stale = self._stale_input(now)
+        if stale:
+            if stale != self._stale:
+                self.log.warning("%s: robot stopped", stale)
+            self._stale = stale
+            self._set_state(controller_status_t.STATE_STOPPED, stale)
             self.follower.stand_still()
             self._send(0.0, 0.0)
             return
         if self._stale:
-            self._stale = False
+            self._stale = None
             self.log.info("pose input fresh again: resuming the path")
             self._set_state(controller_status_t.STATE_FOLLOWING, "resumed")
         v, w = self.follower.update(pose, 1.0 / self.params.rate_hz)
@@ -135,6 +141,19 @@ class MotionNode(Node):
         else:
             self._stopped_us = None
         self._send(v, w)
+
+    def _stale_input(self, now: int) -> str | None:
+        """Why the pose to steer by cannot be trusted now, or None."""
+        p = self.params
+        if (self.estimate.current() is None or self._odometry_rx_us is None
+                or now - self._odometry_rx_us > p.pose_timeout_s * 1e6):
+            return "pose input stale"
+        if self._slam_rx_us is not None and now - self._slam_rx_us > p.slam_timeout_s * 1e6:
+            return "SLAM pose stale"
+        moving_us = 0 if self._moving_since_us is None else now - max(self._moving_since_us, self._odometry_changed_us)
+        unchanged_heard = self._odometry_rx_us > self._odometry_changed_us   # odometry came, the same as before
+        self._stuck = self._stuck or (unchanged_heard and moving_us > p.odometry_stuck_s * 1e6)
+        return "odometry not changing while driving" if self._stuck else None
 
     def publish_status(self) -> None:
         msg = controller_status_t()
@@ -150,7 +169,7 @@ class MotionNode(Node):
         self.follower.clear()
         self._stopped_us = self.now_us()
         self._send(0.0, 0.0)
-        self.log.warning("stopped: %s", reason)
+        self.warn_limited("stopped", "stopped: %s", reason)
         self._set_state(state, reason)
 
     def _hold_stop(self, now: int) -> None:

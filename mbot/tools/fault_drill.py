@@ -22,9 +22,11 @@ import lcm
 
 from lcmtypes import exploration_status_t, pose_xyt_t
 from mbot import channels
-from mbot.cli import add_lcm_arguments, non_negative_float, positive_float
+from mbot.cli import add_lcm_arguments, non_negative_float, output_file, positive_float
 from mbot.errors import UserError
+from mbot.mapfile import read_map
 from mbot.messages import exploration_status_names
+from mbot.sim.worlds import GENERATORS
 
 NETNS_ENV = "MBOT_DRILL_NETNS"    # set in the copy of the drill that runs inside its network namespace
 STOP_TIMEOUT_S = 30.0
@@ -35,7 +37,7 @@ TRUE_POSE_RATE_HZ = 50.0         # what `mbot sim` publishes
 class DrillReport:
     """What happened. Times are wall seconds since the drill started; distances from TRUE_POSE."""
 
-    result: str = "not started"       # completed, failed, stopped (by --stop-after-resume), timeout, broken
+    result: str = "not started"  # completed, failed, stopped (--stop-after-resume), timeout, broken, interrupted
     reason: str = ""
     packet_loss: float = 0.0
     exploring_at_s: float = math.nan
@@ -83,7 +85,10 @@ class _Watch:
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while (left := end - time.monotonic()) > 0:
-            self.lc.handle_timeout(max(1, min(50, int(left * 1000))))
+            try:
+                self.lc.handle_timeout(max(1, min(50, int(left * 1000))))
+            except OSError:
+                return  # a signal came (EINTR): the caller looks at why
 
     def state(self) -> int | None:
         return self.states[-1][1] if self.states else None
@@ -103,7 +108,8 @@ class _Watch:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_lcm_arguments(parser)
-    parser.add_argument("--world", default="maze", help="built-in world of the simulator (default maze)")
+    parser.add_argument("--world", choices=sorted(GENERATORS), default="maze",
+                        help="built-in world of the simulator (default maze)")
     parser.add_argument("--seed", type=int, default=3, help="world and robot variation (default 3)")
     parser.add_argument("--map", help="world from a .map file instead")
     parser.add_argument("--kill-slam-at", type=non_negative_float, default=20.0, metavar="S",
@@ -119,7 +125,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stop S seconds after SLAM resumed (default: when the mission ends)")
     parser.add_argument("--max-time", type=positive_float, default=900.0, metavar="S",
                         help="give up after S wall seconds (default 900)")
-    parser.add_argument("--json", metavar="FILE", help="also write the report here")
+    parser.add_argument("--json", metavar="FILE", type=output_file(".json"), help="also write the report here")
 
 
 def _loss(text: str) -> float:
@@ -130,6 +136,8 @@ def _loss(text: str) -> float:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.map:
+        read_map(args.map)  # a bad map is one line here, before any process starts
     if args.packet_loss > 0 and os.environ.get(NETNS_ENV) != "1":
         return _in_network_namespace(args)
     if os.environ.get(NETNS_ENV) == "1" and args.packet_loss > 0:
@@ -199,11 +207,15 @@ def drill(args: argparse.Namespace) -> DrillReport:
         threading.Thread(target=_collect, args=(launch, lines), daemon=True).start()
         slam = [subprocess.Popen(slam_cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
                                  start_new_session=True)]   # the running SLAM, replaced when restarted
+        stop = threading.Event()
+        previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
         try:
-            _timeline(args, watch, report, launch, slam_cmd, prefix, env, slam)
+            _timeline(args, watch, report, launch, slam_cmd, prefix, env, slam, stop)
         finally:
             for proc in (slam[0], launch):
                 _stop(proc)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
         report.collisions = sum("touched a wall" in line for line in lines)
     report.wall_s = watch.now()
     if len(watch.truth) > 1:
@@ -214,10 +226,13 @@ def drill(args: argparse.Namespace) -> DrillReport:
 
 
 def _timeline(args, watch: _Watch, report: DrillReport, launch: subprocess.Popen, slam_cmd: list[str], prefix: str,
-              env: dict, slam: list[subprocess.Popen]) -> None:
+              env: dict, slam: list[subprocess.Popen], stop: threading.Event) -> None:
     end = args.max_time
     while watch.now() < end:
         watch.spin(0.1)
+        if stop.is_set():
+            report.result, report.reason = "interrupted", "stopped by a signal"
+            break
         if launch.poll() is not None:
             report.result, report.reason = "broken", f"mbot launch exited with status {launch.returncode}"
             return
