@@ -31,7 +31,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "botgui": ("botgui.cli", "BotGUI viewer: map, poses, lidar, particles, paths; teleop"),
     "logplayer": ("mbot.logplayer", "replay an LCM log onto live LCM"),
     "launch": ("mbot.launch", "start the whole live stack as separate processes"),
-    "fault-drill": ("mbot.tools.fault_drill", "the live stack put through faults: SLAM killed and resumed, packet loss"),
+    "fault-drill": ("mbot.tools.fault_drill",
+                    "live stack put through faults: SLAM killed, processes frozen, packets lost"),
     "map": ("mbot.mapcli", "inspect a .map file and render it as PNG"),
 }
 

@@ -249,6 +249,8 @@ class SlamNode(Node):
         track.judge_jump(follow)
         if follow:
             self.log.warning("the odometry jump was motion the odometry had missed (the scan says so): following it")
+            # when the robot made that motion is unknown: spreading it over this scan's beams would skew them
+            self.slam.break_continuity()
             return alternative
         return pose
 

@@ -294,6 +294,30 @@ def test_odometry_frozen_while_the_robot_turned_is_followed_when_it_jumps_back()
     assert math.hypot(last.x - truth.x, last.y - truth.y) < 0.03 and abs(last.theta - truth.theta) < 0.05
 
 
+def test_the_scan_that_follows_a_missed_motion_is_not_spread_over_it():
+    """Odometry frozen while the robot drove on and turned, then for a while it stood: the jump when the odometry
+    thaws is motion made seconds before, not during the scan that follows it; spread over that scan's beams
+    (the moving-scan correction) it draws walls where there are none."""
+    drive = Drive(Pose(0.0, 0.0, 0.0), [(0.3, 1.0, 1.4), (0.0, 0.0, 1.6)])
+    items, held = [], None
+    for u, c, m in events(drive):
+        if c == channels.ODOMETRY and T0 + 1_000_000 <= u < T0 + 2_500_000:   # 0.4 s of driving missed
+            held = held or m
+            m = pose_to_msg(Pose(held.x, held.y, held.theta, u), odometry_t)
+        items.append((u, c, m))
+    node, _, out = run(items)
+    assert node.counts()["odometry_jumps_followed"] == 1
+    grid = node.slam.grid
+    walls = [grid.cell_center(i, j) for j, i in np.argwhere(grid.occupied())]
+    assert len(walls) > 200
+    near = 0.08   # within about a cell and a half of a true wall
+    ghosts = [(x, y) for x, y in walls
+              if not any(x0 - near <= x <= x1 + near and y0 - near <= y <= y1 + near for x0, y0, x1, y1 in ROOM)]
+    assert ghosts == []
+    last, truth = pose_from_msg(out["poses"][-1]), true_pose_at(drive, 3.0, T0)
+    assert math.hypot(last.x - truth.x, last.y - truth.y) < 0.015
+
+
 def test_params_refuse_inconsistent_settings():
     with pytest.raises(ValueError, match="pose source"):
         SlamNodeParams(pose_source="NOPE")

@@ -1,6 +1,7 @@
 """`mbot fault-drill`: the live stack (`mbot launch` with SLAM as a process of its own) put through real faults:
-SLAM killed with SIGKILL mid-mission and restarted with --resume from its autosave, and optionally real packet
-loss on a private network namespace; watches LCM and reports what the robot did."""
+SLAM killed with SIGKILL mid-mission and restarted with --resume from its autosave, processes of the stack frozen
+(SIGSTOP, then SIGCONT: the lidar driver or the firmware silent), and optionally real packet loss on a private
+network namespace; watches LCM and reports what the robot did."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import argparse
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -31,6 +33,32 @@ from mbot.sim.worlds import GENERATORS
 NETNS_ENV = "MBOT_DRILL_NETNS"    # set in the copy of the drill that runs inside its network namespace
 STOP_TIMEOUT_S = 30.0
 TRUE_POSE_RATE_HZ = 50.0         # what `mbot sim` publishes
+PAUSABLE = ("sim", "firmware", "lidar", "motion", "explore")   # the processes `mbot launch` starts for the drill
+_STARTED = re.compile(r"started (\w+) \(pid (\d+)\)")         # mbot launch's line for each child
+
+
+@dataclass(frozen=True)
+class Pause:
+    """Freeze process `name` of the stack `at_s` seconds after exploration began, for `for_s` seconds."""
+
+    name: str
+    at_s: float
+    for_s: float
+
+    def __str__(self) -> str:
+        return f"{self.name}:{self.at_s:g}:{self.for_s:g}"
+
+
+@dataclass
+class PauseReport:
+    """What one pause did; times are wall seconds since the drill started, distances from TRUE_POSE."""
+
+    pause: str
+    stopped_at_s: float = math.nan
+    continued_at_s: float = math.nan
+    slam_poses_while_stopped: int = 0     # from 1.5 s after the stop (what was in flight) to SIGCONT
+    travel_while_stopped_m: float = math.nan   # likewise: the robot must stand
+    travel_after_m: float = math.nan      # from SIGCONT to the end of the drill: it goes on
 
 
 @dataclass
@@ -50,11 +78,16 @@ class DrillReport:
     travel_after_m: float = math.nan        # after the resume: the robot goes on
     collisions: int = 0
     true_pose_share: float = math.nan       # TRUE_POSE messages heard of those sent (50 Hz): what got through
+    pauses: list[PauseReport] = field(default_factory=list)
     wall_s: float = 0.0
     states: list[str] = field(default_factory=list)
 
     def text(self) -> str:
-        return "\n".join(f"{k:22} {v}" for k, v in asdict(self).items())
+        fields = asdict(self)
+        pauses = fields.pop("pauses")
+        return "\n".join([f"{k:22} {v}" for k, v in fields.items()]
+                         + [f"{'pause ' + p.pop('pause'):22} " + ", ".join(f"{k} {v:.4g}" for k, v in p.items())
+                            for p in pauses])
 
 
 class _Watch:
@@ -118,6 +151,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="restart it with --resume this much later (default 3)")
     parser.add_argument("--autosave-period", type=positive_float, default=5.0, metavar="S",
                         help="SLAM's autosave period (default 5, as mbot slam's)")
+    parser.add_argument("--pause", type=_pause, action="append", default=[], metavar="NAME:AT:FOR",
+                        help=f"freeze a process of the stack ({', '.join(PAUSABLE)}) with SIGSTOP AT seconds after "
+                             "exploration began, SIGCONT FOR seconds later (repeatable); lidar: the scans stop, "
+                             "firmware: odometry stops and the board stops the motors")
     parser.add_argument("--packet-loss", type=_loss, default=0.0, metavar="P",
                         help="drop each packet with probability P on a private network namespace (needs root, "
                              "unshare and iptables; the host's network is not touched)")
@@ -133,6 +170,13 @@ def _loss(text: str) -> float:
     if not value < 1:
         raise argparse.ArgumentTypeError(f"{text} is not below 1")
     return value
+
+
+def _pause(text: str) -> Pause:
+    name, *numbers = text.split(":")
+    if name not in PAUSABLE or len(numbers) != 2:
+        raise argparse.ArgumentTypeError(f"'{text}' is not NAME:AT:FOR with NAME one of {', '.join(PAUSABLE)}")
+    return Pause(name, non_negative_float(numbers[0]), positive_float(numbers[1]))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -171,6 +215,8 @@ def _argv(args: argparse.Namespace) -> list[str]:
     out = ["--world", args.world, "--seed", str(args.seed), "--kill-slam-at", str(args.kill_slam_at),
            "--down-for", str(args.down_for), "--autosave-period", str(args.autosave_period),
            "--packet-loss", str(args.packet_loss), "--max-time", str(args.max_time)]
+    for pause in args.pause:
+        out += ["--pause", str(pause)]
     for flag, value in (("--map", args.map), ("--stop-after-resume", args.stop_after_resume), ("--json", args.json),
                         ("--lcm-url", args.lcm_url), ("--channel-prefix", args.channel_prefix or None)):
         if value is not None:
@@ -189,7 +235,7 @@ def _lossy_loopback(probability: float) -> None:
 
 
 def drill(args: argparse.Namespace) -> DrillReport:
-    report = DrillReport(packet_loss=args.packet_loss)
+    report = DrillReport(packet_loss=args.packet_loss, pauses=[PauseReport(str(p)) for p in args.pause])
     lcm_args = [*(["--lcm-url", args.lcm_url] if args.lcm_url else []),
                 *(["--channel-prefix", args.channel_prefix] if args.channel_prefix else [])]
     world = ["--map", args.map] if args.map else ["--world", args.world]
@@ -210,8 +256,9 @@ def drill(args: argparse.Namespace) -> DrillReport:
         stop = threading.Event()
         previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
         try:
-            _timeline(args, watch, report, launch, slam_cmd, prefix, env, slam, stop)
+            _timeline(args, watch, report, launch, lines, slam_cmd, prefix, env, slam, stop)
         finally:
+            _continue_all(args.pause, report, lines)
             for proc in (slam[0], launch):
                 _stop(proc)
             for sig, handler in previous.items():
@@ -225,8 +272,9 @@ def drill(args: argparse.Namespace) -> DrillReport:
     return report
 
 
-def _timeline(args, watch: _Watch, report: DrillReport, launch: subprocess.Popen, slam_cmd: list[str], prefix: str,
-              env: dict, slam: list[subprocess.Popen], stop: threading.Event) -> None:
+def _timeline(args, watch: _Watch, report: DrillReport, launch: subprocess.Popen, lines: list[str],
+              slam_cmd: list[str], prefix: str, env: dict, slam: list[subprocess.Popen],
+              stop: threading.Event) -> None:
     end = args.max_time
     while watch.now() < end:
         watch.spin(0.1)
@@ -245,6 +293,7 @@ def _timeline(args, watch: _Watch, report: DrillReport, launch: subprocess.Popen
             break
         if math.isnan(report.exploring_at_s):
             continue
+        _pauses(args.pause, report, lines, now)
         if math.isnan(report.killed_at_s) and now >= report.exploring_at_s + args.kill_slam_at:
             if not Path(prefix + ".pose").exists():
                 continue   # nothing saved yet: wait for the first autosave
@@ -275,6 +324,45 @@ def _timeline(args, watch: _Watch, report: DrillReport, launch: subprocess.Popen
         report.travel_while_down_m = watch.travel_m(report.killed_at_s + 1.5, down_end)
     if not math.isnan(report.resumed_at_s):
         report.travel_after_m = watch.travel_m(report.resumed_at_s, watch.now())
+    for pause in report.pauses:
+        if math.isnan(pause.stopped_at_s):
+            continue
+        end = pause.continued_at_s if not math.isnan(pause.continued_at_s) else watch.now()
+        pause.slam_poses_while_stopped = sum(pause.stopped_at_s + 1.5 < t < end for t, *_ in watch.slam)
+        pause.travel_while_stopped_m = watch.travel_m(pause.stopped_at_s + 1.5, end)
+        if not math.isnan(pause.continued_at_s):
+            pause.travel_after_m = watch.travel_m(pause.continued_at_s, watch.now())
+
+
+def _pids(lines: list[str]) -> dict[str, int]:
+    """The stack's processes by name, from mbot launch's output."""
+    return {m.group(1): int(m.group(2)) for line in list(lines) if (m := _STARTED.search(line))}
+
+
+def _pauses(pauses: list[Pause], report: DrillReport, lines: list[str], now: float) -> None:
+    """SIGSTOP and SIGCONT the processes whose times have come (`now` in drill seconds)."""
+    began = report.exploring_at_s
+    for pause, done in zip(pauses, report.pauses):
+        if math.isnan(done.stopped_at_s) and now >= began + pause.at_s:
+            pid = _pids(lines).get(pause.name)
+            if pid is None:
+                raise UserError(f"--pause {pause}: mbot launch did not say it started {pause.name}")
+            os.kill(pid, signal.SIGSTOP)
+            done.stopped_at_s = now
+        elif math.isnan(done.continued_at_s) and not math.isnan(done.stopped_at_s) \
+                and now >= done.stopped_at_s + pause.for_s:
+            os.kill(_pids(lines)[pause.name], signal.SIGCONT)
+            done.continued_at_s = now
+
+
+def _continue_all(pauses: list[Pause], report: DrillReport, lines: list[str]) -> None:
+    """However the drill ends, no process of the stack is left stopped (it could not be stopped cleanly)."""
+    for pause, done in zip(pauses, report.pauses):
+        if not math.isnan(done.stopped_at_s) and math.isnan(done.continued_at_s):
+            try:
+                os.kill(_pids(lines)[pause.name], signal.SIGCONT)
+            except ProcessLookupError:
+                pass
 
 
 def _collect(proc: subprocess.Popen, lines: list[str]) -> None:
