@@ -299,6 +299,7 @@ class Explorer:
             if self.active and self.grid is not None and self._stale_since_us is None:
                 log.info("the motion controller no longer holds the robot")
                 self._on_new_map(now_us)  # the maps that came while it waited
+        # again: the maps acted on just above may have given the robot a new path
         if reached and self.goal is not None and self.goal.path is not None and path_utime == self.goal.path_utime:
             self._reached(now_us)
 

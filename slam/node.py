@@ -103,7 +103,6 @@ class SlamNode(Node):
         self.truth: list[Pose] = []        # every TRUE_POSE, with record_trajectory
         self._pending: deque[LidarScan] = deque()
         self._scan_order = TimeOrder()
-        self._scans_late = 0                          # scans dropped as a little late since the last accepted
         self._stepped_scan_utime: int | None = None   # the first scan accepted after a run of them
         self._first_source: Pose | None = None
         self._published_updates = 0
@@ -162,14 +161,12 @@ class SlamNode(Node):
                 self.stats.scans_repeated += 1
             else:
                 self.stats.scans_out_of_order += 1
-                self._scans_late += order is Order.LATE
             self._warn_once("scan_order", "dropping scans whose utime does not increase")
             return
         else:
-            if self._scans_late > 1:  # the lidar's clock stepped back a little: this scan does not follow the last
+            if self._scan_order.stepped:  # the lidar's clock stepped back a little: it does not follow the last
                 self._stepped_scan_utime = scan.utime
             self._pending.append(scan)
-        self._scans_late = 0
         self._process()
 
     def on_odometry(self, msg: odometry_t) -> None:

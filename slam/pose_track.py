@@ -65,7 +65,6 @@ class PoseTrack:
         self._correction = IDENTITY   # corrected pose = correction composed with the raw pose
         self._last_raw: Pose | None = None
         self._order = TimeOrder(round(params.restart_backstep_s * 1e6), params.restart_after)
-        self._late_run = 0             # poses dropped as a little late since the last accepted one
         self._unjudged: tuple[int, Pose, Pose] | None = None   # last corrected jump: utime, correction before, after
 
     def __len__(self) -> int:
@@ -90,15 +89,13 @@ class PoseTrack:
             return False
         if order in (Order.LATE, Order.HELD):
             self.stats.out_of_order += 1
-            self._late_run += order is Order.LATE
             return False
         if order is Order.RESTART:
             self._restart(self._order.take_held())
             return True
-        if self._late_run > 1:   # a run of them, not one overtaken: the clock stepped back a little
+        if self._order.stepped:   # the clock stepped back a little: nothing before follows this pose
             self._last_raw = None
             del self._utimes[:], self._poses[:]
-        self._late_run = 0
         self._append(pose)
         return True
 
@@ -115,7 +112,7 @@ class PoseTrack:
         if self.params.correct_jumps:
             here = self.latest if stepped else self.at(first.utime)
             self._correction = compose(here, relative_pose(first, IDENTITY))
-        self._last_raw, self._late_run = None, 0
+        self._last_raw = None
         del self._utimes[0 if stepped else keep:], self._poses[0 if stepped else keep:]
         for pose in poses:
             self._append(pose)

@@ -113,8 +113,9 @@ class Slam:
         return self.params.mode != LOCALIZATION_ONLY
 
     def break_continuity(self) -> None:
-        """The next scan does not follow the previous one in time (the sender's clock stepped): it gets no
-        moving-scan correction, which would spread its beams over the motion since the previous scan."""
+        """The motion since the previous scan was not made while the next scan was taken (the sender's clock
+        stepped, or a jump of the odometry was followed): that scan gets no moving-scan correction, which would
+        spread its beams over that motion."""
         self._time_us = None
 
     def scan_log_likelihood(self, scan: LidarScan, poses: np.ndarray, weights: np.ndarray | None = None) -> float | None:

@@ -24,6 +24,10 @@ class TimeOrder:
     the stream starts again from them (RESTART; `take_held` gives them, oldest first). An item in order
     again forgets those held (they were the garbage). So no single bad utime, in the past or the future,
     can make every later item look out of order.
+
+    After each NEXT, `stepped` says whether it came after a run of LATE items (more than one, not one
+    overtaken): the source's clock stepped back by less than `restart_backstep_us`, and this item does not
+    follow the last one taken.
     """
 
     def __init__(self, restart_backstep_us: int = 1_000_000, restart_after: int = 3) -> None:
@@ -31,16 +35,20 @@ class TimeOrder:
         self.restart_after = restart_after
         self.latest: int | None = None
         self.held: list[tuple[int, Any]] = []
+        self.stepped = False
+        self._late_run = 0     # LATE items since the last NEXT or RESTART
 
     def offer(self, utime: int, item: Any = None) -> Order:
         latest = self.latest
         if latest is None or utime > latest:
             self.latest = utime
             self.held.clear()
+            self.stepped, self._late_run = self._late_run > 1, 0
             return Order.NEXT
         if utime == latest:
             return Order.REPEATED
         if latest - utime <= self.restart_backstep_us:
+            self._late_run += 1
             return Order.LATE
         if self.held and not 0 < utime - self.held[-1][0] <= self.restart_backstep_us:
             self.held.clear()  # not a stream continuing the ones held: those were garbage
@@ -48,6 +56,7 @@ class TimeOrder:
         if len(self.held) < self.restart_after:
             return Order.HELD
         self.latest = utime
+        self.stepped, self._late_run = False, 0
         return Order.RESTART
 
     def take_held(self) -> list:

@@ -153,6 +153,16 @@ def test_time_order_drops_one_stray_utime_and_follows_a_clock_that_went_back():
     assert [order.offer(t) for t in (100, 9_000, 300, 8_000, 500)] == [Order.HELD] * 5  # scattered: no restart
 
 
+def test_time_order_says_when_an_item_follows_a_run_of_late_ones():
+    order = TimeOrder(restart_backstep_us=1000, restart_after=3)
+    order.offer(10_000)
+    assert [(order.offer(t), order.stepped) for t in (9_900, 10_100)] == \
+        [(Order.LATE, False), (Order.NEXT, False)]                                     # one overtaken
+    assert [order.offer(t) for t in (9_500, 9_600, 9_600)] == [Order.LATE] * 3         # the clock stepped back
+    assert (order.offer(10_200), order.stepped) == (Order.NEXT, True)
+    assert (order.offer(10_300), order.stepped) == (Order.NEXT, False)
+
+
 def test_a_pose_track_goes_on_from_before_a_garbage_utime_far_ahead():
     track = PoseTrack(PoseTrackParams(correct_jumps=True))
     t0 = 1_700_000_000_000_000
