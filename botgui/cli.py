@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 from collections.abc import Callable
 from pathlib import Path
@@ -104,13 +105,19 @@ def _snapshot(runner: LiveRunner, node: ViewerNode, args: argparse.Namespace) ->
 def _window(runner: LiveRunner, node: ViewerNode, args: argparse.Namespace) -> int:
     import matplotlib
 
-    if matplotlib.get_backend().lower() in ("agg", "pdf", "svg", "ps", "cairo", "template"):
-        raise UserError("no display for a window (is DISPLAY set?); use --snapshot PNG to render headlessly")
     import matplotlib.pyplot as plt
 
     _release_default_keys(matplotlib.rcParams)
     params = RenderParams()
-    figure = plt.figure("BotGUI", figsize=params.figure_size_in, dpi=params.dpi)
+    # Without a display matplotlib picks a non-interactive canvas, or, when a GUI backend was asked for and the
+    # display cannot be reached, either falls back to one or refuses (ImportError), depending on what is loaded.
+    try:
+        figure = plt.figure("BotGUI", figsize=params.figure_size_in, dpi=params.dpi)
+    except ImportError:
+        figure = None
+    if figure is None or figure.canvas.required_interactive_framework is None:
+        raise UserError(f"no display for a window (DISPLAY {os.environ.get('DISPLAY', 'not set')}, matplotlib "
+                        f"backend {matplotlib.get_backend()}); use --snapshot PNG to render headlessly")
     viewer = Viewer(figure, node, args.save_dir, params)
     viewer.connect()
     tick = frame_ticker(runner, viewer, args.fps)

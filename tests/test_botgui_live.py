@@ -8,6 +8,7 @@ import sys
 
 import matplotlib.image
 import numpy as np
+import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -91,11 +92,13 @@ def test_snapshot_without_messages_still_writes_a_frame_and_says_so(lcm_url, tmp
     assert matplotlib.image.imread(out).shape[:2] == (850, 800)
 
 
-def test_window_without_a_display_is_one_line_and_status_2(lcm_url):
+@pytest.mark.parametrize("display", [{}, {"DISPLAY": ":4242", "MPLBACKEND": "TkAgg"}],
+                         ids=["no DISPLAY", "a DISPLAY nobody serves"])
+def test_window_without_a_display_is_one_line_and_status_2(lcm_url, display):
     env = subprocess_env()
     for name in ("DISPLAY", "WAYLAND_DISPLAY", "MPLBACKEND"):
         env.pop(name, None)
-    proc = _botgui("--lcm-url", lcm_url, env=env)
+    proc = _botgui("--lcm-url", lcm_url, env={**env, **display})
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 2
     assert err.strip().count("\n") == 0 and "--snapshot" in err
@@ -155,16 +158,20 @@ def test_a_real_window_on_a_virtual_display_teleoperates_from_the_keyboard(lcm_u
     """The window itself (TkAgg on Xvfb), keys typed by xdotool: skipped where either tool is absent."""
     import shutil
 
-    import pytest
-
     from lcmtypes import mbot_motor_command_t
 
     xvfb, xdotool = shutil.which("Xvfb"), shutil.which("xdotool")
     if xvfb is None or xdotool is None:
         pytest.skip("needs Xvfb and xdotool (Debian packages xvfb, xdotool)")
-    display = f":{50 + os.getpid() % 40}"
-    server = subprocess.Popen([xvfb, display, "-screen", "0", "1280x1024x24"], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)
+    # -displayfd: Xvfb picks a free display and writes its number once it accepts connections
+    ready_r, ready_w = os.pipe()
+    server = subprocess.Popen([xvfb, "-displayfd", str(ready_w), "-screen", "0", "1280x1024x24"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, pass_fds=(ready_w,))
+    os.close(ready_w)
+    with os.fdopen(ready_r) as ready:
+        number = ready.readline().strip()
+    assert number.isdecimal(), f"Xvfb did not start (exit status {server.wait()})"
+    display = f":{number}"
     env = subprocess_env(DISPLAY=display, MPLBACKEND="TkAgg")
     proc = _botgui("--lcm-url", lcm_url, env=env)
     listener = Listener(lcm_url, channels.MBOT_MOTOR_COMMAND)
