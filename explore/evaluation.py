@@ -45,11 +45,28 @@ def _dilate(mask: np.ndarray) -> np.ndarray:
                                  for dj in (-1, 0, 1) for di in (-1, 0, 1)])
 
 
+def reachable_floor(world: World, start: Pose, robot_radius_m: float) -> np.ndarray:
+    """The world's cells the robot's body can cover from `start` (bool, world shape)."""
+    return world.swept(world.reachable(start, robot_radius_m), robot_radius_m) & (world.walls == 0)
+
+
+def unexplored_floor_m2(grid: OccupancyGrid, world: World, start: Pose, robot_radius_m: float,
+                        x_m: float, y_m: float, within_m: float = 1.0) -> float:
+    """Reachable floor (m^2) within `within_m` of (x_m, y_m), in x and in y, that `grid` does not know: what
+    a frontier given up there really left unexplored."""
+    unknown = reachable_floor(world, start, robot_radius_m) & (map_on_world(grid, world) == 0)
+    mpc = world.meters_per_cell
+    i0, j0 = (np.floor(np.array([x_m - within_m - world.origin_x_m, y_m - within_m - world.origin_y_m]) / mpc)
+              .astype(int).clip(0))
+    i1, j1 = np.floor(np.array([x_m + within_m - world.origin_x_m, y_m + within_m - world.origin_y_m]) / mpc).astype(int) + 1
+    return float(unknown[j0:max(j0, j1), i0:max(i0, i1)].sum() * mpc ** 2)
+
+
 def agreement(grid: OccupancyGrid, world: World, start: Pose, robot_radius_m: float) -> MapAgreement:
     """Compare `grid` with `world` (see `MapAgreement`); `start` is where the robot began."""
     cells = map_on_world(grid, world)
     walls = world.walls != 0
-    reachable_free = world.swept(world.reachable(start, robot_radius_m), robot_radius_m) & ~walls
+    reachable_free = reachable_floor(world, start, robot_radius_m)
     known = cells != 0
     facing = walls & _dilate(reachable_free)
     n_free, n_known, n_facing = int(reachable_free.sum()), int(known.sum()), int(facing.sum())

@@ -14,8 +14,9 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from explore.evaluation import MapAgreement, agreement
+from explore.evaluation import MapAgreement, agreement, unexplored_floor_m2
 from explore.explorer import TERMINAL, ExplorationParams, ExplorerStats, State
+from explore.selection import GivenUp
 from explore.node import ExplorationNode
 from explore.plot import save_mission_png
 from mbot import channels
@@ -69,7 +70,8 @@ class MissionParams:
 
 @dataclass
 class MissionResult:
-    """What a mission did. `result`: completed, failed (see `reason`) or timeout."""
+    """What a mission did. `result`: completed (no reachable frontier left), incomplete (home again with
+    frontiers given up: `given_up`), failed (see `reason`) or timeout."""
 
     result: str
     reason: str
@@ -83,6 +85,7 @@ class MissionResult:
     slam_max_m: float
     stats: ExplorerStats
     faults: list[str] = field(default_factory=list)
+    given_up: list[dict] = field(default_factory=list)          # place, size, why, and the floor it left unknown
     slam_counts: dict[str, int] = field(default_factory=dict)    # the (last) SLAM node's counters
     withheld: dict[str, int] = field(default_factory=dict)       # messages the faults kept off the bus, by channel
     grid: OccupancyGrid | None = field(repr=False, default=None)
@@ -113,6 +116,9 @@ class MissionResult:
                  f"map vs world      {100 * m.cell_accuracy:.2f}% of {m.known_cells} known cells right, "
                  f"{100 * m.walls_mapped:.1f}% of the wall cells facing free space mapped",
                  f"SLAM pose error   RMS {self.slam_rms_m:.3f} m, max {self.slam_max_m:.3f} m",
+                 *[f"given up          {g['x_m']:.2f}, {g['y_m']:.2f} m, {g['span_m']:.2f} m wide "
+                   f"({g['unexplored_m2']:.2f} m2 of floor left unknown around it): {g['reason']}"
+                   for g in self.given_up],
                  "explorer          " + ", ".join(f"{k} {v}" for k, v in asdict(self.stats).items() if v)]
         return "\n".join(lines)
 
@@ -204,6 +210,8 @@ def _run_mission(world: World, start: Pose, params: MissionParams, record: str |
         result, reason = "timeout", f"still {explorer.state.name} after {params.max_sim_s:.0f} s"
     elif explorer.state == State.COMPLETED_EXPLORATION:
         result, reason = "completed", ""
+    elif explorer.state == State.INCOMPLETE_EXPLORATION:
+        result, reason = "incomplete", f"{len(explorer.given_up)} frontiers given up"
     else:
         result, reason = "failed", explorer.reason
     empty = OccupancyGrid.unknown(1, 1, world.meters_per_cell)
@@ -213,8 +221,13 @@ def _run_mission(world: World, start: Pose, params: MissionParams, record: str |
         slam_rms_m=float((position ** 2).mean() ** 0.5) if position is not None else math.nan,
         slam_max_m=float(position.max()) if position is not None else math.nan,
         stats=explorer.stats, faults=[str(f) for f in params.faults], slam_counts=slam.node.counts(),
-        withheld=withheld, grid=grid, trajectory=slam.trajectory,
-        truth=slam.truth)
+        withheld=withheld, given_up=[_given_up(g, grid or empty, world, start, radius) for g in explorer.given_up],
+        grid=grid, trajectory=slam.trajectory, truth=slam.truth)
+
+
+def _given_up(frontier: GivenUp, grid: OccupancyGrid, world: World, start: Pose, radius_m: float) -> dict:
+    return {**asdict(frontier), "unexplored_m2": unexplored_floor_m2(grid, world, start, radius_m,
+                                                                     frontier.x_m, frontier.y_m)}
 
 
 def write_outputs(out: Path, result: MissionResult, world: World) -> list[Path]:

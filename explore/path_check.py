@@ -10,7 +10,7 @@ import numpy as np
 from mbot.geometry import Pose
 from planner.astar import is_path_safe
 from planner.distance import DistanceGrid
-from planner.node import nearest_point_on_path
+from planner.paths import nearest_point_on_path
 
 
 def path_ahead(path: Sequence[Pose], x_m: float, y_m: float, first_segment: int = 0) -> tuple[int, list[Pose]]:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from explore.explorer import State
+from explore.explorer import TERMINAL
 from explore.mission import aligned_mapping
 from explore.node import ExplorationNode
 from explore.patrol import PatrolNode, PatrolParams
@@ -103,7 +103,7 @@ def run_soak(world: World, start: Pose, sim_s: float, sample_every_s: float = 60
             t0 = runner.now_us()
             for k in range(math.floor(sim_s / sample_every_s) + 1):
                 runner.run_until_us(t0 + round(k * sample_every_s * 1e6))
-                if exploration.explorer.state in (State.COMPLETED_EXPLORATION, State.FAILED_EXPLORATION):
+                if exploration.explorer.state in TERMINAL:
                     patrol.active = True     # exploration has stopped the robot: now the planner drives it
                 sample = _sample(runner, (runner.now_us() - t0) / 1e6, time.perf_counter() - wall, trace)
                 samples.append(sample)

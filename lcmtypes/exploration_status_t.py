@@ -20,7 +20,9 @@ class exploration_status_t(object):
     STATE_RETURNING_HOME = 2
     STATE_COMPLETED_EXPLORATION = 3
     STATE_FAILED_EXPLORATION = 4
+    STATE_INCOMPLETE_EXPLORATION = 5
     STATUS_IN_PROGRESS = 0
+    """ home again, with frontiers given up (status FAILED) """
     STATUS_COMPLETE = 1
     STATUS_FAILED = 2
 

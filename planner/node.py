@@ -27,6 +27,7 @@ from mbot.messages import MessageError, goal_from_msg, grid_from_msg, path_to_ms
 from mbot.runtime import Node, Subscription
 from planner.astar import AStarParams, PlanResult, is_path_safe, plan_path
 from planner.distance import DistanceGrid
+from planner.paths import nearest_point_on_path
 
 
 @dataclass(frozen=True)
@@ -39,21 +40,6 @@ class PlannerParams:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.goal_reached_m) and self.goal_reached_m >= 0):
             raise ValueError(f"goal_reached_m must be a finite number >= 0, got {self.goal_reached_m}")
-
-
-def nearest_point_on_path(path: list[Pose], x: float, y: float, first_segment: int = 0) -> tuple[int, float, float]:
-    """(segment index, point) of the point nearest to (x, y) on segments `first_segment` onward."""
-    best = (math.inf, first_segment, path[first_segment].x, path[first_segment].y)
-    for k in range(first_segment, len(path) - 1):
-        ax, ay, bx, by = path[k].x, path[k].y, path[k + 1].x, path[k + 1].y
-        dx, dy = bx - ax, by - ay
-        length2 = dx * dx + dy * dy
-        t = 0.0 if length2 == 0 else min(1.0, max(0.0, ((x - ax) * dx + (y - ay) * dy) / length2))
-        px, py = ax + t * dx, ay + t * dy
-        d2 = (px - x) ** 2 + (py - y) ** 2
-        if d2 < best[0]:
-            best = (d2, k, px, py)
-    return best[1], best[2], best[3]
 
 
 class PlannerNode(Node):

@@ -30,7 +30,7 @@ from mbot.headless import true_calibration
 from mbot.messages import (goal_to_msg, grid_to_msg, motor_command_to_msg, particles_to_msg, path_from_msg,
                            path_to_msg, pose_to_msg, scan_to_msg, timestamp_to_msg)
 from mbot.runtime import Node, SimRunner
-from mbot.runtime.ratelimit import LOG_INTERVAL_US
+from mbot.ratelimit import LOG_INTERVAL_US
 from mbot.runtime.validate import first_nonfinite_field
 from mbot.scan import LidarScan
 from mbot.sim.board import SimBoard

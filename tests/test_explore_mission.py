@@ -120,4 +120,4 @@ def test_explore_command_defaults_are_the_exploration_defaults():
     cli.add_arguments(parser)
     assert cli.params_from_args(parser.parse_args([])) == ExplorationParams()
     changed = cli.params_from_args(parser.parse_args(["--robot-radius", "0.12", "--max-failures", "5"]))
-    assert changed.astar.robot_radius_m == 0.12 and changed.max_failures == 5
+    assert changed.astar.robot_radius_m == 0.12 and changed.selection.max_failures == 5

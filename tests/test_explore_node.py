@@ -8,7 +8,11 @@ import math
 import numpy as np
 import pytest
 
+from explore.courier import CourierParams
 from explore.explorer import ExplorationParams, State, Status
+from explore.homing import HomeParams
+from explore.recovery import RecoveryParams
+from explore.watchdog import WatchdogParams
 from explore.node import ExplorationNode
 from lcmtypes import (controller_status_t, exploration_status_t, mbot_motor_command_t, message_received_t,
                       robot_path_t)
@@ -172,7 +176,7 @@ def test_a_path_is_sent_again_until_acknowledged():
 
 
 def test_a_path_never_acknowledged_fails_exploration():
-    rig = Rig(ExplorationParams(max_sends=3))
+    rig = Rig(ExplorationParams(courier=CourierParams(max_sends=3)))
     rig.controller.acknowledge = False
     rig.run(2.0)
     assert rig.explorer.state == State.FAILED_EXPLORATION
@@ -211,6 +215,26 @@ def test_a_frontier_that_stays_after_its_goal_is_reached_is_blacklisted(rig):
     assert rig.last_path()[-1].distance_to(HOME) < 1e-9
 
 
+def test_a_frontier_given_up_is_tried_again_once_the_map_around_it_changes(rig):
+    rig.run(0.5)
+    for _ in range(3):                                     # given up, as above: on the way home
+        rig.drive_to_end()
+        rig.run(1.0)
+    assert rig.explorer.state == State.RETURNING_HOME and len(rig.explorer.given_up) == 1
+    grid = rig.slam.grid.copy()
+    grid.cells[1:6, 30:40] = FREE                          # 50 cells beside it seen: the same frontier, changed
+    rig.slam.grid = grid
+    rig.run(1.0)
+    assert rig.explorer.state == State.EXPLORING_MAP and rig.explorer.stats.retries == 1
+    assert rig.last_path()[-1].x == pytest.approx(1.375)   # back to it
+    rig.drive_to_end()
+    rig.slam.grid = room(known_columns=60)                 # explored at last
+    rig.run(1.5)
+    rig.drive_to_end()
+    rig.run(0.1)
+    assert rig.explorer.state == State.COMPLETED_EXPLORATION and rig.explorer.given_up == []
+
+
 def test_a_frontier_without_a_reachable_goal_is_skipped(rig):
     grid = room(known_columns=60)
     grid.cells[:, 30] = WALL                               # the far half is walled off ...
@@ -224,7 +248,7 @@ def test_a_frontier_without_a_reachable_goal_is_skipped(rig):
 
 
 def test_no_progress_escalates_re_plan_back_off_rotate_then_blacklist():
-    params = ExplorationParams(progress_timeout_s=2.0)
+    params = ExplorationParams(recovery=RecoveryParams(progress_timeout_s=2.0))
     rig = Rig(params)
     rig.slam.pose = Pose(0.2, 1.0, math.pi)                # facing the wall 0.15 m away, never moving
     rig.run(0.5)
@@ -245,14 +269,17 @@ def test_no_progress_escalates_re_plan_back_off_rotate_then_blacklist():
     assert 120 <= len(turning) <= 130                      # a full turn at 1 rad/s: 6.3 s at 20 Hz
     rig.run(2.5)                                           # stuck once more: 4: the frontier is given up
     assert rig.explorer.memory.blacklisted_count == 1
-    assert rig.transitions()[-3:] == [(State.RETURNING_HOME, Status.IN_PROGRESS),   # and home is where it is
-                                      (State.RETURNING_HOME, Status.COMPLETE),
-                                      (State.COMPLETED_EXPLORATION, Status.COMPLETE)]
+    assert rig.transitions()[-3:] == [(State.RETURNING_HOME, Status.IN_PROGRESS),   # and home is where it is:
+                                      (State.RETURNING_HOME, Status.COMPLETE),      # incomplete, one given up
+                                      (State.INCOMPLETE_EXPLORATION, Status.FAILED)]
+    [given_up] = rig.explorer.given_up
+    assert given_up.x_m == pytest.approx(1.5, abs=0.1) and given_up.span_m > 1.5
+    assert given_up.reason == "no progress for 2 s after every recovery"
     rig.sim.close()
 
 
 def test_no_progress_home_after_every_recovery_fails():
-    rig = Rig(ExplorationParams(progress_timeout_s=1.0, rotate_rate_radps=3.0))
+    rig = Rig(ExplorationParams(recovery=RecoveryParams(progress_timeout_s=1.0, rotate_rate_radps=3.0)))
     rig.run(0.5)
     rig.drive_to_end()
     rig.slam.grid = room(known_columns=60)
@@ -265,7 +292,7 @@ def test_no_progress_home_after_every_recovery_fails():
 
 
 def test_no_safe_path_home_fails_with_the_reason():
-    rig = Rig(ExplorationParams(max_home_failures=2))
+    rig = Rig(ExplorationParams(home=HomeParams(max_home_failures=2)))
     rig.run(0.5)
     rig.slam.pose = Pose(2.0, 1.0, 0.0)
     grid = room(known_columns=60)
@@ -292,7 +319,7 @@ def test_stale_slam_stops_the_robot_and_fresh_input_resumes(rig):
 
 
 def test_slam_stale_for_too_long_fails():
-    rig = Rig(ExplorationParams(max_stale_s=5.0))
+    rig = Rig(ExplorationParams(watchdog=WatchdogParams(max_stale_s=5.0)))
     rig.run(0.5)
     rig.slam.poses_on = rig.slam.maps_on = False
     rig.run(7.0)
@@ -308,7 +335,7 @@ def test_wire_values_match_exploration_status_t():
 
 
 def test_waiting_for_slam_is_reported_and_nothing_is_sent(caplog):
-    rig = Rig(ExplorationParams(waiting_report_s=2.0))
+    rig = Rig(ExplorationParams(watchdog=WatchdogParams(waiting_report_s=2.0)))
     rig.slam.maps_on = False
     with caplog.at_level("WARNING", logger="mbot.explore"):
         rig.run(4.5)
@@ -350,7 +377,7 @@ def test_losing_localization_stops_the_robot_and_regaining_it_resumes(rig):
 
 
 def test_unlocalized_for_too_long_fails_with_the_reason():
-    rig = Rig(ExplorationParams(max_unlocalized_s=4.0))
+    rig = Rig(ExplorationParams(watchdog=WatchdogParams(max_unlocalized_s=4.0)))
     rig.run(0.5)
     rig.sim.publish(channels.SLAM_STATUS, _slam_status(False, rig.sim.now_us()))
     rig.run(6.0)

@@ -37,7 +37,7 @@ def test_fingerprint_matches_spec(name):
 def test_exploration_status_constants():
     s = lcmtypes.exploration_status_t
     assert (s.STATE_INITIALIZING, s.STATE_EXPLORING_MAP, s.STATE_RETURNING_HOME,
-            s.STATE_COMPLETED_EXPLORATION, s.STATE_FAILED_EXPLORATION) == (0, 1, 2, 3, 4)
+            s.STATE_COMPLETED_EXPLORATION, s.STATE_FAILED_EXPLORATION, s.STATE_INCOMPLETE_EXPLORATION) == (0, 1, 2, 3, 4, 5)
     assert (s.STATUS_IN_PROGRESS, s.STATUS_COMPLETE, s.STATUS_FAILED) == (0, 1, 2)
 
 

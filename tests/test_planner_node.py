@@ -17,7 +17,8 @@ from mbot.messages import goal_to_msg, grid_to_msg, path_from_msg, pose_to_msg
 from mbot.runtime import SimRunner
 from planner.astar import AStarParams, is_path_safe
 from planner.distance import DistanceGrid
-from planner.node import PlannerNode, PlannerParams, nearest_point_on_path
+from planner.node import PlannerNode, PlannerParams
+from planner.paths import nearest_point_on_path
 
 FREE, WALL = -100, 100
 

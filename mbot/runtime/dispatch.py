@@ -9,7 +9,7 @@ from typing import Any
 
 from mbot.messages import MessageError
 from mbot.runtime.node import Node, Subscription
-from mbot.runtime.ratelimit import LogLimiter
+from mbot.ratelimit import LogLimiter
 from mbot.runtime.validate import first_nonfinite_field
 
 log = logging.getLogger("mbot.runtime")

@@ -7,7 +7,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from mbot.runtime.ratelimit import LogLimiter
+from mbot.ratelimit import LogLimiter
 
 PublishFn = Callable[[str, Any], None]
 ClockFn = Callable[[], int]

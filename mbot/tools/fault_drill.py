@@ -287,6 +287,9 @@ def _timeline(args, watch: _Watch, report: DrillReport, launch: subprocess.Popen
         now, state = watch.now(), watch.state()
         if math.isnan(report.exploring_at_s) and state == exploration_status_t.STATE_EXPLORING_MAP:
             report.exploring_at_s = now
+        if state == exploration_status_t.STATE_INCOMPLETE_EXPLORATION:
+            report.result, report.reason = "incomplete", "exploration gave frontiers up (see mbot explore's log)"
+            break
         if state in (exploration_status_t.STATE_COMPLETED_EXPLORATION, exploration_status_t.STATE_FAILED_EXPLORATION):
             report.result = "completed" if state == exploration_status_t.STATE_COMPLETED_EXPLORATION else "failed"
             report.reason = "" if report.result == "completed" else "exploration reported FAILED (see mbot explore's log)"
