@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from explore.cli import add_strategy_argument, with_strategy
 from explore.evaluation import MapAgreement, agreement, unexplored_floor_m2
 from explore.explorer import TERMINAL, ExplorationParams, ExplorerStats, State
 from explore.selection import GivenUp
@@ -80,6 +81,7 @@ class MissionResult:
     cpu_s: float                  # processor time this process spent (what the stack costs, whatever else runs)
     collisions: int
     home_error_m: float
+    driven_m: float               # distance the robot's true pose travelled
     map: MapAgreement
     slam_rms_m: float             # RMS position error of the SLAM pose against the true pose
     slam_max_m: float
@@ -113,6 +115,7 @@ class MissionResult:
                  f"({m.reachable_free_cells} cells)",
                  f"collisions        {self.collisions}",
                  f"home error        {self.home_error_m:.3f} m (true pose to the start)",
+                 f"driven            {self.driven_m:.1f} m",
                  f"map vs world      {100 * m.cell_accuracy:.2f}% of {m.known_cells} known cells right, "
                  f"{100 * m.walls_mapped:.1f}% of the wall cells facing free space mapped",
                  f"SLAM pose error   RMS {self.slam_rms_m:.3f} m, max {self.slam_max_m:.3f} m",
@@ -217,7 +220,7 @@ def _run_mission(world: World, start: Pose, params: MissionParams, record: str |
     empty = OccupancyGrid.unknown(1, 1, world.meters_per_cell)
     return MissionResult(
         result=result, reason=reason, sim_s=sim_s, wall_s=wall, cpu_s=cpu, collisions=collisions,
-        home_error_m=true_end.distance_to(start), map=agreement(grid or empty, world, start, radius),
+        home_error_m=true_end.distance_to(start), driven_m=sum(a.distance_to(b) for a, b in zip(slam.truth, slam.truth[1:])), map=agreement(grid or empty, world, start, radius),
         slam_rms_m=float((position ** 2).mean() ** 0.5) if position is not None else math.nan,
         slam_max_m=float(position.max()) if position is not None else math.nan,
         stats=explorer.stats, faults=[str(f) for f in params.faults], slam_counts=slam.node.counts(),
@@ -265,6 +268,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"SLAM particles (default {MissionParams.particles})")
     parser.add_argument("--max-time", type=positive_float, default=MissionParams.max_sim_s,
                         help=f"simulated seconds allowed (default {MissionParams.max_sim_s:.0f})")
+    add_strategy_argument(parser)
     parser.add_argument("--message-loss", type=probability, default=0.0, metavar="P",
                         help="drop each path, acknowledgement, controller status and map with probability P "
                              "(default 0)")
@@ -287,7 +291,8 @@ def run(args: argparse.Namespace) -> int:
     source = args.map or f"{args.world} world, seed {args.seed}"
     print(f"exploring the {source}: {world}", flush=True)
     params = MissionParams(seed=args.seed, particles=args.particles, max_sim_s=args.max_time,
-                           message_loss=args.message_loss, faults=tuple(args.fault))
+                           message_loss=args.message_loss, faults=tuple(args.fault),
+                           exploration=with_strategy(ExplorationParams(), args.strategy))
     result = run_mission(world, start, params, record=log_path)
     written = write_outputs(out, result, world)
     print(result.text())

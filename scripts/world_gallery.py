@@ -1,7 +1,8 @@
 """Render every built-in world for a few seeds as one PNG: walls, floor patches, the start pose, and one
 simulated lidar rotation taken from the start.
 
-    .venv/bin/python scripts/world_gallery.py out/worlds.png [--seeds 3]
+    .venv/bin/python scripts/world_gallery.py out/worlds.png [--seeds 3] [--names maze boxes ...]
+    .venv/bin/python scripts/world_gallery.py docs/figures/worlds_large.png --seeds 2 --names office warehouse building home
 """
 
 from __future__ import annotations
@@ -36,9 +37,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", type=Path, help="PNG file to write")
     parser.add_argument("--seeds", type=int, default=3, help="seeds per world (default 3)")
+    parser.add_argument("--names", nargs="+", choices=list(GENERATORS), default=list(GENERATORS),
+                        help="worlds to draw, one column each (default: all)")
+    parser.add_argument("--panel", type=float, default=4.0, help="inches per panel (default 4)")
     args = parser.parse_args()
-    names = list(GENERATORS)
-    fig, axes = plt.subplots(args.seeds, len(names), figsize=(4 * len(names), 4 * args.seeds), squeeze=False)
+    names = args.names
+    fig, axes = plt.subplots(args.seeds, len(names), figsize=(args.panel * len(names), args.panel * args.seeds),
+                             squeeze=False)
     for col, name in enumerate(names):
         for seed in range(args.seeds):
             world, start = make_world(name, seed)

@@ -13,7 +13,7 @@ from mbot.grid import OccupancyGrid
 from mbot.mapfile import write_map
 from mbot.robot import RobotParams
 from mbot.sim.world import CARPET, FLOOR, TILE, SurfacePatch, World
-from mbot.sim.worlds import GENERATORS, make_world
+from mbot.sim.worlds import GENERATORS, LARGE_GENERATORS, make_world
 
 RADIUS = RobotParams().robot_radius_m
 
@@ -70,7 +70,7 @@ def test_unreachable_pockets_are_walled_in():
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_generated_worlds_are_connected_safe_and_modest(name, seed):
     world, start = make_world(name, seed)
-    assert world.meters_per_cell == 0.05 and max(world.size_m) <= 8.0
+    assert world.meters_per_cell == 0.05 and (max(world.size_m) <= 8.0 or name in LARGE_GENERATORS)
     assert world.disc_is_free(start.x, start.y, RADIUS) and math.isfinite(start.theta)
     free = world.configuration_space(RADIUS)
     reach = world.reachable(start, RADIUS)

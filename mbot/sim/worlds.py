@@ -1,7 +1,9 @@
 """Built-in worlds generated in code with seeded variations; each returns the world and a safe start pose.
 
 Every generator leaves all of its free space reachable by the robot from the start (pockets the robot could
-fit in but never reach are walled in), and keeps the grid small (0.05 m cells, rooms of a few metres).
+fit in but never reach are walled in), on 0.05 m cells. The small rooms, mazes and loops are a few metres
+across; the large worlds (office floor, warehouse, building of loops, cluttered home) take their size as
+arguments, with defaults of tens of metres, so that small versions of them serve in tests.
 """
 
 from __future__ import annotations
@@ -196,12 +198,182 @@ def two_surfaces(seed: int = 0) -> tuple[World, Pose]:
     return canvas.world(Pose(0.5, height / 2, 0.0), patches)
 
 
+def _wall_with_door(canvas: _Canvas, rng: np.random.Generator, along_x: bool, at_m: float, lo_m: float, hi_m: float,
+                    door_m: tuple[float, float] = (0.6, 0.9)) -> None:
+    """A wall (WALL_M thick) on the line x = `at_m` (or y = `at_m` when `along_x`) from `lo_m` to `hi_m`, with a
+    door of a width drawn from `door_m` somewhere along it, 0.2 m at least from either end."""
+    t = WALL_M / 2
+    door = float(rng.uniform(*door_m))
+    start = float(rng.uniform(lo_m + 0.2, max(lo_m + 0.2, hi_m - 0.2 - door)))
+    for a, b in ((lo_m - t, start), (start + door, hi_m + t)):
+        if along_x:
+            canvas.fill(a, at_m - t, b, at_m + t)
+        else:
+            canvas.fill(at_m - t, a, at_m + t, b)
+
+
+def _partitions(rng: np.random.Generator, lo_m: float, hi_m: float, width_m: tuple[float, float]) -> list[float]:
+    """Cut [lo_m, hi_m] into pieces of widths drawn from `width_m` (the last one takes what is left, at
+    least the smallest width): the cut positions inside."""
+    cuts, x = [], lo_m
+    while hi_m - x >= width_m[0] + width_m[1]:
+        x += float(rng.uniform(*width_m))
+        cuts.append(x)
+    return cuts
+
+
+def office(seed: int = 0, width_m: float = 40.0, height_m: float = 30.0) -> tuple[World, Pose]:
+    """An office floor: east-west corridors (1.6 to 2 m wide) joined by north-south corridors at both ends
+    (and every ~15 m between, making loops), with a row of rooms 3 to 5 m wide on each side of every
+    east-west corridor, each room behind a door of 0.6 to 0.9 m in the corridor's wall; the robot starts at
+    the south end of the western corridor."""
+    rng = np.random.default_rng(seed)
+    canvas = _Canvas(width_m, height_m)
+    canvas.border()
+    t = WALL_M / 2
+    corridor = float(rng.uniform(1.6, 2.0))
+    rows = max(1, round((height_m - 2 * WALL_M) / (9.0 + corridor)))   # east-west corridors; rooms ~4.5 m deep
+    depth = (height_m - 2 * WALL_M - rows * corridor) / (2 * rows)
+    shafts = np.linspace(WALL_M, width_m - WALL_M - corridor, max(2, round(width_m / 15.0) + 1))
+    for row in range(rows):
+        y0 = WALL_M + row * (2 * depth + corridor)
+        y_corridor = y0 + depth
+        for a, b in zip(shafts[:-1] + corridor, shafts[1:]):
+            a, b = float(a), float(b)
+            for lo, hi, door_y in ((y0, y_corridor, y_corridor),
+                                   (y_corridor + corridor, y_corridor + corridor + depth, y_corridor + corridor)):
+                cuts = _partitions(rng, a, b, (3.0, 5.0))
+                edges = [a, *cuts, b]
+                for r0, r1 in zip(edges, edges[1:]):
+                    _wall_with_door(canvas, rng, True, door_y, r0, r1)
+                for x in edges:
+                    canvas.fill(x - t, lo - t, x + t, hi + t)
+                back = hi if door_y == lo else lo
+                canvas.fill(a - t, back - t, b + t, back + t)
+    return canvas.world(Pose(WALL_M + corridor / 2, WALL_M + depth + corridor / 2, math.pi / 2))
+
+
+def warehouse(seed: int = 0, width_m: float = 50.0, height_m: float = 30.0) -> tuple[World, Pose]:
+    """A warehouse: blocks of long racks (1 m deep, in rows 1.6 to 2.4 m apart, broken by cross aisles every
+    8 to 14 m) between open halls, and a walled office in a corner behind a door; the robot starts in the
+    open loading area along the south wall."""
+    rng = np.random.default_rng(seed)
+    canvas = _Canvas(width_m, height_m)
+    canvas.border()
+    dock = min(4.0, height_m / 5)                                       # open loading area, south
+    office_w, office_h = min(6.0, width_m / 4), min(5.0, height_m / 4)
+    _wall_with_door(canvas, rng, False, width_m - office_w, height_m - office_h, height_m - WALL_M, (0.8, 0.9))
+    _wall_with_door(canvas, rng, True, height_m - office_h, width_m - office_w, width_m - WALL_M, (0.8, 0.9))
+    halls = _partitions(rng, 2.0, width_m - 2.0, (max(6.0, width_m / 4), max(8.0, width_m / 3)))
+    edges = [2.0, *halls, width_m - 2.0]
+    hall_m = float(rng.uniform(3.0, 6.0))                               # open hall between two blocks
+    for k, (a, b) in enumerate(zip(edges, edges[1:])):
+        x0, x1 = a + (hall_m / 2 if k else 0.0), b - (hall_m / 2 if k < len(edges) - 2 else 0.0)
+        y_top = height_m - 2.0 - (office_h if k == len(edges) - 2 else 0.0)
+        y = dock + float(rng.uniform(0.0, 1.0))
+        while y + 1.0 <= y_top:
+            cross = [x0, *_partitions(rng, x0, x1, (8.0, 14.0)), x1]
+            for c0, c1 in zip(cross, cross[1:]):
+                canvas.fill(c0 + (1.0 if c0 > x0 else 0.0), y, c1 - (1.0 if c1 < x1 else 0.0), y + 1.0)
+            y += 1.0 + float(rng.uniform(1.6, 2.4))
+    return canvas.world(Pose(1.5, dock / 2, 0.0))
+
+
+def loops(seed: int = 0, width_m: float = 30.0, height_m: float = 24.0) -> tuple[World, Pose]:
+    """A building of several loops: a grid of blocks, 5 to 7 m across, with corridors 1.2 to 2 m wide around
+    each; a block is solid or holds a room behind a door, and a few corridor stretches are walled off
+    (the rest still connect everything); the robot starts in the south-west corner."""
+    rng = np.random.default_rng(seed)
+    canvas = _Canvas(width_m, height_m)
+    canvas.border()
+    corridor = float(rng.uniform(1.2, 2.0))
+    nx = max(1, round((width_m - corridor) / (6.0 + corridor)))
+    ny = max(1, round((height_m - corridor) / (6.0 + corridor)))
+    bw = (width_m - 2 * WALL_M - (nx + 1) * corridor) / nx
+    bh = (height_m - 2 * WALL_M - (ny + 1) * corridor) / ny
+    for r in range(ny):
+        for c in range(nx):
+            x0, y0 = WALL_M + corridor + c * (bw + corridor), WALL_M + corridor + r * (bh + corridor)
+            canvas.fill(x0, y0, x0 + bw, y0 + bh)
+            if rng.random() < 0.5:                                      # a room: hollow, with a door
+                inset = WALL_M
+                canvas.fill(x0 + inset, y0 + inset, x0 + bw - inset, y0 + bh - inset, wall=False)
+                door = float(rng.uniform(0.6, 0.9))
+                at = float(rng.uniform(x0 + 0.5, x0 + bw - 0.5 - door))
+                y_door = y0 if rng.random() < 0.5 else y0 + bh - inset
+                canvas.fill(at, y_door, at + door, y_door + inset, wall=False)
+    for r in range(ny + 1):                                             # wall off a few corridor stretches
+        for c in range(nx):
+            if 0 < r < ny and rng.random() < 0.15:
+                x = WALL_M + corridor + c * (bw + corridor) + bw / 2
+                y0 = WALL_M + r * (bh + corridor)
+                canvas.fill(x - WALL_M / 2, y0, x + WALL_M / 2, y0 + corridor)
+    return canvas.world(Pose(WALL_M + corridor / 2, WALL_M + corridor / 2, 0.0))
+
+
+def home(seed: int = 0, width_m: float = 12.0, height_m: float = 9.0) -> tuple[World, Pose]:
+    """A cluttered home: a hallway (1.2 m) across the middle, rooms 3 to 5 m wide on both sides behind doors
+    of 0.7 to 0.9 m, furniture in every room (beds, sofas and cupboards against the walls, tables and boxes
+    standing free, all at least 0.5 m apart); the robot starts at the hallway's west end."""
+    rng = np.random.default_rng(seed)
+    canvas = _Canvas(width_m, height_m)
+    canvas.border()
+    hall = 1.2
+    y_hall = (height_m - hall) / 2
+    for y_wall, y_back in ((y_hall, WALL_M), (y_hall + hall, height_m - WALL_M)):
+        t = WALL_M / 2
+        cuts = _partitions(rng, WALL_M, width_m - WALL_M, (3.0, 5.0))
+        edges = [WALL_M, *cuts, width_m - WALL_M]
+        for a, b in zip(edges, edges[1:]):
+            _wall_with_door(canvas, rng, True, y_wall, a, b, (0.7, 0.9))
+            _furnish(canvas, rng, a + t, min(y_wall, y_back) + t, b - t, max(y_wall, y_back) - t)
+        for x in cuts:
+            canvas.fill(x - t, min(y_wall, y_back), x + t, max(y_wall, y_back))
+    return canvas.world(Pose(0.5, height_m / 2, 0.0))
+
+
+def _furnish(canvas: _Canvas, rng: np.random.Generator, x0: float, y0: float, x1: float, y1: float) -> None:
+    """Two to five pieces of furniture in the room [x0, x1] x [y0, y1], at least 0.5 m from each other and
+    from the walls (unless against one), none within 1 m of the wall with the door (y0 or y1, whichever is
+    nearer the middle of the canvas)."""
+    h = canvas.walls.shape[0] * canvas.cell_m
+    door_y = y0 if abs(y0 - h / 2) < abs(y1 - h / 2) else y1
+    gap = 0.5
+    placed: list[tuple[float, float, float, float]] = []
+    for _ in range(100):
+        if len(placed) >= rng.integers(2, 6):
+            break
+        w, d = (float(v) for v in rng.choice([(1.4, 2.0), (0.9, 2.0), (0.6, 1.2), (0.8, 1.2), (0.4, 0.4)]))
+        if rng.random() < 0.5:
+            w, d = d, w
+        against = rng.random() < 0.6
+        fx = float(rng.uniform(x0, x1 - w)) if x1 - x0 > w else x0
+        fy = (y0 if door_y == y1 else y1 - d) if against else float(rng.uniform(y0 + gap, max(y0 + gap, y1 - gap - d)))
+        box = (fx, fy, fx + w, fy + d)
+        inside = box[0] >= x0 and box[2] <= x1 and box[1] >= y0 and box[3] <= y1
+        clear_door = box[1] > door_y + 1.0 or box[3] < door_y - 1.0
+        walls_ok = all(v == edge or abs(v - edge) >= gap for v, edge in ((box[0], x0), (box[2], x1)))
+        apart = all(box[0] > b[2] + gap or box[2] < b[0] - gap or box[1] > b[3] + gap or box[3] < b[1] - gap
+                    for b in placed)
+        if inside and clear_door and walls_ok and apart:
+            placed.append(box)
+            canvas.fill(*box)
+
+
+LARGE_GENERATORS: dict[str, Callable[..., tuple[World, Pose]]] = {   # (seed, width_m, height_m)
+    "office": office,
+    "warehouse": warehouse,
+    "building": loops,
+    "home": home,
+}
+
 GENERATORS: dict[str, Callable[[int], tuple[World, Pose]]] = {
     "convex": convex_room,
     "boxes": room_with_boxes,
     "maze": maze,
     "loop": corridor_loop,
     "surfaces": two_surfaces,
+    **LARGE_GENERATORS,
 }
 
 
