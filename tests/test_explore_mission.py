@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from conftest import subprocess_env
-from explore.evaluation import agreement, map_on_world
-from explore.mission import MissionParams, aligned_mapping, run_mission
+from explore.evaluation import agreement, map_on_world, reachable_floor, unexplored_floor_m2
+from explore.explorer import ExplorerStats
+from explore.mission import MissionParams, MissionResult, aligned_mapping, run_mission
 from lcmtypes import exploration_status_t, robot_path_t
 from livebus import Listener
 from mbot import channels
@@ -121,3 +122,28 @@ def test_explore_command_defaults_are_the_exploration_defaults():
     assert cli.params_from_args(parser.parse_args([])) == ExplorationParams()
     changed = cli.params_from_args(parser.parse_args(["--robot-radius", "0.12", "--max-failures", "5"]))
     assert changed.astar.robot_radius_m == 0.12 and changed.selection.max_failures == 5
+
+
+def test_unexplored_floor_is_the_reachable_floor_the_map_does_not_know():
+    world, start = small_maze()
+    assert unexplored_floor_m2(world.to_grid(), world, start, 0.1, 0.9, 0.6) == 0.0
+    nothing = OccupancyGrid.unknown(world.width, world.height, 0.05, world.origin_x_m, world.origin_y_m)
+    floor = reachable_floor(world, start, 0.1)
+    everything = unexplored_floor_m2(nothing, world, start, 0.1, 0.9, 0.6, within_m=5.0)
+    assert everything == pytest.approx(floor.sum() * 0.0025)
+    corner = unexplored_floor_m2(nothing, world, start, 0.1, 0.0, 0.0, within_m=0.3)
+    assert corner == pytest.approx(floor[:6, :6].sum() * 0.0025)
+
+
+def test_an_incomplete_mission_names_each_frontier_given_up():
+    world, start = small_maze()
+    result = MissionResult(result="incomplete", reason="1 frontiers given up", sim_s=10.0, wall_s=1.0, cpu_s=1.0,
+                           collisions=0, home_error_m=0.01, driven_m=3.0,
+                           map=agreement(world.to_grid(), world, start, 0.1), slam_rms_m=0.01, slam_max_m=0.02,
+                           stats=ExplorerStats(frontier_failures=3),
+                           given_up=[{"x_m": 1.0, "y_m": 0.5, "span_m": 0.45, "reason": "no path: blocked",
+                                      "unexplored_m2": 0.3}])
+    assert "given up          1.00, 0.50 m, 0.45 m wide (0.30 m2 of floor left unknown around it): no path: blocked" \
+        in result.text().splitlines()
+    summary = json.loads(json.dumps(result.summary()))
+    assert summary["result"] == "incomplete" and summary["given_up"][0]["reason"] == "no path: blocked"
