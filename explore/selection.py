@@ -34,8 +34,9 @@ class SelectionParams:
             raise ValueError(f"max_failures must be at least 1, got {self.max_failures}")
         if self.same_frontier_cells < 0 or not 0 < self.same_frontier_share <= 1:
             raise ValueError("same_frontier_cells must be >= 0 and same_frontier_share in (0, 1]")
-        if self.scoring.size_weight < 0 or self.scoring.gain_radius_m < 0 or self.scoring.gain_offset_m <= 0:
-            raise ValueError("size_weight and gain_radius_m must be >= 0 and gain_offset_m > 0")
+        scoring = self.scoring
+        if min(scoring.size_weight, scoring.gain_radius_m, scoring.gain_weight_m_per_m2) < 0:
+            raise ValueError("size_weight, gain_radius_m and gain_weight_m_per_m2 must be >= 0")
 
 
 @dataclass(frozen=True)

@@ -4,8 +4,10 @@ reachable goal (lower is better); the best that plans wins.
 - `nearest`: explore_lite's plain rule, the straight-line distance from the robot to the frontier's nearest
   cell (the baseline).
 - `cost`: the planner's own path cost to the frontier's goal, less `size_weight` metres per metre of span.
-- `gain`: information gain per metre: the unknown area (m^2) within `gain_radius_m` of the goal, divided by
-  the path cost plus `gain_offset_m` (which keeps a frontier next to the robot from winning on nothing).
+- `gain`: information gain against metres: the path cost less `gain_weight_m_per_m2` metres per square metre
+  of unknown area within `gain_radius_m` of the goal (what the robot will see from there). A trade at a
+  fixed rate rather than a ratio: gain divided by cost leaves the small frontiers beside the robot for
+  later, and coming back for them cost half as much distance again in our worlds (docs/EXPLORATION.md).
 """
 
 from __future__ import annotations
@@ -53,7 +55,7 @@ class Scoring:
     strategy: Strategy = Strategy.COST
     size_weight: float = 0.5              # metres of path cost one metre of frontier span is worth (cost)
     gain_radius_m: float = 1.0            # unknown area counted this far around a goal, in x and in y (gain)
-    gain_offset_m: float = 1.0            # metres added to every path cost (gain)
+    gain_weight_m_per_m2: float = 0.5     # metres of path cost one square metre of unknown area is worth (gain)
 
 
 def goal_pose(frontier: Frontier, utime: int = 0) -> Pose:
@@ -92,7 +94,7 @@ def score(frontiers: Sequence[Frontier], costs: np.ndarray, grid: OccupancyGrid,
         values = [cost - scoring.size_weight * frontiers[k].span_m for k, cost in usable]
     else:
         gains = unknown_area_m2(grid, [frontiers[k].goal_m for k, _ in usable], scoring.gain_radius_m)
-        values = [-gain / (cost + scoring.gain_offset_m) for gain, (_, cost) in zip(gains, usable)]
+        values = [cost - scoring.gain_weight_m_per_m2 * gain for gain, (_, cost) in zip(gains, usable)]
     return sorted((value, k) for value, (k, _) in zip(values, usable))
 
 

@@ -214,30 +214,37 @@ def test_retry_params_are_checked():
 # --- selection and strategies
 
 def two_frontier_room() -> OccupancyGrid:
-    """A 5 m room known in the middle: a short frontier 0.75 m to the left of x = 1.25 m's robot, a long one
-    2.25 m away on the right, with much unknown space behind it."""
+    """A 5 m x 2 m room, known but for a small pocket at its west wall (a frontier 1 m long at x = 0.25 m)
+    and everything east of x = 3.5 m (a frontier 1.9 m long, much unknown behind it)."""
     cells = np.full((40, 100), FREE, np.int8)
     cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = WALL
-    cells[:, 60:] = 0
-    cells[:8, :10] = 0
-    cells[8:, :10] = WALL
+    cells[10:30, 1:5] = 0
+    cells[:, 70:] = 0
     return OccupancyGrid(cells, 0.0, 0.0, 0.05)
 
 
 @pytest.mark.parametrize("strategy", list(Strategy))
-def test_strategies_rank_frontiers_as_documented(strategy):
+def test_strategies_score_frontiers_as_documented(strategy):
     grid = two_frontier_room()
     start = Pose(1.25, 1.0, 0.0)
     costs = path_costs(grid, start, ASTAR, DistanceGrid.from_grid(grid))
     frontiers = [f for f in find_frontiers(grid, np.isfinite(costs)) if f.goal_m is not None]
-    ranked = score(frontiers, costs, grid, start, Scoring(strategy=strategy))
-    first = frontiers[ranked[0][1]]
-    near_x = min(f.centroid_m[0] for f in frontiers)
+    assert len(frontiers) == 2
+    scoring = Scoring(strategy=strategy, size_weight=0.5, gain_radius_m=1.0, gain_weight_m_per_m2=2.0)
+    ranked = score(frontiers, costs, grid, start, scoring)
+    cost = [float(costs[grid.cell_of(*f.goal_m)[::-1]]) for f in frontiers]
     if strategy == Strategy.NEAREST:
-        assert first.centroid_m[0] == near_x
-        assert ranked[0][0] == pytest.approx(float(np.hypot(*(first.points_m - (1.25, 1.0)).T).min()))
-    else:       # the long frontier: a bonus for its size, or far more unknown area behind it
-        assert first.centroid_m[0] > 2.5
+        expected = [float(np.hypot(*(f.points_m - (1.25, 1.0)).T).min()) for f in frontiers]
+    elif strategy == Strategy.COST:
+        expected = [c - 0.5 * f.span_m for c, f in zip(cost, frontiers)]
+    else:
+        gains = unknown_area_m2(grid, [f.goal_m for f in frontiers], 1.0)
+        expected = [c - 2.0 * g for c, g in zip(cost, gains)]
+    assert ranked == [(pytest.approx(v), k) for v, k in sorted(zip(expected, range(2)))]
+    first = frontiers[ranked[0][1]]
+    # the pocket beside the robot is nearest and cheapest even less the size bonus; the unknown area behind
+    # the long frontier (worth 2 m of path per m^2 here) wins it the choice by gain
+    assert (first.centroid_m[0] > 3.0) == (strategy == Strategy.GAIN)
 
 
 def test_unknown_area_is_summed_in_a_square_around_each_point():
