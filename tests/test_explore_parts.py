@@ -265,3 +265,20 @@ def test_selector_names_the_frontiers_given_up():
     [given_up] = selector.given_up(0.05)
     assert (given_up.x_m, given_up.reason) == (pytest.approx(1.475), "its goal was reached but it is still there")
     assert str(given_up) == f"(1.48, 1.00) {given_up.span_m:.2f} m wide: its goal was reached but it is still there"
+
+
+def test_a_bent_frontier_with_its_centroid_out_of_reach_gets_a_goal_by_its_cells():
+    cells = np.zeros((120, 120), np.int8)                    # 6 m x 6 m, unknown but for an L of free strips
+    cells[:12, :] = FREE
+    cells[:, :12] = FREE
+    cells[0, :] = cells[:, 0] = cells[-1, :] = cells[:, -1] = WALL
+    grid = OccupancyGrid(cells, 0.0, 0.0, 0.05)
+    pose = Pose(0.3, 0.3, 0.0)
+    distances = DistanceGrid.from_grid(grid)
+    [bare] = find_frontiers(grid, np.isfinite(path_costs(grid, pose, ASTAR, distances)))
+    assert bare.goal_m is None                               # nothing reachable within 1 m of its centroid
+    [frontier] = TargetSelector().survey(grid, pose, 1, ASTAR, distances)
+    assert frontier.goal_m is not None and frontier.centroid_m == bare.centroid_m
+    gap = np.hypot(*(frontier.points_m - frontier.goal_m).T).min()
+    assert gap <= 20 * 0.05                                  # within goal_search_cells of one of its cells
+    assert np.isfinite(path_costs(grid, pose, ASTAR, distances)[grid.cell_of(*frontier.goal_m)[::-1]])
