@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -34,3 +35,8 @@ class Board(Protocol):
 
     def set_duty(self, left: float, right: float) -> None:
         """Motor duty cycles in [-1, 1]; positive drives that wheel forward."""
+
+
+def safe_duty(duty: float) -> float:
+    """A duty clamped to [-1, 1]; NaN or infinity (a corrupted command that passed its checksum) is 0."""
+    return max(-1.0, min(1.0, duty)) if math.isfinite(duty) else 0.0

@@ -1,9 +1,11 @@
 """The firmware loop on the simulated robot: odometry, watchdog, reset, timesync, a board that goes silent,
-and the same loop over the serial protocol on a real pty."""
+and the same loop over the serial protocol on a real pty. The loop's tests run on two boards: the simulated
+board, and the BeagleBone backend on the fake rcpy package whose cape is the same simulated robot."""
 
 from __future__ import annotations
 
 import logging
+from contextlib import nullcontext
 
 import pytest
 
@@ -23,6 +25,7 @@ from mbot.sim.board import SimBoard
 from mbot.sim.nodes import SimRobotNode
 from mbot.sim.robot import SimRobot
 from mbot.sim.worlds import make_world
+from rcpy_rig import fake_rcpy, make_sim_cape
 
 
 def _robot(seed=0):
@@ -40,26 +43,38 @@ def _drive(sim, seconds, v, w=0.0):
         sim.run_for(0.05)
 
 
-class _SilentableBoard(SimBoard):
-    """The simulated board with a switch that makes it stop answering, as a board whose link died."""
+class _Silentable:
+    """A board with a switch that makes it stop answering, as a board whose link died."""
 
     silent = False
 
+    def __init__(self, board) -> None:
+        self.inner = board
+
     def read(self):
-        return None if self.silent else super().read()
+        return None if self.silent else self.inner.read()
+
+    def set_duty(self, left, right):
+        self.inner.set_duty(left, right)
 
 
-@pytest.fixture
-def rig():
+@pytest.fixture(params=["sim", "beaglebone"])
+def rig(request):
     robot = _robot()
-    board = _SilentableBoard(robot)
-    firmware = FirmwareNode(board, make_controller("ff-pid", true_calibration(robot)))
-    with SimRunner([SimRobotNode(robot), firmware]) as sim:
-        sim.robot, sim.board, sim.firmware = robot, board, firmware
-        sim.odometry = sim.collect(channels.ODOMETRY, odometry_t)
-        sim.encoders = sim.collect(channels.MBOT_ENCODERS, mbot_encoder_t)
-        sim.imu = sim.collect(channels.MBOT_IMU, mbot_imu_t)
-        yield sim
+    with fake_rcpy() if request.param == "beaglebone" else nullcontext() as rcpy:
+        if rcpy is None:
+            board = _Silentable(SimBoard(robot))
+        else:
+            from mbot.firmware.beaglebone_board import BeagleboneBoard
+            rcpy.cape = make_sim_cape(rcpy, robot)
+            board = _Silentable(BeagleboneBoard(clock_us=lambda: robot.time_us))
+        firmware = FirmwareNode(board, make_controller("ff-pid", true_calibration(robot)))
+        with SimRunner([SimRobotNode(robot), firmware]) as sim:
+            sim.robot, sim.board, sim.firmware = robot, board, firmware
+            sim.odometry = sim.collect(channels.ODOMETRY, odometry_t)
+            sim.encoders = sim.collect(channels.MBOT_ENCODERS, mbot_encoder_t)
+            sim.imu = sim.collect(channels.MBOT_IMU, mbot_imu_t)
+            yield sim
 
 
 def test_publishes_at_the_loop_rate_with_pi_time(rig):
@@ -82,11 +97,11 @@ def test_forward_command_drives_odometry_and_matches_the_truth(rig):
 
 def test_watchdog_stops_the_motors_half_a_second_after_the_last_command(rig):
     _drive(rig, 1.0, 0.4)
-    assert rig.board.robot.duty != (0.0, 0.0)
+    assert rig.robot.duty != (0.0, 0.0)
     rig.run_for(0.4)
-    assert rig.board.robot.duty != (0.0, 0.0)
+    assert rig.robot.duty != (0.0, 0.0)
     rig.run_for(0.2)
-    assert rig.board.robot.duty == (0.0, 0.0) and rig.firmware.stats.watchdog_stops == 1
+    assert rig.robot.duty == (0.0, 0.0) and rig.firmware.stats.watchdog_stops == 1
     rig.run_for(1.0)
     assert rig.robot.wheel_speeds_mps == pytest.approx((0.0, 0.0), abs=1e-3)
 

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable
 from typing import Protocol
 
 from mbot.firmware.serial_protocol import SET_DUTY, FrameDecoder, decode_duty, encode_reading
-from mbot.hardware import Board
+from mbot.hardware import Board, safe_duty
 from mbot.runtime import Node, Timer
 
 
@@ -42,7 +41,7 @@ class BoardServerNode(Node):
         duties = [decode_duty(p) for t, p in self.decoder.feed(self.port.read()) if t == SET_DUTY]
         if duties:
             left, right = duties[-1]
-            self.board.set_duty(_safe_duty(left), _safe_duty(right))
+            self.board.set_duty(safe_duty(left), safe_duty(right))
             self._last_command_us = now
         elif self._last_command_us is not None and now - self._last_command_us > self.command_timeout_s * 1e6:
             self.board.set_duty(0.0, 0.0)
@@ -54,8 +53,3 @@ class BoardServerNode(Node):
 
     def stop(self) -> None:
         self.board.set_duty(0.0, 0.0)
-
-
-def _safe_duty(duty: float) -> float:
-    """A duty clamped to [-1, 1]; NaN or infinity (a corrupted frame that passed its CRC) is 0."""
-    return max(-1.0, min(1.0, duty)) if math.isfinite(duty) else 0.0

@@ -1,5 +1,6 @@
 """The robot's calibration file: per-wheel motor lines duty = slope * speed + intercept (seed Table II) and,
-optionally, the odometry's wheel scales and effective wheel base (a gyro-referenced UMBmark), as JSON."""
+optionally, the odometry's wheel scales and effective wheel base (a gyro-referenced UMBmark) and the board's
+wiring (which channel each wheel's motor and encoder is on, and their polarities), as JSON."""
 
 from __future__ import annotations
 
@@ -57,11 +58,35 @@ class OdometryCalibration:
 
 
 @dataclass(frozen=True)
+class BoardWiring:
+    """Where each wheel is wired on a real board: motor and encoder channels (numbered as the board numbers
+    them: 1..4 on a BeagleBone Blue, slots 0..2 on the MBot control board) and polarities (+1 or -1: the
+    sign that makes a positive duty, or a rising count, mean that wheel driving the robot forward).
+    `imu_yaw_polarity` does the same for the IMU's z gyro and heading (counter-clockwise positive).
+    Defaults: the BeagleBone MBot's (motors and encoders 1 left and 2 right, the right side mirrored)."""
+
+    left_motor_channel: int = 1
+    right_motor_channel: int = 2
+    left_encoder_channel: int = 1
+    right_encoder_channel: int = 2
+    left_motor_polarity: int = 1
+    right_motor_polarity: int = -1
+    left_encoder_polarity: int = 1
+    right_encoder_polarity: int = -1
+    imu_yaw_polarity: int = 1
+
+
+PICO_WIRING = BoardWiring(left_motor_channel=0, right_motor_channel=1, left_encoder_channel=0,
+                          right_encoder_channel=1)   # the MBot control board's classic slots: M0 left, M1 right
+
+
+@dataclass(frozen=True)
 class RobotCalibration:
     """What `mbot calibrate` writes and `mbot firmware --calibration` loads."""
 
     motors: MotorCalibration = field(default_factory=MotorCalibration)
     odometry: OdometryCalibration | None = None
+    wiring: BoardWiring | None = None
 
     def to_json(self, sweep: dict | None = None) -> str:
         """The file's text; `sweep` (measured points) is stored beside the lines for plotting."""
@@ -69,6 +94,8 @@ class RobotCalibration:
                       "left": asdict(self.motors.left), "right": asdict(self.motors.right)}
         if self.odometry is not None:
             body["odometry"] = asdict(self.odometry)
+        if self.wiring is not None:
+            body["wiring"] = asdict(self.wiring)
         if sweep is not None:
             body["sweep"] = sweep
         return json.dumps(body, indent=2) + "\n"
@@ -109,7 +136,14 @@ class RobotCalibration:
                 low, high = (0.05, 0.5) if name == "wheel_base_m" else (0.8, 1.2)
                 if not low <= value <= high:
                     raise UserError(f"{path}: odometry.{name} = {value} is outside {low}..{high}")
-        return cls(motors, odometry)
+        wiring = None
+        if "wiring" in body:
+            wiring = BoardWiring(**_integers(path, body, "wiring", tuple(BoardWiring.__dataclass_fields__)))
+            for name, value in asdict(wiring).items():
+                allowed = (-1, 1) if name.endswith("polarity") else range(0, 5)
+                if value not in allowed:
+                    raise UserError(f"{path}: wiring.{name} = {value} is none of {list(allowed)}")
+        return cls(motors, odometry, wiring)
 
 
 def _numbers(path: str | Path, body: dict, section: str, names: tuple[str, ...]) -> dict[str, float]:
@@ -122,4 +156,22 @@ def _numbers(path: str | Path, body: dict, section: str, names: tuple[str, ...])
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise UserError(f"{path}: {section}.{name} is {value!r}, expected a finite number")
         values[name] = float(value)
+    return values
+
+
+def _integers(path: str | Path, body: dict, section: str, names: tuple[str, ...]) -> dict[str, int]:
+    entry = body.get(section)
+    if not isinstance(entry, dict):
+        raise UserError(f"{path}: calibration file's \"{section}\" is not a section")
+    unknown = sorted(set(entry) - set(names))
+    if unknown:
+        raise UserError(f"{path}: {section} has unknown entries {unknown} (known: {', '.join(names)})")
+    values = {}
+    for name in names:
+        if name not in entry:
+            continue    # the dataclass default
+        value = entry[name]
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise UserError(f"{path}: {section}.{name} is {value!r}, expected an integer")
+        values[name] = value
     return values

@@ -1,4 +1,5 @@
-"""`mbot firmware`: the Beaglebone-side loop, on a serial board (`--port`) or an in-process simulated robot."""
+"""`mbot firmware`: the Beaglebone-side loop, on a serial board (`--port`), the BeagleBone Blue's own hardware
+(`--board beaglebone`) or an in-process simulated robot."""
 
 from __future__ import annotations
 
@@ -16,6 +17,10 @@ from mbot.runtime import LiveRunner
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", help="serial port of the board (e.g. /dev/ttyS1, or the pty `mbot sim` prints); "
                                        "default: a simulated robot inside this process")
+    parser.add_argument("--board", choices=("sim", "serial", "beaglebone"),
+                        help="sim: a simulated robot in this process; serial: a board on --port; beaglebone: "
+                             "this BeagleBone Blue's motors, encoders and IMU through rcpy (default: serial "
+                             "with --port, else sim)")
     parser.add_argument("--baud", type=positive_int, default=115200, help="serial baud rate (default 115200)")
     parser.add_argument("--controller", choices=CONTROLLER_NAMES, default="ff-pid",
                         help="wheel controller (default ff-pid: feed-forward plus PID with low-pass filters)")
@@ -39,7 +44,15 @@ def run(args: argparse.Namespace) -> int:
     params = FirmwareParams(rate_hz=args.rate_hz, odometry=odometry)
     controller = make_controller(args.controller, calibration.motors, params.odometry.robot)
     nodes = []
-    if args.port:
+    board_kind = args.board or ("serial" if args.port else "sim")
+    if args.port and board_kind != "serial":
+        raise UserError(f"--port is for a serial board, not --board {board_kind}")
+    if board_kind == "serial" and not args.port:
+        raise UserError("--board serial needs --port DEVICE")
+    if board_kind == "beaglebone":
+        from mbot.firmware.beaglebone_board import BeagleboneBoard, BeagleboneParams
+        board = BeagleboneBoard(BeagleboneParams(wiring=calibration.wiring) if calibration.wiring else BeagleboneParams())
+    elif board_kind == "serial":
         from mbot.firmware.serial_board import SerialBoard
         board = SerialBoard(args.port, args.baud)
     else:
