@@ -33,7 +33,7 @@ import numpy as np
 from lcmtypes import lidar_t, occupancy_grid_t, odometry_t, pose_xyt_t, slam_status_t
 from mbot import channels
 from mbot.cli import add_lcm_arguments, positive_float
-from mbot.geometry import Pose, wrap_angle
+from mbot.geometry import Pose, compose, relative_pose, wrap_angle
 from mbot.messages import (grid_from_msg, motor_command_to_msg, path_to_msg, pose_from_msg,
                            scan_from_msg, slam_status_from_msg)
 from mbot.robot import RobotParams
@@ -43,7 +43,6 @@ from mbot.slam_status import SlamStatus
 from explore.free_travel import free_travel, scan_points
 from planner.astar import is_path_safe
 from planner.distance import DistanceGrid
-from slam.frames import compose, relative_pose
 
 
 @dataclass(frozen=True)

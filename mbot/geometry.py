@@ -1,4 +1,4 @@
-"""Plane geometry shared by every component: poses in metres and radians, angle wrapping."""
+"""Plane geometry shared by every component: poses in metres and radians, angle wrapping, pose arithmetic."""
 
 from __future__ import annotations
 
@@ -34,3 +34,40 @@ class Pose:
 
     def is_finite(self) -> bool:
         return math.isfinite(self.x) and math.isfinite(self.y) and math.isfinite(self.theta)
+
+
+def relative_pose(base: Pose, other: Pose) -> tuple[float, float, float]:
+    """`other` expressed in the frame of `base`: (x, y, theta) in metres and radians."""
+    c, s = math.cos(base.theta), math.sin(base.theta)
+    dx, dy = other.x - base.x, other.y - base.y
+    return c * dx + s * dy, -s * dx + c * dy, wrap_angle(other.theta - base.theta)
+
+
+def compose(base: Pose, delta: Pose | tuple[float, float, float], utime: int | None = None) -> Pose:
+    """base (+) delta: the pose reached from `base` by moving `delta` (x, y, theta) in base's own frame.
+
+    The result's utime is `utime` when given, else the delta's when it is a Pose (a pose carried into the
+    parent frame keeps its time), else base's.
+    """
+    c, s = math.cos(base.theta), math.sin(base.theta)
+    if isinstance(delta, Pose):
+        dx, dy, dtheta, stamp = delta.x, delta.y, delta.theta, delta.utime
+    else:
+        (dx, dy, dtheta), stamp = delta, base.utime
+    return Pose(base.x + c * dx - s * dy, base.y + s * dx + c * dy, wrap_angle(base.theta + dtheta),
+                stamp if utime is None else int(utime))
+
+
+def inverse(pose: Pose) -> Pose:
+    """The pose whose composition with `pose` is the identity (same utime)."""
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    return Pose(-c * pose.x - s * pose.y, s * pose.x - c * pose.y, wrap_angle(-pose.theta), pose.utime)
+
+
+def interpolate(a: Pose, b: Pose, utime: int) -> Pose:
+    """The pose at `utime` on the straight line from `a` to `b` (heading along the shorter turn); `a` when the
+    two share a time."""
+    span = b.utime - a.utime
+    f = 0.0 if span <= 0 else (utime - a.utime) / span
+    return Pose(a.x + f * (b.x - a.x), a.y + f * (b.y - a.y), wrap_angle(a.theta + f * wrap_angle(b.theta - a.theta)),
+                int(utime))

@@ -6,9 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mbot.geometry import Pose
+from mbot.geometry import Pose, relative_pose
 from mbot.scan import LidarScan
-from slam.frames import relative_pose
 
 
 @dataclass

@@ -12,7 +12,7 @@ import numpy as np
 
 from lcmtypes import lidar_t, odometry_t, pose_xyt_t
 from mbot import channels
-from mbot.geometry import Pose
+from mbot.geometry import Pose, compose, relative_pose
 from mbot.grid import OccupancyGrid
 from mbot.messages import (MessageError, checked_utime, grid_to_msg, particles_encoded, pose_from_msg, pose_to_msg,
                            scan_from_msg, slam_status_to_msg)
@@ -21,7 +21,6 @@ from mbot.scan import LidarScan
 from mbot.slam_status import SlamStatus
 from slam import autosave
 from slam.beams import reference_time_us
-from slam.frames import compose, relative_pose
 from slam.pose_track import PoseTrack, PoseTrackParams
 from slam.slam import LOCALIZATION_ONLY, MAPPING_ONLY, Slam, SlamParams
 from slam.time_order import Order, TimeOrder

@@ -6,8 +6,7 @@ import bisect
 import math
 from dataclasses import dataclass
 
-from mbot.geometry import Pose
-from slam.frames import compose, interpolate, relative_pose
+from mbot.geometry import Pose, compose, interpolate, relative_pose
 from slam.time_order import Order, TimeOrder
 
 IDENTITY = Pose(0.0, 0.0, 0.0)

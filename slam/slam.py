@@ -14,14 +14,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from mbot.geometry import Pose
+from mbot.geometry import Pose, compose, relative_pose
 from mbot.grid import OccupancyGrid
 from mbot.scan import LidarScan
 from mbot.slam_status import MAPPING, SlamStatus
 from slam.action_model import ActionModel, ActionModelParams
 from slam.beams import BeamCounts, prepare_beams, reference_time_us
 from slam.fixed_map_field import FixedMapField
-from slam.frames import compose, relative_pose
 from slam.global_localization import GlobalLocalizationParams, RelocalizingFilter, global_sensor_params
 from slam.mapping import Mapper, MappingParams
 from slam.particle_filter import ParticleFilter, ParticleFilterParams

@@ -11,7 +11,8 @@ from mbot import channels
 from mbot.geometry import Pose
 from mbot.messages import path_to_msg, pose_to_msg
 from mbot.motion.node import MotionNode
-from mbot.motion.pose_source import MapPoseEstimate, compose, inverse
+from mbot.geometry import compose, inverse
+from mbot.motion.pose_source import MapPoseEstimate
 from mbot.runtime import SimRunner
 from mbot.runtime.sim import DEFAULT_START_UTIME
 

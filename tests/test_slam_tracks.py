@@ -8,11 +8,10 @@ import numpy as np
 import pytest
 
 from mbot.errors import UserError
-from mbot.geometry import Pose
+from mbot.geometry import Pose, compose, interpolate, relative_pose
 from mbot.grid import OccupancyGrid
 from slam import autosave
 from slam.evaluation import TrackErrors, plot_against_truth, track_errors, write_tum
-from slam.frames import compose, interpolate, relative_pose
 from slam.pose_track import PoseTrack, PoseTrackParams
 
 

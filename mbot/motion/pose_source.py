@@ -3,30 +3,9 @@
 from __future__ import annotations
 
 import bisect
-import math
 from collections import deque
 
-from mbot.geometry import Pose, wrap_angle
-
-
-def compose(a: Pose, b: Pose) -> Pose:
-    """a (+) b: the pose b, given in a's frame, expressed in a's parent frame."""
-    c, s = math.cos(a.theta), math.sin(a.theta)
-    return Pose(a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y, wrap_angle(a.theta + b.theta), b.utime)
-
-
-def inverse(a: Pose) -> Pose:
-    c, s = math.cos(a.theta), math.sin(a.theta)
-    return Pose(-c * a.x - s * a.y, s * a.x - c * a.y, wrap_angle(-a.theta), a.utime)
-
-
-def interpolate(a: Pose, b: Pose, utime: int) -> Pose:
-    """The pose at `utime` on the straight blend from a to b (clamped to the ends)."""
-    if b.utime <= a.utime:
-        return b
-    t = min(1.0, max(0.0, (utime - a.utime) / (b.utime - a.utime)))
-    return Pose(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), wrap_angle(a.theta + t * wrap_angle(b.theta - a.theta)),
-                utime)
+from mbot.geometry import Pose, compose, interpolate, inverse
 
 
 class MapPoseEstimate:

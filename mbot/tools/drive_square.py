@@ -15,10 +15,9 @@ from lcmtypes import controller_status_t, mbot_motor_command_t, odometry_t, pose
 from mbot import channels
 from mbot.cli import output_file, positive_float, positive_int
 from mbot.firmware.calibration import RobotCalibration
-from mbot.geometry import Pose
+from mbot.geometry import Pose, compose, inverse
 from mbot.messages import path_to_msg, pose_from_msg
 from mbot.motion.follower import MODES, MotionParams
-from mbot.motion.pose_source import compose
 from mbot.runtime import Node, Subscription, Timer
 from mbot.tools.scenario import square_path
 
@@ -134,7 +133,6 @@ def in_odometry_frame(truth: Sequence[tuple[float, float, float, float]], true_s
                       odometry_start: Pose) -> list[tuple[float, float, float, float]]:
     """True poses re-expressed so that the true start coincides with the odometry start (both frames then
     share the square)."""
-    from mbot.motion.pose_source import inverse
     shift = compose(odometry_start, inverse(true_start))
     out = []
     for t, x, y, th in truth:

@@ -1,0 +1,39 @@
+"""Plane-pose arithmetic of mbot.geometry: composition with tuple and pose deltas, inverse, interpolation."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from mbot.geometry import Pose, compose, interpolate, inverse, relative_pose
+
+
+def _same(a: Pose, b: Pose) -> bool:
+    return (a.x, a.y) == pytest.approx((b.x, b.y)) and math.remainder(a.theta - b.theta, 2 * math.pi) == pytest.approx(0)
+
+
+def test_a_pose_delta_and_its_tuple_compose_alike_and_keep_their_own_times():
+    base, delta = Pose(1.0, 2.0, 0.5, 10), Pose(0.3, -0.2, 1.0, 20)
+    as_pose, as_tuple = compose(base, delta), compose(base, (delta.x, delta.y, delta.theta))
+    assert _same(as_pose, as_tuple)
+    assert (as_pose.utime, as_tuple.utime, compose(base, delta, 30).utime) == (20, 10, 30)
+    assert _same(as_pose, Pose(1.0 + math.cos(0.5) * 0.3 + math.sin(0.5) * 0.2,
+                               2.0 + math.sin(0.5) * 0.3 - math.cos(0.5) * 0.2, 1.5))
+
+
+def test_inverse_composes_to_the_identity_both_ways():
+    a = Pose(-3.0, 0.7, 2.9, 5)
+    for pose in (compose(a, inverse(a)), compose(inverse(a), a)):
+        assert _same(pose, Pose(0.0, 0.0, 0.0))
+    assert inverse(a).utime == 5
+
+
+def test_relative_pose_is_the_delta_of_compose():
+    a, b = Pose(1.0, -2.0, 2.9), Pose(-0.5, 0.7, -2.8)
+    assert _same(compose(inverse(a), b), Pose(*relative_pose(a, b)))
+
+
+def test_interpolate_at_a_shared_time_is_the_first_pose():
+    a, b = Pose(0.0, 0.0, 0.0, 100), Pose(1.0, 1.0, 1.0, 100)
+    assert _same(interpolate(a, b, 100), a)
