@@ -16,6 +16,7 @@ from mbot.errors import UserError
 COMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("mbot.sim.cli", "simulated MBot process: its serial board and RPLidar on pseudo-terminals"),
     "firmware": ("mbot.firmware.cli", "Beaglebone-side loop: wheel control, odometry, gyrodometry"),
+    "bridge": ("mbot.bridge.cli", "MBot control board (RP2040) on USB serial to LCM: odometry, IMU, motor commands"),
     "lidar": ("mbot.lidar.cli", "RPLidar A1 driver: serial port to LIDAR messages"),
     "motion": ("mbot.motion.cli", "Pi-side motion controller: follows CONTROLLER_PATH"),
     "calibrate": ("mbot.tools.calibrate", "motor calibration sweep and linear fit per wheel"),

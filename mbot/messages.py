@@ -246,14 +246,8 @@ def encoders_to_msg(utime: int, left_ticks: int, right_ticks: int, left_delta: i
 
 def imu_to_msg(reading: BoardReading, utime: int) -> mbot_imu_t:
     """The IMU part of a board reading, stamped `utime` (the reading's time on the Pi's clock)."""
-    msg = mbot_imu_t()
-    msg.utime = int(utime)
-    msg.gyro = [float(v) for v in reading.gyro_radps]
-    msg.accel = [float(v) for v in reading.accel_mps2]
-    msg.mag = [float(v) for v in reading.mag]
-    msg.tb_angles = [float(v) for v in reading.tb_angles_rad]
-    msg.temp = float(reading.temp_c)
-    return msg
+    return imu_values_to_msg(utime, reading.gyro_radps, reading.accel_mps2, reading.mag, reading.tb_angles_rad,
+                             reading.temp_c)
 
 
 def timestamp_to_msg(utime: int) -> timestamp_t:
@@ -284,3 +278,17 @@ def exploration_status_names(msg: exploration_status_t) -> tuple[str, str]:
     """(state, status) names of an exploration status, e.g. ('EXPLORING_MAP', 'IN_PROGRESS')."""
     return (_EXPLORATION_STATES.get(int(msg.state), f"STATE_{msg.state}"),
             _EXPLORATION_STATUSES.get(int(msg.status), f"STATUS_{msg.status}"))
+
+
+def imu_values_to_msg(utime: int, gyro_radps: Sequence[float], accel_mps2: Sequence[float], mag: Sequence[float],
+                      tb_angles_rad: Sequence[float], temp_c: float) -> mbot_imu_t:
+    """An IMU message from its values (three each of gyro rad/s, accel m/s^2, magnetometer and Tait-Bryan
+    angles in rad, index 2 the heading; temperature in deg C)."""
+    msg = mbot_imu_t()
+    msg.utime = int(utime)
+    msg.gyro = [float(v) for v in gyro_radps]
+    msg.accel = [float(v) for v in accel_mps2]
+    msg.mag = [float(v) for v in mag]
+    msg.tb_angles = [float(v) for v in tb_angles_rad]
+    msg.temp = float(temp_c)
+    return msg

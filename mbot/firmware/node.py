@@ -35,6 +35,12 @@ class FirmwareParams:
     odometry: OdometryParams = field(default_factory=OdometryParams)
 
 
+def limit_command(v_mps: float, w_radps: float, v_max_mps: float, w_max_radps: float) -> tuple[float, float, bool]:
+    """A motor command clamped to the limits, and whether it had to be."""
+    clamped = abs(v_mps) > v_max_mps or abs(w_radps) > w_max_radps
+    return (max(-v_max_mps, min(v_max_mps, v_mps)), max(-w_max_radps, min(w_max_radps, w_radps)), clamped)
+
+
 @dataclass
 class FirmwareStats:
     steps: int = 0
@@ -86,11 +92,9 @@ class FirmwareNode(Node):
         self.board.set_duty(0.0, 0.0)
 
     def on_command(self, msg: mbot_motor_command_t) -> None:
-        v, w = motor_command_from_msg(msg)
-        v_max, w_max = self.params.command_limit_mps, self.params.command_limit_radps
-        if abs(v) > v_max or abs(w) > w_max:
-            self.stats.commands_clamped += 1
-            v, w = max(-v_max, min(v_max, v)), max(-w_max, min(w_max, w))
+        v, w, clamped = limit_command(*motor_command_from_msg(msg), self.params.command_limit_mps,
+                                      self.params.command_limit_radps)
+        self.stats.commands_clamped += clamped
         self._command = (v, w)
         self._command_us = self.now_us()
         self.stats.commands += 1

@@ -68,6 +68,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start", type=parse_pose, help="start pose x,y,theta (default: the world's)")
     parser.add_argument("--ports-file", help="also write the two device paths to this JSON file")
     parser.add_argument("--physics-rate-hz", type=positive_float, default=500.0, help="physics steps (default 500)")
+    parser.add_argument("--board", choices=("serial", "pico"), default="serial",
+                        help="the board on the board pty: serial (docs/SERIAL_PROTOCOL.md, for `mbot firmware "
+                             "--port`) or pico (the MBot control board's protocol, for `mbot bridge --port`)")
     parser.add_argument("--board-rate-hz", type=positive_float, default=100.0,
                         help="board samples streamed on its serial port (default 100)")
     add_lcm_arguments(parser)
@@ -78,9 +81,13 @@ def run(args: argparse.Namespace) -> int:
     robot = SimRobot(world, start_pose=start, seed=args.seed)
     with PtyPort() as board_port, PtyPort() as lidar_port:
         lidar = RplidarDevice(lidar_port, robot, seed=args.seed)
-        nodes = [SimRobotNode(robot, physics_rate_hz=args.physics_rate_hz),
-                 BoardServerNode(SimBoard(robot), board_port, rate_hz=args.board_rate_hz),
-                 RplidarDeviceNode(lidar)]
+        if args.board == "pico":
+            from mbot.headless import true_calibration
+            from mbot.sim.pico_board import PicoBoardNode
+            board = PicoBoardNode(robot, board_port, true_calibration(robot))   # as calibrated into its memory
+        else:
+            board = BoardServerNode(SimBoard(robot), board_port, rate_hz=args.board_rate_hz)
+        nodes = [SimRobotNode(robot, physics_rate_hz=args.physics_rate_hz), board, RplidarDeviceNode(lidar)]
         ports = {"board": board_port.path, "lidar": lidar_port.path}
         print(f"board: {board_port.path}\nlidar: {lidar_port.path}", flush=True)
         if args.ports_file:
