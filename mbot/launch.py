@@ -21,9 +21,11 @@ from mbot.mapfile import read_map
 
 log = logging.getLogger("mbot.launch")
 
+BOARDS = ("serial", "beaglebone", "pico")
+DEFAULT_BOARD_PORTS = {"serial": "/dev/ttyS1", "pico": "/dev/ttyACM0"}
 PORTS_TIMEOUT_S = 60.0   # how long the simulator may take to announce its pseudo-terminals
 STOP_GRACE_S = 8.0       # how long children get to stop after SIGTERM before they are killed
-PROCESS_NAMES = ("sim", "firmware", "lidar", "slam", "planner", "motion", "explore", "localize", "botgui")
+PROCESS_NAMES = ("sim", "firmware", "bridge", "lidar", "slam", "planner", "motion", "explore", "localize", "botgui")
 
 
 @dataclass(frozen=True)
@@ -41,7 +43,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--world", default="convex", help="sim profile: built-in world (see mbot sim --help)")
     parser.add_argument("--map", help="sim profile: world from a .map file instead")
     parser.add_argument("--seed", type=int, default=0, help="sim profile: world and robot variation")
-    parser.add_argument("--board-port", default="/dev/ttyS1", help="robot profile: the board's serial port")
+    parser.add_argument("--board", choices=BOARDS, default="serial",
+                        help="the robot's board: serial (our serial protocol; `mbot firmware --port`), "
+                             "beaglebone (the firmware on this BeagleBone Blue's own hardware, no port) or pico "
+                             "(the MBot control board through `mbot bridge`); the sim profile simulates serial "
+                             "or pico (default serial)")
+    parser.add_argument("--board-port", help="robot profile: the board's serial port (default /dev/ttyS1, "
+                                             "/dev/ttyACM0 with --board pico)")
+    parser.add_argument("--calibration", help="robot profile: calibration file for the firmware or the bridge")
     parser.add_argument("--lidar-port", default="/dev/ttyUSB0", help="robot profile: the lidar's serial port")
     parser.add_argument("--localize", metavar="FILE.map",
                         help="instead of exploring, localize from an unknown start on this map (SLAM global "
@@ -57,9 +66,16 @@ def plan(args: argparse.Namespace, ports: dict[str, str] | None) -> list[Process
         assert ports is not None
         board, lidar = ports["board"], ports["lidar"]
     else:
-        board, lidar = args.board_port, args.lidar_port
+        board, lidar = args.board_port or DEFAULT_BOARD_PORTS.get(args.board), args.lidar_port
+    calibration = ("--calibration", args.calibration) if args.calibration else ()
+    if args.board == "pico":
+        board_spec = ProcessSpec("bridge", ("bridge", "--port", board, *calibration))
+    elif args.board == "beaglebone":
+        board_spec = ProcessSpec("firmware", ("firmware", "--board", "beaglebone", *calibration))
+    else:
+        board_spec = ProcessSpec("firmware", ("firmware", "--port", board, *calibration))
     specs = [
-        ProcessSpec("firmware", ("firmware", "--port", board)),
+        board_spec,
         ProcessSpec("lidar", ("lidar", "--port", lidar)),
         ProcessSpec("slam", ("slam", "--map", args.localize, "--global") if args.localize else ("slam",)),
         ProcessSpec("planner", ("planner",)),
@@ -154,12 +170,15 @@ def run(args: argparse.Namespace) -> int:
             if args.profile == "sim":
                 if "sim" in _left_out(args):
                     raise UserError("the sim profile needs its simulator; use --profile robot without one")
+                if args.board == "beaglebone":
+                    raise UserError("the sim profile simulates a serial or a pico board, not a BeagleBone; "
+                                    "use --profile robot --board beaglebone on one")
                 if args.map:
                     read_map(args.map)  # a bad map is one line here, before any process starts
                 ports_file = Path(tmp) / "ports.json"
                 world = ("--map", args.map) if args.map else ("--world", args.world)
-                sim = stack.start(ProcessSpec("sim", ("sim", *world, "--seed", str(args.seed),
-                                                      "--ports-file", str(ports_file))))
+                sim = stack.start(ProcessSpec("sim", ("sim", *world, "--seed", str(args.seed), "--board",
+                                                      args.board, "--ports-file", str(ports_file))))
                 ports = _wait_for_ports(ports_file, sim, stop)
             for spec in plan(args, ports):
                 if not stop.is_set():

@@ -7,12 +7,12 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from mbot.cli import output_file, positive_int
 from mbot.errors import UserError
-from mbot.firmware.calibration import MotorCalibration, OdometryCalibration, RobotCalibration
+from mbot.firmware.calibration import BoardWiring, MotorCalibration, OdometryCalibration, RobotCalibration
 from mbot.hardware import Board
 from mbot.runtime import Node
 from mbot.geometry import Pose
@@ -81,12 +81,18 @@ def calibrate_simulated(seed: int = 0, odometry: bool = True) -> Calibration:
     return result
 
 
-def calibrate_live(port: str, baudrate: int, odometry: bool = True) -> Calibration:
-    """Calibrate the board behind a serial port (e.g. `mbot sim`'s board pty) in real time."""
-    from mbot.firmware.serial_board import SerialBoard
+def calibrate_live(port: str | None, baudrate: int, odometry: bool = True,
+                   wiring: BoardWiring | None = None) -> Calibration:
+    """Calibrate in real time the board behind a serial port (e.g. `mbot sim`'s board pty) or, with no port,
+    this BeagleBone Blue's own motors and encoders (wired as `wiring` says)."""
     from mbot.runtime import LiveRunner
 
-    board = SerialBoard(port, baudrate)
+    if port is None:
+        from mbot.firmware.beaglebone_board import BeagleboneBoard, BeagleboneParams
+        board = BeagleboneBoard(BeagleboneParams(wiring=wiring) if wiring else BeagleboneParams())
+    else:
+        from mbot.firmware.serial_board import SerialBoard
+        board = SerialBoard(port, baudrate)
 
     def run_nodes(node: Node) -> None:
         runner = LiveRunner([node])
@@ -157,6 +163,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", help="serial port of a board (e.g. the pty `mbot sim` prints); "
                                        "default: sweep a simulated robot in-process")
     parser.add_argument("--baud", type=positive_int, default=115200, help="serial baud rate (default 115200)")
+    parser.add_argument("--board", choices=("beaglebone",),
+                        help="beaglebone: this BeagleBone Blue's own motors and encoders (rcpy), no --port")
+    parser.add_argument("--wiring-from", metavar="FILE", help="calibration file whose wiring section (channels, "
+                                                              "polarities) is used and kept in --out")
     parser.add_argument("--seed", type=int, default=0, help="simulated robot to calibrate (default 0)")
     parser.add_argument("--no-odometry", action="store_true",
                         help="only the motor sweep; skip the odometry calibration (1 m straight, 2 turns each way)")
@@ -166,11 +176,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.port:
-        cal = calibrate_live(args.port, args.baud, odometry=not args.no_odometry)
+    wiring = RobotCalibration.load(args.wiring_from).wiring if args.wiring_from else None
+    if args.board and args.port:
+        raise UserError("--board beaglebone drives this board's own channels; leave --port out")
+    if args.port or args.board:
+        cal = calibrate_live(args.port, args.baud, odometry=not args.no_odometry, wiring=wiring)
     else:
         cal = calibrate_simulated(args.seed, odometry=not args.no_odometry)
-    cal.file.save(args.out, sweep=cal.result.as_dict())
+    replace(cal.file, wiring=wiring).save(args.out, sweep=cal.result.as_dict())
     print(report(cal))
     print(f"wrote {args.out}")
     if args.png:
