@@ -9,6 +9,8 @@ import subprocess
 import sys
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from conftest import subprocess_env
 from lcmtypes import mbot_encoder_t, mbot_imu_t, odometry_t, reset_odometry_t
@@ -236,3 +238,49 @@ def test_bridge_on_a_missing_port_is_one_line():
                          capture_output=True, text=True, env=subprocess_env(), timeout=60)
     assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
     assert "cannot open board port /nonexistent/ttyACM0" in out.stderr
+
+
+class _Bytes:
+    """An in-memory byte port: what the test puts in is read by the bridge; what it writes is kept."""
+
+    def __init__(self) -> None:
+        self.incoming, self.sent = bytearray(), bytearray()
+
+    def read(self) -> bytes:
+        data, self.incoming[:] = bytes(self.incoming), b""
+        return data
+
+    def write(self, data: bytes) -> int:
+        self.sent += data
+        return len(data)
+
+
+@given(st.lists(st.one_of(st.binary(max_size=60), st.sampled_from(sorted(p.LAYOUTS)).map(
+    lambda t: p.encode_frame(t, bytes(p.LAYOUTS[t].fmt.size)))), max_size=40))
+def test_any_byte_soup_from_the_board_is_counted_never_raised(pieces):
+    port = _Bytes()
+    with SimRunner() as sim:       # strict: any exception in the bridge fails the test
+        bridge = BridgeNode(port)
+        sim.add(bridge)
+        for piece in pieces:
+            port.incoming += piece
+            sim.run_for(0.01)
+    assert bridge.decoder.stats.frames <= len(pieces)
+
+
+def test_a_clock_that_steps_back_is_followed_after_a_second():
+    port = _Bytes()
+    with SimRunner() as sim:
+        bridge = BridgeNode(port)
+        sim.add(bridge)
+        odometry = sim.collect(channels.ODOMETRY, odometry_t)
+
+        def feed(utimes):
+            for utime in utimes:
+                port.incoming += p.encode(p.ODOMETRY, p.Pose2D(utime, 0.0, 0.0, 0.0))
+                sim.run_for(0.04)
+
+        feed(range(10_000_000, 10_400_000, 40_000))           # 10 frames
+        feed(range(5_000_000, 5_000_000 + 30 * 40_000, 40_000))   # the clock went back 5 s
+    assert bridge.stats.stale_frames == 25
+    assert [m.utime for m in odometry[10:]] == list(range(5_000_000 + 24 * 40_000, 5_000_000 + 30 * 40_000, 40_000))

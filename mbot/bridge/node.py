@@ -21,6 +21,7 @@ from mbot.robot import RobotParams
 from mbot.runtime import Node, Subscription, Timer
 
 DRIVE_MODES = ("body", "wheels", "pwm")
+STALE_RUN_FRAMES = 25   # a second of the board's frames on one topic, all older than the last: a clock step
 
 
 @dataclass(frozen=True)
@@ -92,6 +93,7 @@ class BridgeNode(Node):
         self._last_frame_us: int | None = None
         self._silent = False
         self._last_utime: dict[int, int] = {}
+        self._stale_runs: dict[int, int] = {}
         self._anchor = Pose(0.0, 0.0, 0.0)     # published odometry = anchor (+) board odometry
         self._board_pose: Pose | None = None
         self._published_pose: Pose | None = None
@@ -195,7 +197,13 @@ class BridgeNode(Node):
         last = self._last_utime.get(topic)
         if last is not None and msg.utime <= last:
             self.stats.stale_frames += 1
-            return
+            self._stale_runs[topic] = self._stale_runs.get(topic, 0) + 1
+            if self._stale_runs[topic] < STALE_RUN_FRAMES:
+                return
+            # A whole second of them: the Pi's clock stepped back (and the timesync with it); follow it
+            self.log.warning("%s utimes went back %.1f s: following the new clock", p.TOPIC_NAMES[topic],
+                             (last - msg.utime) / 1e6)
+        self._stale_runs.pop(topic, None)
         if topic == p.ODOMETRY:
             accepted = self._on_odometry(msg)
         elif topic == p.ENCODERS:
