@@ -32,9 +32,13 @@ def tool(name: str) -> str:
     return found
 
 
-@pytest.fixture
-def botlab() -> Path:
-    """The original course's sample maps and poses; the test is skipped where they are absent."""
+@pytest.fixture(params=["made", "course"])
+def botlab(request, tmp_path_factory) -> Path:
+    """A folder of sample maps and poses in the course's layout: ours, made here (so the test runs anywhere),
+    and the original course's (skipped where it is absent)."""
+    if request.param == "made":
+        from course_samples import write_course_samples
+        return write_course_samples(tmp_path_factory.mktemp("botlab"))
     if not BOTLAB.is_dir():
         pytest.skip(f"{BOTLAB} is not present")
     return BOTLAB
