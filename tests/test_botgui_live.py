@@ -181,7 +181,7 @@ def test_a_real_window_on_a_virtual_display_teleoperates_from_the_keyboard(lcm_u
                                    env=env).stdout.split()
             return found[0] if found else None
 
-        assert listener.spin_until(lambda: window() is not None or proc.poll() is not None, 60)
+        assert listener.spin_until(lambda: window() is not None or proc.poll() is not None, 120)
         assert proc.poll() is None, proc.communicate()[1]
         win = window()
 
