@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import signal
-import subprocess
-import sys
 
 import numpy as np
 
-from conftest import REPO, subprocess_env, tool
+from conftest import REPO
 from lcmtypes import occupancy_grid_t, pose_xyt_t
 from livebus import Listener
 from mbot.mapfile import read_map
@@ -32,24 +29,12 @@ def _walls_found(slam_map, world) -> tuple[float, float]:
     return float(precision), int(occupied.sum())
 
 
-def test_mapping_only_builds_the_map_from_the_logs_poses_over_real_lcm(lcm_url):
+def test_mapping_only_builds_the_map_from_the_logs_poses_over_real_lcm(lcm_url, children):
     listener = Listener(lcm_url, "SLAM_.*")
-    proc = subprocess.Popen([sys.executable, "-m", "mbot.cli", "slam", "--mapping-only", "--lcm-url", lcm_url, "-v"],
-                            stderr=subprocess.PIPE, text=True, env=subprocess_env())
-    try:
-        for line in proc.stderr:  # the runner logs this once it listens
-            if "live on" in line:
-                break
-        player = subprocess.Popen([tool("lcm-logplayer"), f"--lcm-url={lcm_url}", "--speed=4", str(LOG)])
-        assert listener.spin_until(lambda: player.poll() is not None, 120)
-        assert player.returncode == 0
-        listener.spin(1.5)  # the last map goes out within a second
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=30) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    # the 42 s log plays in 10.5 s; the last map goes out within a second after it
+    status = children.slam_behind_logplayer(listener, lcm_url, LOG, 4, ["--mapping-only"],
+                                            lambda player: player.poll() is not None, 120, linger_s=1.5)
+    assert status == 0
     maps = [occupancy_grid_t.decode(d) for d in listener.on("SLAM_MAP")]
     poses = [pose_xyt_t.decode(d) for d in listener.on("SLAM_POSE")]
     assert len(maps) >= 2  # about 1 Hz of wall-clock time while the 42 s log plays in 10.5 s

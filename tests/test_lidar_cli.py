@@ -19,7 +19,7 @@ from mbot.sim.rplidar_device import RplidarDevice
 from mbot.sim.worlds import make_world
 
 
-def test_lidar_process_publishes_one_scan_per_rotation(lcm_url):
+def test_lidar_process_publishes_one_scan_per_rotation(lcm_url, children):
     world, start = make_world("loop", 2)
     with PtyPort() as spare:  # compile the physics and ray-casting kernels before the clock matters
         warm = SimRobot(world, start_pose=start, seed=0)
@@ -36,18 +36,13 @@ def test_lidar_process_publishes_one_scan_per_rotation(lcm_url):
             device.service(now_us)
 
         listener = Listener(lcm_url, "LIDAR")
-        proc = subprocess.Popen([sys.executable, "-m", "mbot.cli", "lidar", "--port", pty.path, "--lcm-url", lcm_url],
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=subprocess_env())
-        try:
-            assert listener.spin_until(lambda: len(listener.on("LIDAR")) >= 4, 30, action=serve), \
-                "no scans from mbot lidar"
-            proc.send_signal(signal.SIGTERM)
-            out, _ = proc.communicate(timeout=10)
-            serve()                                     # hear what it said on its way out
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+        proc = children.mbot("lidar", "--port", pty.path, "--lcm-url", lcm_url, stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, text=True)
+        assert listener.spin_until(lambda: len(listener.on("LIDAR")) >= 4, 30, action=serve), \
+            "no scans from mbot lidar"
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=10)
+        serve()                                     # hear what it said on its way out
     assert proc.returncode == 0, out
     assert "Traceback" not in out and "stopped after" in out
     scans = [scan_from_msg(lidar_t.decode(data)) for data in listener.on("LIDAR")]

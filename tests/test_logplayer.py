@@ -139,25 +139,20 @@ def test_cli_errors_exit_2_with_one_line(tmp_path, lcm_url):
 
 # --- real LCM ---
 
-def _receive_from(command, lcm_url):
+def _receive_from(children, command, lcm_url):
     """What a real subscriber receives while `command` replays: (channel, payload, arrival s) in order."""
     listener = Listener(lcm_url)
     arrivals = []
     listener.lc.subscribe(".*", lambda ch, data: arrivals.append(time.monotonic()))
-    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            env=subprocess_env())
-    try:
-        listener.spin_until(lambda: proc.poll() is not None, 60)
-        listener.spin(0.3)  # the last datagrams
-        _, err = proc.communicate(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc = children.start(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    listener.spin_until(lambda: proc.poll() is not None, 60)
+    listener.spin(0.3)  # the last datagrams
+    _, err = proc.communicate(timeout=10)
     assert proc.returncode == 0, err
     return [(ch, data, t) for (ch, data), t in zip(listener.received, arrivals)]
 
 
-def test_same_result_as_lcm_logplayer(tmp_path, lcm_url):
+def test_same_result_as_lcm_logplayer(tmp_path, lcm_url, children):
     # 40 ms apart on three channels, with one long pause after event 12 (0.6 s of log time)
     events = []
     for k in range(24):
@@ -165,9 +160,9 @@ def test_same_result_as_lcm_logplayer(tmp_path, lcm_url):
         events += [(utime, ch, _stamp(k) + bytes([k]) * k) for ch in ("SLAM_POSE", "LIDAR", "ODOMETRY")]
     path = write_log(tmp_path / "course.log", events)
     options = ["--speed", "2", "--regexp", "SLAM_.*|LIDAR"]
-    theirs = _receive_from([tool("lcm-logplayer"), *options, "--lcm-url", lcm_url, str(path)], lcm_url)
-    ours = _receive_from([sys.executable, "-m", "mbot.cli", "logplayer", *options, "--lcm-url", lcm_url,
-                          str(path)], lcm_url)
+    theirs = _receive_from(children, [tool("lcm-logplayer"), *options, "--lcm-url", lcm_url, str(path)], lcm_url)
+    ours = _receive_from(children, [sys.executable, "-m", "mbot.cli", "logplayer", *options, "--lcm-url", lcm_url,
+                                    str(path)], lcm_url)
     assert [(ch, data) for ch, data, _t in ours] == [(ch, data) for ch, data, _t in theirs]
     assert len(ours) == 48 and {ch for ch, _d, _t in ours} == {"SLAM_POSE", "LIDAR"}
     for received in (ours, theirs):  # the long pause shows, at speed 2, as the longest gap in both
@@ -175,26 +170,21 @@ def test_same_result_as_lcm_logplayer(tmp_path, lcm_url):
         assert gaps.index(max(gaps)) == 25  # between event 12's and event 13's messages
 
 
-def test_keyboard_pause_step_quit_through_a_terminal(tmp_path, lcm_url):
+def test_keyboard_pause_step_quit_through_a_terminal(tmp_path, lcm_url, children):
     path = write_log(tmp_path / "steps.log", [(T0 + k * 100_000, "TICK", _stamp(k)) for k in range(50)])
     controller, terminal = pty.openpty()
     before = termios.tcgetattr(terminal)
     listener = Listener(lcm_url)
-    proc = subprocess.Popen([sys.executable, "-m", "mbot.cli", "logplayer", "--paused", "--lcm-url", lcm_url,
-                             str(path)], stdin=terminal, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True, env=subprocess_env())
-    try:
-        assert "space pauses" in proc.stderr.readline()  # the keyboard is live from here on
-        for count in (1, 2, 3):
-            os.write(controller, b"s")
-            assert listener.spin_until(lambda: len(listener.received) >= count, 20)
-        listener.spin(0.5)
-        assert [timestamp_t.decode(d).utime for _ch, d in listener.received] == [0, 1, 2]  # paused between steps
-        os.write(controller, b"q")
-        _, err = proc.communicate(timeout=20)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc = children.mbot("logplayer", "--paused", "--lcm-url", lcm_url, str(path), stdin=terminal,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    assert "space pauses" in proc.stderr.readline()  # the keyboard is live from here on
+    for count in (1, 2, 3):
+        os.write(controller, b"s")
+        assert listener.spin_until(lambda: len(listener.received) >= count, 20)
+    listener.spin(0.5)
+    assert [timestamp_t.decode(d).utime for _ch, d in listener.received] == [0, 1, 2]  # paused between steps
+    os.write(controller, b"q")
+    _, err = proc.communicate(timeout=20)
     assert proc.returncode == 0, err
     assert "published 3 events" in err and "(quit)" in err
     assert termios.tcgetattr(terminal) == before  # the terminal is left as it was found

@@ -7,26 +7,22 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 
 import pytest
 
-from conftest import subprocess_env
 from lcmtypes import lidar_t, mbot_encoder_t, mbot_imu_t, odometry_t, pose_xyt_t
 from livebus import Listener
 from mbot.messages import motor_command_to_msg
 
 
-def _start(args, log_path):
-    log = open(log_path, "w")
-    return subprocess.Popen([sys.executable, "-m", "mbot.cli", *args], stdout=log, stderr=subprocess.STDOUT,
-                            text=True, env=subprocess_env())
-
-
 @pytest.fixture
-def robot_processes(tmp_path, lcm_url):
+def robot_processes(tmp_path, lcm_url, children):
     procs = []
+
+    def _start(args, log_path):
+        return children.mbot(*args, stdout=open(log_path, "w"), stderr=subprocess.STDOUT, text=True)
+
     ports_file = tmp_path / "ports.json"
     procs.append(_start(["sim", "--lcm-url", lcm_url, "--ports-file", str(ports_file)], tmp_path / "sim.txt"))
     deadline = time.monotonic() + 30
@@ -36,17 +32,7 @@ def robot_processes(tmp_path, lcm_url):
     ports = json.loads(ports_file.read_text())
     procs.append(_start(["firmware", "--port", ports["board"], "--lcm-url", lcm_url], tmp_path / "firmware.txt"))
     procs.append(_start(["lidar", "--port", ports["lidar"], "--lcm-url", lcm_url], tmp_path / "lidar.txt"))
-    yield procs, tmp_path
-    for proc in procs:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGCONT)
-            proc.terminate()
-    for proc in procs:
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    return procs, tmp_path
 
 
 def test_three_processes_make_a_robot_that_drives(robot_processes, lcm_url):

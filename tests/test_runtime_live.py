@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import subprocess_env, tool
+from conftest import tool
 from lcmtypes import pose_xyt_t, timestamp_t
 from livebus import Listener
 from mbot.runtime import SimRunner
@@ -25,20 +25,9 @@ def _ping(listener, utime, channel="PING"):
 
 
 @pytest.fixture
-def echo_process(lcm_url):
-    started = []
-
-    def start(*extra):
-        proc = subprocess.Popen([sys.executable, ECHO, lcm_url, *extra], stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True, env=subprocess_env())
-        started.append(proc)
-        return proc
-
-    yield start
-    for proc in started:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+def echo_process(lcm_url, children):
+    return lambda *extra: children.start([sys.executable, ECHO, lcm_url, *extra], stdout=subprocess.PIPE,
+                                         stderr=subprocess.STDOUT, text=True)
 
 
 def test_two_processes_exchange_messages_and_survive_garbage(lcm_url, echo_process):
@@ -81,19 +70,16 @@ def test_channel_prefix_applies_on_the_wire_only(lcm_url, echo_process):
     proc.wait(timeout=10)
 
 
-def test_simulated_log_replays_through_lcm_logplayer(tmp_path, lcm_url):
+def test_simulated_log_replays_through_lcm_logplayer(tmp_path, lcm_url, children):
     from test_runtime_sim import Echo, Ticker
 
     path = tmp_path / "sim.log"
     with SimRunner([Ticker(0.02), Echo()], record=path) as sim:
         sim.run_for(1.0)
     listener = Listener(lcm_url)
-    player = subprocess.Popen([tool("lcm-logplayer"), f"--lcm-url={lcm_url}", "--speed=4", str(path)])
-    try:
-        listener.spin_until(lambda: player.poll() is not None, 30)
-        listener.spin(0.3)
-    finally:
-        player.kill()
+    player = children.start([tool("lcm-logplayer"), f"--lcm-url={lcm_url}", "--speed=4", str(path)])
+    listener.spin_until(lambda: player.poll() is not None, 30)
+    listener.spin(0.3)
     assert len(listener.on("TICK")) == 50 and len(listener.on("ECHO")) == 50
     assert [pose_xyt_t.decode(d).x for d in listener.on("ECHO")] == [float(k) for k in range(1, 51)]
 

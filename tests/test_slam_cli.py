@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
 
@@ -10,7 +9,7 @@ import lcm
 import pytest
 
 from boxworld import Drive, room, write_log
-from conftest import subprocess_env, tool
+from conftest import subprocess_env
 from lcmtypes import occupancy_grid_t, pose_xyt_t
 from livebus import Listener
 from mbot.cli import main
@@ -92,25 +91,11 @@ def test_bad_arguments_are_one_line_errors(args, words):
     assert len(lines) == 1 and words in lines[0], result.stderr
 
 
-def test_live_behind_lcm_logplayer(drive_log, lcm_url):
+def test_live_behind_lcm_logplayer(drive_log, lcm_url, children):
     listener = Listener(lcm_url, "SLAM_.*")
-    proc = subprocess.Popen([sys.executable, "-m", "mbot.cli", "slam", "--lcm-url", lcm_url, "--particles", "200",
-                             "-v"], stderr=subprocess.PIPE, text=True, env=subprocess_env())
-    try:
-        for line in proc.stderr:  # the runner logs this once it listens
-            if "live on" in line:
-                break
-        player = subprocess.Popen([tool("lcm-logplayer"), f"--lcm-url={lcm_url}", "--speed=2", str(drive_log)])
-        try:
-            listener.spin_until(lambda: player.poll() is not None and len(listener.on("SLAM_POSE")) >= SCANS - 3, 60)
-        finally:
-            player.kill()
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=30) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    children.slam_behind_logplayer(
+        listener, lcm_url, drive_log, 2, ["--particles", "200"],
+        lambda player: player.poll() is not None and len(listener.on("SLAM_POSE")) >= SCANS - 3, 60)
     poses = [pose_xyt_t.decode(d) for d in listener.on("SLAM_POSE")]
     assert len(poses) >= SCANS - 3  # one per scan (the last may wait for odometry; a loaded machine may lose one)
     assert listener.on("SLAM_MAP") and occupancy_grid_t.decode(listener.on("SLAM_MAP")[-1]).width > 0
