@@ -34,6 +34,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "fault-drill": ("mbot.tools.fault_drill",
                     "live stack put through faults: SLAM killed, processes frozen, packets lost"),
     "map": ("mbot.mapcli", "inspect a .map file and render it as PNG"),
+    "import": ("mbot.tools.import_carmen", "convert a CARMEN laser log (ODOM, FLASER, RLASER) to an LCM log"),
 }
 
 

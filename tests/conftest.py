@@ -15,6 +15,10 @@ REPO = Path(__file__).resolve().parents[1]
 BOTLAB = next((p / "shared" / "botlab" for p in REPO.parents if (p / "shared" / "botlab").is_dir()),
               REPO.parent / "shared" / "botlab")
 
+# ../shared/datasets likewise: the real CARMEN laser logs (Intel, ACES)
+DATASETS = next((p / "shared" / "datasets" for p in REPO.parents if (p / "shared" / "datasets").is_dir()),
+                REPO.parent / "shared" / "datasets")
+
 
 @pytest.fixture
 def lcm_url() -> str:
