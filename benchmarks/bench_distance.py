@@ -25,7 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench_astar import BOTLAB  # noqa: E402
 from mazes import write_maps  # noqa: E402
 from mbot.mapfile import read_map  # noqa: E402
-from planner.distance import distance_transform, obstacle_mask  # noqa: E402
+from mbot.grid_distance import distance_transform  # noqa: E402
+from planner.distance import obstacle_mask  # noqa: E402
 
 
 def median_us(fn, repeat: int) -> float:

@@ -1,4 +1,4 @@
-"""Numba kernels of the planner: exact Euclidean distance transform, region labels, A*, segment checks.
+"""Numba kernels of the planner: entering costs, region labels, A*, segment checks.
 
 Private: `planner.distance` and `planner.astar` check shapes and dtypes and call these on plain arrays.
 The search kernels work on "padded" flat arrays: the grid with a one-cell border that is never passable,
@@ -12,71 +12,6 @@ from numba import njit
 
 _SQRT2 = np.sqrt(2.0)
 _TIE_BREAK = 1e-7  # relative weight added to the A* heuristic to break ties toward deeper nodes
-
-
-@njit(cache=True)
-def obstacle_distances(obstacle, meters_per_cell):
-    """Euclidean distance from each cell centre to the nearest obstacle centre, in cells times
-    `meters_per_cell` (computed as sqrt(exact squared cells) * meters_per_cell).
-
-    `obstacle` is a bool (h, w) array; the result is float64 (h, w), inf where the grid holds no obstacle
-    at all. Felzenszwalb-Huttenlocher: a 1-D pass down the columns (two sweeps over the
-    rows, reading memory in order), then the lower envelope of parabolas along each row, in place. The
-    envelope compares intersections by cross-multiplying, so there is no division and values stay exact.
-    """
-    h, w = obstacle.shape
-    out = np.empty((h, w), np.float64)
-    for x in range(w):
-        out[0, x] = 0.0 if obstacle[0, x] else np.inf
-    for y in range(1, h):
-        for x in range(w):
-            out[y, x] = 0.0 if obstacle[y, x] else out[y - 1, x] + 1.0
-    for y in range(h - 2, -1, -1):
-        for x in range(w):
-            below = out[y + 1, x] + 1.0
-            if below < out[y, x]:
-                out[y, x] = below
-    sites = np.empty(w, np.float64)     # apex of each parabola in the envelope
-    heights = np.empty(w, np.float64)   # its squared column distance
-    keys = np.empty(w, np.float64)      # height + apex^2
-    for y in range(h):
-        row = out[y]
-        k = -1
-        for q in range(w):
-            d = row[q]
-            if d == np.inf:
-                continue  # no obstacle in this column: not a parabola
-            qf = float(q)
-            fq = d * d
-            key = fq + qf * qf
-            # Drop the top parabola while the new one overtakes it no later than it overtook the one below.
-            while k >= 1 and ((key - keys[k]) * (sites[k] - sites[k - 1])
-                              <= (keys[k] - keys[k - 1]) * (qf - sites[k])):
-                k -= 1
-            k += 1
-            sites[k] = qf
-            heights[k] = fq
-            keys[k] = key
-        if k < 0:
-            continue  # the row is all inf already
-        last = k
-        k = 0
-        for q in range(w):
-            qf = float(q)
-            dq = qf - sites[k]
-            value = dq * dq + heights[k]
-            while k < last:
-                dn = qf - sites[k + 1]
-                following = dn * dn + heights[k + 1]
-                if following > value:
-                    break
-                k += 1
-                value = following
-            row[q] = value
-    flat = out.ravel()
-    for i in range(flat.size):  # a separate loop, so that it vectorises
-        flat[i] = np.sqrt(flat[i]) * meters_per_cell
-    return out
 
 
 @njit(cache=True, inline="always")

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from mbot.grid import OccupancyGrid
-from planner import _kernels
+from mbot.grid_distance import distance_transform
 
 _CACHE_ENTRIES = 8  # derived arrays kept per grid (one set per distinct planning parameters)
 # A cell is safe for a robot of radius r when its obstacle distance exceeds r by more than this. Without
@@ -39,16 +39,6 @@ def safe_threshold(radius_m: float) -> float:
 def obstacle_mask(cells: np.ndarray, unknown_is_obstacle: bool = True) -> np.ndarray:
     """Cells that are obstacles: log-odds > 0, or >= 0 when unknown cells count as obstacles."""
     return cells >= 0 if unknown_is_obstacle else cells > 0
-
-
-def distance_transform(obstacle: np.ndarray, meters_per_cell: float = 1.0) -> np.ndarray:
-    """Exact Euclidean distance (float64, in the units of `meters_per_cell`) to the nearest True cell."""
-    obstacle = np.asarray(obstacle)
-    if obstacle.ndim != 2 or obstacle.dtype != np.bool_:
-        raise ValueError(f"obstacle must be a 2-D bool array, got {obstacle.dtype} with shape {obstacle.shape}")
-    if not (np.isfinite(meters_per_cell) and meters_per_cell > 0):
-        raise ValueError(f"meters_per_cell must be positive, got {meters_per_cell}")
-    return _kernels.obstacle_distances(np.ascontiguousarray(obstacle), float(meters_per_cell))
 
 
 class DistanceGrid:

@@ -7,10 +7,6 @@ import math
 import numpy as np
 from numba import njit
 
-# Squared distance standing for "no obstacle" in the distance transform: far above any real grid's
-# (20000 cells)^2 = 4e8, and small enough that float64 keeps cell-level precision beside it.
-NO_OBSTACLE_SQ = 1e12
-
 
 @njit(cache=True)
 def _wrap(theta):
@@ -167,128 +163,6 @@ def score_nearest_points(poses, ends_cells, points, origin_x_m, origin_y_m, mete
                     continue
             total += outside_value
         out[p] = total
-
-
-@njit(cache=True)
-def _distance_transform_1d(f, n, out, nearest, v, z):
-    """Felzenszwalb-Huttenlocher lower envelope of parabolas: out[q] = min_p (q - p)^2 + f[p], nearest[q] = p."""
-    k = 0
-    v[0] = 0
-    z[0] = -np.inf
-    z[1] = np.inf
-    for q in range(1, n):
-        s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * (q - v[k]))
-        while s <= z[k]:  # terminates at k = 0, where z[0] = -inf
-            k -= 1
-            s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * (q - v[k]))
-        k += 1
-        v[k] = q
-        z[k] = s
-        z[k + 1] = np.inf
-    k = 0
-    for q in range(n):
-        while z[k + 1] < q:
-            k += 1
-        d = q - v[k]
-        out[q] = d * d + f[v[k]]
-        nearest[q] = v[k]
-
-
-@njit(cache=True)
-def nearest_obstacle_transform(obstacle):
-    """Exact Euclidean feature transform of a (h, w) bool grid: for each cell, the nearest obstacle cell.
-
-    Returns (squared distance in cells^2, column, row of that obstacle); where there is no obstacle at all
-    the squared distance is at least NO_OBSTACLE_SQ and the indices are meaningless. Two passes
-    (Felzenszwalb-Huttenlocher): along each row by two sweeps, then the lower envelope of parabolas along
-    each column, on transposed copies so that both passes read memory in order.
-    """
-    height, width = obstacle.shape
-    across = np.empty((width, height), np.float64)     # across[i, j]: squared distance along row j
-    across_col = np.empty((width, height), np.int32)   # the obstacle column it is measured to
-    for j in range(height):
-        last = -1
-        for i in range(width):
-            if obstacle[j, i]:
-                last = i
-            across[i, j] = NO_OBSTACLE_SQ if last < 0 else float((i - last) * (i - last))
-            across_col[i, j] = last
-        last = -1
-        for i in range(width - 1, -1, -1):
-            if obstacle[j, i]:
-                last = i
-            if last >= 0:
-                d = float((last - i) * (last - i))
-                if d < across[i, j]:
-                    across[i, j] = d
-                    across_col[i, j] = last
-    squared = np.empty((height, width), np.float64)
-    near_col = np.empty((height, width), np.int32)
-    near_row = np.empty((height, width), np.int32)
-    line = np.empty(height, np.float64)
-    rows = np.empty(height, np.int64)
-    v = np.empty(height, np.int64)
-    z = np.empty(height + 1, np.float64)
-    for i in range(width):
-        _distance_transform_1d(across[i], height, line, rows, v, z)
-        for j in range(height):
-            squared[j, i] = line[j]
-            near_row[j, i] = rows[j]
-            near_col[j, i] = across_col[i, rows[j]]
-    return squared, near_col, near_row
-
-
-@njit(cache=True)
-def update_nearest_obstacles(new, changed_rows, changed_cols, squared, near_col, near_row, radius_cells):
-    """Bring a feature transform (squared, near_col, near_row of `nearest_obstacle_transform`, updated in
-    place) up to date for the grid `new`, whose cells (changed_rows[k], changed_cols[k]) flipped since:
-    exact for every cell whose nearest obstacle lies within `radius_cells`.
-
-    Work is done only in windows around the changed cells: cells whose nearest obstacle disappeared search
-    their window again, cells near a new obstacle compare with it. Farther cells keep a value above
-    radius_cells^2 (or NO_OBSTACLE_SQ), which callers treat as "far".
-    """
-    height, width = new.shape
-    r = int(math.ceil(radius_cells))
-    r_sq = radius_cells * radius_cells
-    dirty_j = []
-    dirty_i = []
-    for k in range(changed_rows.shape[0]):
-        j = changed_rows[k]
-        i = changed_cols[k]
-        if new[j, i]:
-            continue
-        for jj in range(max(0, j - r), min(height, j + r + 1)):
-            for ii in range(max(0, i - r), min(width, i + r + 1)):
-                if near_col[jj, ii] == i and near_row[jj, ii] == j and squared[jj, ii] < NO_OBSTACLE_SQ:
-                    squared[jj, ii] = NO_OBSTACLE_SQ
-                    dirty_j.append(jj)
-                    dirty_i.append(ii)
-    for k in range(len(dirty_j)):
-        j = dirty_j[k]
-        i = dirty_i[k]
-        best = NO_OBSTACLE_SQ
-        for jj in range(max(0, j - r), min(height, j + r + 1)):
-            for ii in range(max(0, i - r), min(width, i + r + 1)):
-                if new[jj, ii]:
-                    d = float((jj - j) * (jj - j) + (ii - i) * (ii - i))
-                    if d < best and d <= r_sq:
-                        best = d
-                        near_col[j, i] = ii
-                        near_row[j, i] = jj
-        squared[j, i] = best
-    for k in range(changed_rows.shape[0]):
-        j = changed_rows[k]
-        i = changed_cols[k]
-        if not new[j, i]:
-            continue
-        for jj in range(max(0, j - r), min(height, j + r + 1)):
-            for ii in range(max(0, i - r), min(width, i + r + 1)):
-                d = float((jj - j) * (jj - j) + (ii - i) * (ii - i))
-                if d < squared[jj, ii]:
-                    squared[jj, ii] = d
-                    near_col[jj, ii] = i
-                    near_row[jj, ii] = j
 
 
 @njit(cache=True)

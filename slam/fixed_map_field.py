@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from mbot.grid import OccupancyGrid
-from planner.distance import distance_transform
+from mbot.grid_distance import distance_transform
 from slam import _global_kernels
 from slam.beams import Beams
 from slam.sensor_model import SensorModelParams, subsample

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from mbot.grid import OccupancyGrid
-from planner.distance import distance_transform
+from mbot.grid_distance import distance_transform
 
 
 class FreeSpace:

@@ -7,6 +7,7 @@ from typing import Protocol
 
 import numpy as np
 
+from mbot.grid_distance import nearest_obstacles, update_nearest_obstacles
 from slam import _kernels
 from slam.beams import Beams
 from slam.mapping import Mapper
@@ -102,9 +103,9 @@ class LikelihoodField:
         geometry = (id(grid), grid.cells.shape, grid.origin_x_m, grid.origin_y_m)
         changed = None if self._geometry != geometry or self._obstacle is None else np.nonzero(obstacle != self._obstacle)
         if self._transform is None or changed is None or changed[0].size > self._INCREMENTAL_CELLS:
-            self._transform = _kernels.nearest_obstacle_transform(obstacle)
+            self._transform = nearest_obstacles(obstacle)
         else:
-            _kernels.update_nearest_obstacles(obstacle, changed[0], changed[1], *self._transform, reach_cells)
+            update_nearest_obstacles(obstacle, changed[0], changed[1], *self._transform, reach_cells)
         self._obstacle, self._geometry = obstacle, geometry
         surface = np.empty(grid.cells.shape + (2,), np.float32)
         _kernels.surface_points(obstacle, world_map.hit_offsets, world_map.hit_counts, self.params.merge_radius_cells,

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from mbot.grid_distance import nearest_obstacles
 from slam import _kernels as K
 
 
@@ -96,14 +97,6 @@ def score_points_reference(poses, ends, points, ox, oy, mpc, table, per_cell_sq,
     return np.array(out)
 
 
-def brute_squared_distance(obstacle):
-    jj, ii = np.nonzero(obstacle)
-    rows, cols = np.mgrid[0:obstacle.shape[0], 0:obstacle.shape[1]]
-    if jj.size == 0:
-        return np.full(obstacle.shape, np.inf)
-    return ((rows[..., None] - jj) ** 2 + (cols[..., None] - ii) ** 2).min(axis=-1).astype(float)
-
-
 # --- mapping ----------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("seed", range(6))
@@ -171,24 +164,6 @@ def test_score_nearest_points_matches_reference(seed):
     np.testing.assert_allclose(out, score_points_reference(poses, ends, points, 0.0, 0.0, 0.05, table, 64.0, -7.5))
 
 
-@pytest.mark.parametrize("shape, density", [((17, 23), 0.05), ((40, 9), 0.3), ((1, 30), 0.1), ((30, 1), 0.1),
-                                            ((12, 12), 1.0)])
-def test_nearest_obstacle_transform_is_exact(shape, density):
-    rng = np.random.default_rng(shape[0] * 100 + shape[1])
-    obstacle = rng.random(shape) < density
-    obstacle.flat[0] = True
-    squared, col, row = K.nearest_obstacle_transform(obstacle)
-    np.testing.assert_array_equal(squared, brute_squared_distance(obstacle))
-    rows, cols = np.mgrid[0:shape[0], 0:shape[1]]
-    assert obstacle[row, col].all()  # the named cell is an obstacle ...
-    np.testing.assert_array_equal((rows - row) ** 2 + (cols - col) ** 2, squared)  # ... at that distance
-
-
-def test_nearest_obstacle_transform_without_obstacles():
-    squared, _, _ = K.nearest_obstacle_transform(np.zeros((5, 7), bool))
-    assert (squared >= K.NO_OBSTACLE_SQ).all()
-
-
 def surface_points_reference(obstacle, offsets, counts, radius):
     h, w = obstacle.shape
     out = {}
@@ -229,7 +204,7 @@ def test_surface_points_match_reference_and_join_a_face_split_over_two_cells():
 def test_nearest_point_table_takes_the_point_of_the_nearest_cell():
     obstacle = np.zeros((6, 6), bool)
     obstacle[2, 3] = True
-    squared, col, row = K.nearest_obstacle_transform(obstacle)
+    squared, col, row = nearest_obstacles(obstacle)
     points = np.zeros((6, 6, 2), np.float32)
     points[2, 3] = (3.2, 2.7)
     out = np.empty((6, 6, 2), np.float32)
@@ -306,20 +281,3 @@ def test_weighted_mean_pose_uses_the_circular_mean_of_headings():
     assert (x, y) == pytest.approx((1.0, 1.5))
     expected = math.atan2((weights * np.sin(poses[:, 2])).sum(), (weights * np.cos(poses[:, 2])).sum())
     assert theta == pytest.approx(expected) and abs(theta) > 3.0
-
-
-@pytest.mark.parametrize("seed", range(5))
-def test_incremental_nearest_obstacles_match_the_full_transform_within_the_radius(seed):
-    rng = np.random.default_rng(seed)
-    old = rng.random((40, 50)) < 0.04
-    new = old.copy()
-    flips = rng.integers(0, new.size, 12 if seed else 300)  # a few cells, or many
-    new.flat[flips] = ~new.flat[flips]
-    squared, col, row = K.nearest_obstacle_transform(old)
-    rows, cols = np.nonzero(old != new)
-    K.update_nearest_obstacles(new, rows, cols, squared, col, row, 7.5)
-    exact = brute_squared_distance(new)
-    near = exact <= 7.5 ** 2
-    np.testing.assert_array_equal(squared[near], exact[near])
-    assert new[row[near], col[near]].all()
-    assert (squared[~near] > 7.5 ** 2).all()  # farther cells are known to be far
