@@ -15,11 +15,10 @@ from conftest import DATASETS, subprocess_env, tool
 from lcmtypes import lidar_t, odometry_t, pose_xyt_t
 from livebus import Listener
 from mbot.cli import main
-from mbot.geometry import Pose
+from mbot.geometry import Pose, compose
 from mbot.runtime.logfeed import LogReader
 from mbot.tools.carmen_log import CarmenLaser, CarmenLog, CarmenParams, between_anchors, distinct_stamps
 from mbot.tools.import_carmen import convert as convert_log
-from slam.frames import compose
 
 ROOM = room(4.0, 3.0, x0=-1.0, y0=-1.0)   # convex inside: every return is visible from the robot's centre
 BEAMS = 180

@@ -12,9 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from mbot.errors import UserError
-from mbot.geometry import Pose, wrap_angle
+from mbot.geometry import Pose, compose, interpolate, relative_pose, wrap_angle
 from mbot.scan import LidarScan
-from slam.frames import compose, interpolate, relative_pose
 
 FRONT, REAR = "FLASER", "RLASER"
 # CARMEN's names for the lasers' offsets: metres ahead of the robot's centre (front laser, facing forward)
