@@ -88,6 +88,19 @@ def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_pe
     return outside
 
 
+@njit(cache=True, inline="always")
+def _grid_frame(x_m, y_m, theta, origin_x_m, origin_y_m, inv_cell_m):
+    """A pose on a grid: its position in cells from the grid's origin, and the cosine and sine of its heading."""
+    return (x_m - origin_x_m) * inv_cell_m, (y_m - origin_y_m) * inv_cell_m, math.cos(theta), math.sin(theta)
+
+
+@njit(cache=True, inline="always")
+def _beam_end(px, py, c, s, bx, by):
+    """The grid point (cells) of a beam end (bx, by) given in the robot frame (cells), for a robot whose grid
+    frame is (px, py, c, s) (`_grid_frame`). Every scoring kernel places its beams with this."""
+    return px + c * bx - s * by, py + s * bx + c * by
+
+
 @njit(cache=True)
 def score_simplified(poses, ends_cells, steps_cells, cells, origin_x_m, origin_y_m, meters_per_cell,
                      neighbour_fraction, out):
@@ -101,14 +114,10 @@ def score_simplified(poses, ends_cells, steps_cells, cells, origin_x_m, origin_y
     height, width = cells.shape
     inv = 1.0 / meters_per_cell
     for p in range(poses.shape[0]):
-        c = math.cos(poses[p, 2])
-        s = math.sin(poses[p, 2])
-        px = (poses[p, 0] - origin_x_m) * inv
-        py = (poses[p, 1] - origin_y_m) * inv
+        px, py, c, s = _grid_frame(poses[p, 0], poses[p, 1], poses[p, 2], origin_x_m, origin_y_m, inv)
         total = 0.0
         for k in range(ends_cells.shape[0]):
-            ex = px + c * ends_cells[k, 0] - s * ends_cells[k, 1]
-            ey = py + s * ends_cells[k, 0] + c * ends_cells[k, 1]
+            ex, ey = _beam_end(px, py, c, s, ends_cells[k, 0], ends_cells[k, 1])
             i = _floor_cell(ex)
             j = _floor_cell(ey)
             odds = 0
@@ -117,8 +126,7 @@ def score_simplified(poses, ends_cells, steps_cells, cells, origin_x_m, origin_y
             if odds > 0:
                 total += odds
                 continue
-            sx = c * steps_cells[k, 0] - s * steps_cells[k, 1]
-            sy = s * steps_cells[k, 0] + c * steps_cells[k, 1]
+            sx, sy = _beam_end(0.0, 0.0, c, s, steps_cells[k, 0], steps_cells[k, 1])
             best = 0
             i = _floor_cell(ex - sx)
             j = _floor_cell(ey - sy)
@@ -134,39 +142,67 @@ def score_simplified(poses, ends_cells, steps_cells, cells, origin_x_m, origin_y
 
 @njit(cache=True)
 def score_nearest_points(poses, ends_cells, points, origin_x_m, origin_y_m, meters_per_cell, table, table_per_cell_sq,
-                         outside_value, out):
+                         outside_value, negligible, out):
     """Sum over beams of table[distance^2 from the beam's end to the nearest obstacle point] for each particle.
 
     poses: (n, 3); ends_cells: (m, 2) end points in the robot frame, in cell units; points: (h, w, 2) float32,
-    for each cell the nearest obstacle point in grid cell units, NaN where none is near; table: the score of
-    a squared distance d2 (cells^2) at index int(d2 * table_per_cell_sq), its last entry for anything beyond.
-    An end off the grid or far from every obstacle scores `outside_value`.
+    C-contiguous, for each cell the nearest obstacle point in grid cell units, NaN where none is near; table:
+    the score of a squared distance d2 (cells^2) at index int(d2 * table_per_cell_sq), its last entry for
+    anything beyond. An end off the grid or far from every obstacle scores `outside_value`.
+
+    A particle whose score can no longer come within `negligible` of the best score so far stops there and
+    gets the most it could still have scored (every remaining beam at the best value the table and
+    `outside_value` hold): above its true score and still more than `negligible` below the best, so that
+    only particles of negligible weight are cut short (`inf`: every particle scored in full).
+
+    The beams go in blocks: a first pass places a block's ends and finds their cells (branch-free, so it runs
+    in SIMD lanes), a second reads the cells' points and the table (the loads, which SIMD does not help).
     """
     height = points.shape[0]
     width = points.shape[1]
+    flat = points.reshape(height * width, 2)
+    fw = float(width)
+    fh = float(height)
     inv = 1.0 / meters_per_cell
-    last = table.shape[0] - 1
+    last = float(table.shape[0] - 1)
+    top = outside_value
+    for value in table:
+        top = max(top, value)
+    m = ends_cells.shape[0]
+    block = 16
+    bx = ends_cells[:, 0].copy()
+    by = ends_cells[:, 1].copy()
+    xs = np.empty(block)
+    ys = np.empty(block)
+    cell = np.empty(block, np.int64)
+    best = -np.inf
     for p in range(poses.shape[0]):
-        c = math.cos(poses[p, 2])
-        s = math.sin(poses[p, 2])
-        px = (poses[p, 0] - origin_x_m) * inv
-        py = (poses[p, 1] - origin_y_m) * inv
+        px, py, c, s = _grid_frame(poses[p, 0], poses[p, 1], poses[p, 2], origin_x_m, origin_y_m, inv)
         total = 0.0
-        for k in range(ends_cells.shape[0]):
-            ex = px + c * ends_cells[k, 0] - s * ends_cells[k, 1]
-            ey = py + s * ends_cells[k, 0] + c * ends_cells[k, 1]
-            if 0.0 <= ex < width and 0.0 <= ey < height:
-                i = int(ex)
-                j = int(ey)
-                qx = points[j, i, 0]
-                if qx == qx:
-                    dx = ex - qx
-                    dy = ey - points[j, i, 1]
-                    index = (dx * dx + dy * dy) * table_per_cell_sq
-                    total += table[last] if index >= last else table[int(index)]
-                    continue
-            total += outside_value
+        for k0 in range(0, m, block):
+            size = min(block, m - k0)
+            for k in range(size):
+                ex, ey = _beam_end(px, py, c, s, bx[k0 + k], by[k0 + k])
+                xs[k] = ex
+                ys[k] = ey
+                inside = (ex >= 0.0) & (ex < fw) & (ey >= 0.0) & (ey < fh)
+                cell[k] = np.int64(ey) * width + np.int64(ex) if inside else -1
+            for k in range(size):
+                value = outside_value
+                if cell[k] >= 0:
+                    q = np.uint64(cell[k])  # unsigned: no negative-index wrap-around in the loads
+                    qx = flat[q, 0]
+                    if qx == qx:
+                        dx = xs[k] - qx
+                        dy = ys[k] - flat[q, 1]
+                        value = table[np.uint64(np.int64(min((dx * dx + dy * dy) * table_per_cell_sq, last)))]
+                total += value
+            bound = total + (m - k0 - size) * top
+            if bound < best - negligible:
+                total = bound
+                break
         out[p] = total
+        best = max(best, total)
 
 
 @njit(cache=True)

@@ -54,7 +54,7 @@ class FixedMapField:
         """(n,) log-weights of particles `poses` ((n, 3) float64) for `beams` on the fixed map."""
         if poses.dtype != np.float64 or poses.ndim != 2 or poses.shape[1] != 3:
             raise ValueError(f"poses must be (n, 3) float64, got {poses.dtype} {poses.shape}")
-        ends = np.ascontiguousarray(beams.ends[subsample(beams, self.params.max_beams)], np.float64)
+        ends = np.ascontiguousarray(beams.ends[subsample(beams, self.params.max_beams)] / self.cell_m, np.float64)
         scores = np.empty(poses.shape[0], np.float64)
         _global_kernels.score_fine_table(poses, ends, self.table, self.origin_x_m, self.origin_y_m, self.cell_m,
                                          self.far_log_likelihood(), scores)

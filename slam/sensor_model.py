@@ -38,6 +38,9 @@ class SensorModelParams:
     occupied_above_log_odds: int = 0         # a cell is an obstacle when its log-odds exceeds this
     merge_radius_cells: float = 0.75         # neighbouring returns this close count as one surface
     log_weight_per_score_field: float = 1.0
+    # a particle whose log-weight can no longer come within this of the best one's is scored no further
+    # (its weight is below e^-30 of the best's: it is never resampled and moves no estimate)
+    negligible_log_weight: float = 30.0
     neighbour_fraction: float = 1.0 / 3.0
     log_weight_per_score_simplified: float = 0.02
 
@@ -48,6 +51,8 @@ class SensorModelParams:
             raise ValueError(f"max_beams must be at least 1, got {self.max_beams}")
         if not (self.sigma_hit_m > 0 and self.z_hit >= 0 and self.z_rand > 0 and self.max_distance_m > 0):
             raise ValueError("likelihood field needs sigma_hit_m > 0, z_hit >= 0, z_rand > 0, max_distance_m > 0")
+        if not (self.negligible_log_weight > 0 and self.log_weight_per_score_field > 0):
+            raise ValueError("negligible_log_weight and log_weight_per_score_field must be positive")
 
 
 class SensorModel(Protocol):
@@ -140,7 +145,8 @@ class LikelihoodField:
         scores = np.empty(poses.shape[0], np.float64)
         _kernels.score_nearest_points(poses, ends, points, grid.origin_x_m, grid.origin_y_m, grid.meters_per_cell,
                                       self.score_table(grid.meters_per_cell), float(self._PER_CELL_SQ),
-                                      self.far_log_likelihood(), scores)
+                                      self.far_log_likelihood(),
+                                      self.params.negligible_log_weight / self.params.log_weight_per_score_field, scores)
         return scores * self.params.log_weight_per_score_field
 
 

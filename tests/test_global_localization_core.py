@@ -247,7 +247,7 @@ def test_fine_table_kernel_matches_a_reference(n, m, seed):
     poses = np.column_stack((rng.uniform(-0.2, 1.4, n), rng.uniform(-0.2, 1.0, n), rng.uniform(-4, 4, n)))
     ends = rng.uniform(-0.8, 0.8, (m, 2))
     out = np.empty(n)
-    _global_kernels.score_fine_table(poses, ends, table, 0.1, 0.05, 0.05, -7.0, out)
+    _global_kernels.score_fine_table(poses, ends / 0.05, table, 0.1, 0.05, 0.05, -7.0, out)
     assert out == pytest.approx(_reference_score(poses, ends, table, 0.1, 0.05, 0.05, -7.0), abs=1e-4)
 
 

@@ -54,7 +54,7 @@ def trace_rays_reference(cells, offsets, counts, ox, oy, mpc, starts, ends, hits
 
 
 def transform_ends(pose, ends_cells, ox, oy, mpc):
-    c, s = math.cos(pose[2]), math.sin(pose[2])
+    c, s = np.cos(pose[2]), np.sin(pose[2])  # NaN for an infinite heading
     px, py = (pose[0] - ox) / mpc, (pose[1] - oy) / mpc
     return [(px + c * ex - s * ey, py + s * ex + c * ey) for ex, ey in ends_cells]
 
@@ -86,8 +86,8 @@ def score_points_reference(poses, ends, points, ox, oy, mpc, table, per_cell_sq,
     for pose in poses:
         total = 0.0
         for ex, ey in transform_ends(pose, ends, ox, oy, mpc):
-            i, j = math.floor(ex), math.floor(ey)
-            if 0 <= i < w and 0 <= j < h and not np.isnan(points[j, i, 0]):
+            if 0 <= ex < w and 0 <= ey < h and not np.isnan(points[math.floor(ey), math.floor(ex), 0]):
+                i, j = math.floor(ex), math.floor(ey)
                 d2 = (ex - points[j, i, 0]) ** 2 + (ey - points[j, i, 1]) ** 2
                 total += table[min(int(d2 * per_cell_sq), len(table) - 1)]
             else:
@@ -156,18 +156,23 @@ def test_score_simplified_matches_reference(seed):
     np.testing.assert_allclose(out, score_simplified_reference(poses, ends, steps, cells, 0.0, 0.0, 0.05, 1 / 3))
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_score_nearest_points_matches_reference(seed):
-    rng = np.random.default_rng(seed)
-    h, w = 20, 25
+def random_points(rng, h, w):
+    """(h, w, 2) float32 obstacle points, each inside its own cell, 30 % of the cells without (NaN)."""
     grid_j, grid_i = np.mgrid[0:h, 0:w]
     points = np.stack((grid_i + rng.random((h, w)), grid_j + rng.random((h, w))), -1).astype(np.float32)
     points[rng.random((h, w)) < 0.3] = np.nan
+    return points
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_score_nearest_points_matches_reference(seed):
+    rng = np.random.default_rng(seed)
+    points = random_points(rng, 20, 25)
     table = np.sort(rng.normal(size=200))[::-1].copy()
     poses = np.column_stack((rng.uniform(-0.2, 1.4, 30), rng.uniform(-0.2, 1.1, 30), rng.uniform(-4, 4, 30)))
     ends = rng.normal(0, 8, (12, 2))
     out = np.empty(30)
-    K.score_nearest_points(poses, ends, points, 0.0, 0.0, 0.05, table, 64.0, -7.5, out)
+    K.score_nearest_points(poses, ends, points, 0.0, 0.0, 0.05, table, 64.0, -7.5, np.inf, out)
     np.testing.assert_allclose(out, score_points_reference(poses, ends, points, 0.0, 0.0, 0.05, table, 64.0, -7.5))
 
 
@@ -323,3 +328,36 @@ def test_incremental_nearest_obstacles_match_the_full_transform_within_the_radiu
     np.testing.assert_array_equal(squared[near], exact[near])
     assert new[row[near], col[near]].all()
     assert (squared[~near] > 7.5 ** 2).all()  # farther cells are known to be far
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_score_nearest_points_cuts_short_only_particles_of_negligible_weight(seed):
+    rng = np.random.default_rng(seed)
+    points = random_points(rng, 30, 30)
+    table = np.linspace(0.5, -3.0, 300)  # its best entry above 0: the bound must use it
+    poses = np.column_stack((rng.uniform(0.3, 1.2, 200), rng.uniform(0.3, 1.2, 200), rng.uniform(-4, 4, 200)))
+    ends = rng.normal(0, 6, (70, 2))
+    full = score_points_reference(poses, ends, points, 0.0, 0.0, 0.05, table, 32.0, -4.0)
+    out = np.empty(200)
+    K.score_nearest_points(poses, ends, points, 0.0, 0.0, 0.05, table, 32.0, -4.0, 10.0, out)
+    kept = full >= full.max() - 10.0
+    np.testing.assert_allclose(out[kept], full[kept])
+    assert np.all(out[~kept] >= full[~kept] - 1e-9) and np.all(out[~kept] < full.max() - 10.0)
+    assert np.any(out[~kept] > full[~kept] + 1e-6)  # some were cut short (else the test shows nothing)
+
+
+@pytest.mark.filterwarnings("ignore:invalid value")
+def test_score_nearest_points_edges_off_grid_non_finite_and_empty():
+    points = np.full((4, 5, 2), np.nan, np.float32)
+    points[1, 2] = (2.5, 1.5)
+    table = np.array([0.0, -1.0, -2.0, -3.0])
+    ends = np.array([[0.0, 0.0], [1e12, 0.0], [-0.4, 0.0], [0.25, 0.0], [np.inf, 0.0]])
+    poses = np.array([[0.125, 0.075, 0.0], [np.nan, 0.0, 0.0], [1e300, 0.0, 0.0], [0.125, 0.075, np.inf]])
+    out = np.empty(4)
+    K.score_nearest_points(poses, ends, points, 0.0, 0.0, 0.05, table, 10.0, -7.5, np.inf, out)
+    np.testing.assert_allclose(out, score_points_reference(poses, ends, points, 0.0, 0.0, 0.05, table, 10.0, -7.5))
+    assert out[0] == 0.0 - 7.5 - 1.0 + 0.0 - 7.5  # on the point, off the grid, 0.4 and 0.25 cells from it, off
+    assert out[1] == out[2] == out[3] == 5 * -7.5
+    empty = np.empty(4)
+    K.score_nearest_points(poses, np.empty((0, 2)), points, 0.0, 0.0, 0.05, table, 10.0, -7.5, 3.0, empty)
+    assert empty.tolist() == [0.0] * 4
