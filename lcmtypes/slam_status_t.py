@@ -17,11 +17,11 @@ class slam_status_t(object):
     kidnapping detector compares them; both the latest fit while GLOBAL, 0 before the first filter update).
     """
 
-    __slots__ = ["utime", "mode", "localized", "position_spread_m", "heading_spread_rad", "num_particles", "fit_short", "fit_long", "recoveries"]
+    __slots__ = ["utime", "mode", "localized", "position_spread_m", "heading_spread_rad", "num_particles", "fit_short", "fit_long", "recoveries", "scans_processed", "scans_dropped", "main_drop_reason", "loop_closures"]
 
-    __typenames__ = ["int64_t", "int8_t", "boolean", "float", "float", "int32_t", "float", "float", "int32_t"]
+    __typenames__ = ["int64_t", "int8_t", "boolean", "float", "float", "int32_t", "float", "float", "int32_t", "int32_t", "int32_t", "string", "int32_t"]
 
-    __dimensions__ = [None, None, None, None, None, None, None, None, None]
+    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None]
 
     MODE_MAPPING = 0
     MODE_TRACKING = 1
@@ -46,6 +46,30 @@ class slam_status_t(object):
         """ LCM Type: float """
         self.recoveries = 0
         """ LCM Type: int32_t """
+        self.scans_processed = 0
+        """
+        kidnappings detected (particles spread over the map again) since start
+        LCM Type: int32_t
+        """
+
+        self.scans_dropped = 0
+        """
+        scans SLAM has used since start
+        LCM Type: int32_t
+        """
+
+        self.main_drop_reason = ""
+        """
+        scans it could not use (malformed, out of order, no pose at their time...)
+        LCM Type: string
+        """
+
+        self.loop_closures = 0
+        """
+        the reason most scans were dropped for, e.g. "without_pose"; "" if none was
+        LCM Type: int32_t
+        """
+
 
     def encode(self):
         buf = BytesIO()
@@ -54,7 +78,12 @@ class slam_status_t(object):
         return buf.getvalue()
 
     def _encode_one(self, buf):
-        buf.write(struct.pack(">qbbffiffi", self.utime, self.mode, self.localized, self.position_spread_m, self.heading_spread_rad, self.num_particles, self.fit_short, self.fit_long, self.recoveries))
+        buf.write(struct.pack(">qbbffiffiii", self.utime, self.mode, self.localized, self.position_spread_m, self.heading_spread_rad, self.num_particles, self.fit_short, self.fit_long, self.recoveries, self.scans_processed, self.scans_dropped))
+        __main_drop_reason_encoded = self.main_drop_reason.encode('utf-8')
+        buf.write(struct.pack('>I', len(__main_drop_reason_encoded)+1))
+        buf.write(__main_drop_reason_encoded)
+        buf.write(b"\0")
+        buf.write(struct.pack(">i", self.loop_closures))
 
     @staticmethod
     def decode(data: bytes):
@@ -71,13 +100,16 @@ class slam_status_t(object):
         self = slam_status_t()
         self.utime, self.mode = struct.unpack(">qb", buf.read(9))
         self.localized = bool(struct.unpack('b', buf.read(1))[0])
-        self.position_spread_m, self.heading_spread_rad, self.num_particles, self.fit_short, self.fit_long, self.recoveries = struct.unpack(">ffiffi", buf.read(24))
+        self.position_spread_m, self.heading_spread_rad, self.num_particles, self.fit_short, self.fit_long, self.recoveries, self.scans_processed, self.scans_dropped = struct.unpack(">ffiffiii", buf.read(32))
+        __main_drop_reason_len = struct.unpack('>I', buf.read(4))[0]
+        self.main_drop_reason = buf.read(__main_drop_reason_len)[:-1].decode('utf-8', 'replace')
+        self.loop_closures = struct.unpack(">i", buf.read(4))[0]
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if slam_status_t in parents: return 0
-        tmphash = (0x4d9ef22e605803f7) & 0xffffffffffffffff
+        tmphash = (0x174699429f78576) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

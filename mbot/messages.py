@@ -13,17 +13,12 @@ from lcmtypes import (exploration_status_t, lidar_t, mbot_encoder_t, mbot_imu_t,
 from mbot.geometry import MAX_ANGLE_RAD, MAX_POSITION_M, Pose
 from mbot.hardware import BoardReading
 from mbot.grid import MAX_METERS_PER_CELL, MIN_METERS_PER_CELL, OccupancyGrid
-from mbot.scan import LidarScan
+from mbot.scan import MAX_UTIME_US, LidarScan
 from mbot.slam_status import GLOBAL, MAPPING, TRACKING, SlamStatus
 
 
 class MessageError(ValueError):
     """A decoded message whose content cannot be used (inconsistent sizes, impossible values)."""
-
-
-# utimes are microseconds since 1970; beyond 2**62 (the year 148,000) sums of times and offsets could
-# overflow the int64 fields they are published in.
-MAX_UTIME_US = 2**62
 
 
 def checked_utime(utime: int, what: str) -> int:
@@ -205,6 +200,8 @@ def slam_status_to_msg(status: SlamStatus) -> slam_status_t:
     msg.num_particles = int(status.num_particles)
     msg.fit_short, msg.fit_long = float(status.fit_short), float(status.fit_long)
     msg.recoveries = int(status.recoveries)
+    msg.scans_processed, msg.scans_dropped = int(status.scans_processed), int(status.scans_dropped)
+    msg.main_drop_reason, msg.loop_closures = str(status.main_drop_reason), int(status.loop_closures)
     return msg
 
 
@@ -215,7 +212,8 @@ def slam_status_from_msg(msg: slam_status_t) -> SlamStatus:
         raise MessageError(f"slam_status_t mode {msg.mode} is none of {sorted(_SLAM_MODE_NAMES)}")
     return SlamStatus(int(msg.utime), mode, bool(msg.localized), float(msg.position_spread_m),
                       float(msg.heading_spread_rad), int(msg.num_particles), float(msg.fit_short),
-                      float(msg.fit_long), int(msg.recoveries))
+                      float(msg.fit_long), int(msg.recoveries), int(msg.scans_processed), int(msg.scans_dropped),
+                      str(msg.main_drop_reason), int(msg.loop_closures))
 
 
 def motor_command_to_msg(v_mps: float, w_radps: float, utime: int) -> mbot_motor_command_t:

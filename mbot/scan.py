@@ -7,6 +7,9 @@ from dataclasses import dataclass
 import numpy as np
 
 MIN_VALID_RANGE_M = 0.15
+# utimes are microseconds since 1970; beyond 2**62 (the year 148,000) sums of times and offsets could
+# overflow the int64 fields they are published in.
+MAX_UTIME_US = 2**62
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,10 @@ class SlamStatus:
     fit_short: float = 0.0
     fit_long: float = 0.0
     recoveries: int = 0
+    scans_processed: int = 0
+    scans_dropped: int = 0
+    main_drop_reason: str = ""
+    loop_closures: int = 0
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mbot.geometry import Pose
-from mbot.scan import LidarScan
+from mbot.scan import MAX_UTIME_US, LidarScan
 from slam.frames import relative_pose
 
 
@@ -19,7 +19,7 @@ class BeamCounts:
     negative: int = 0          # range below zero
     no_return: int = 0         # range exactly 0: the RPLidar saw nothing
     too_short: int = 0         # 0 < range <= min range: inside the robot
-    beyond_max: int = 0        # range above the max range: free space up to max range, no hit
+    beyond_max: int = 0        # range at (within the tolerance) or above the max range: free space, no hit
     used: int = 0              # beams that reached the mapper and the sensor model
 
     def add(self, other: BeamCounts) -> None:
@@ -52,30 +52,40 @@ class Beams:
         return self.starts @ rotation.T + offset, self.ends @ rotation.T + offset
 
 
-def reference_time_us(scan: LidarScan) -> int:
-    """The time a scan's pose refers to: its last beam's time when the beam times are plausible, else `utime`.
-
-    Beam times count as plausible when they all lie within one second of `utime` (a driver that leaves them
-    at zero, or stamps garbage, falls back to `utime`).
-    """
+def beam_times_usable(scan: LidarScan, max_span_us: int = 1_000_000) -> bool:
+    """Whether the beam times can say when the scan was taken: all positive clock readings, spanning at most
+    `max_span_us` (one rotation takes a tenth of that). Drivers that leave them at zero, or stamp garbage, fail."""
     times = scan.times_us
     if times.size == 0:
-        return int(scan.utime)
-    last, first = int(times.max()), int(times.min())
-    if abs(last - scan.utime) <= 1_000_000 and abs(first - scan.utime) <= 1_000_000:
-        return last
+        return False
+    first, last = int(times.min()), int(times.max())
+    return 0 < first and last < MAX_UTIME_US and last - first <= max_span_us
+
+
+def reference_time_us(scan: LidarScan) -> int:
+    """The time a scan's pose refers to: its newest beam's time when the beam times are usable, else `utime`.
+
+    The newest beam may come first or last (the course simulator lists them newest first); `utime` is not
+    needed when the beams carry times (the course's simulator sends 0 there, and its own SLAM never reads it).
+    Whether those times are on the pose source's clock is for the caller to judge (`slam.scan_sync`).
+    """
+    if beam_times_usable(scan):
+        return int(scan.times_us.max())
     return int(scan.utime)
 
 
 def prepare_beams(scan: LidarScan, previous_pose: Pose | None, current_pose: Pose,
                   previous_time_us: int | None, min_range_m: float, max_range_m: float,
-                  max_interval_us: int = 1_000_000) -> Beams:
+                  max_interval_us: int = 1_000_000, max_range_tolerance_m: float = 0.0) -> Beams:
     """The scan's usable beams in the robot frame at `current_pose`, with the moving-scan correction.
 
     The robot was at `previous_pose` at `previous_time_us` (the previous scan) and at `current_pose` at this
     scan's reference time; beam i left from the pose linearly interpolated by its time `times_us[i]`
     between the two (SPEC section 3), clamped to the interval. Without a previous pose, or after a gap
     longer than `max_interval_us`, every beam leaves from the current pose.
+
+    A range at `max_range_m` (within `max_range_tolerance_m`) or beyond is a no-return: the lidar reports
+    its maximum when nothing is in reach (the course simulator reads exactly 8.0 m), so it is no hit.
     """
     raw = np.asarray(scan.ranges_m, np.float32)  # compared as sent: float32 0.15 is "at 0.15 m"
     thetas = scan.thetas_rad.astype(np.float64)
@@ -87,7 +97,7 @@ def prepare_beams(scan: LidarScan, previous_pose: Pose | None, current_pose: Pos
     no_return = finite & (raw == 0)
     too_short = finite & (raw > 0) & (raw <= np.float32(min_range_m))
     usable = finite & (raw > np.float32(min_range_m))
-    beyond = usable & (raw > np.float32(max_range_m))
+    beyond = usable & (raw >= np.float32(max_range_m - max_range_tolerance_m))
     counts.negative, counts.no_return = int(negative.sum()), int(no_return.sum())
     counts.too_short, counts.beyond_max = int(too_short.sum()), int(beyond.sum())
     counts.used = int(usable.sum())

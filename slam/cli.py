@@ -20,7 +20,9 @@ from slam.free_space import FreeSpace
 from slam.global_localization import GlobalLocalizationParams
 from slam.mapping import MappingParams
 from slam.particle_filter import ParticleFilterParams
+from mbot.staleness import StalenessParams
 from slam.replay import replay, write_outputs
+from slam.scan_sync import ScanSyncParams
 from slam.sensor_model import MODELS, SensorModelParams
 from slam.slam import ACTION_ONLY, FULL, LOCALIZATION_ONLY, MAPPING_ONLY, SlamParams
 
@@ -62,12 +64,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start-pose", nargs=3, type=finite_float, metavar=("X", "Y", "THETA"),
                         help="map-frame pose of the first scan (default: TRUE_POSE then if heard, else 0 0 0)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the particle filter (default 0)")
-    parser.add_argument("--map-period", type=positive_float, default=1.0, metavar="S",
-                        help="publish SLAM_MAP every S seconds (default 1)")
+    parser.add_argument("--max-range-m", type=positive_float, default=MappingParams.max_range_m, metavar="M",
+                        help="the lidar's maximum range: a reading there (within "
+                             f"{MappingParams.max_range_tolerance_m:g} m) or beyond is a no-return, free space "
+                             f"and no wall (default {MappingParams.max_range_m:g}, the RPLidar A1's; the course "
+                             "simulator's is 8)")
+    parser.add_argument("--max-lateness", type=positive_float, default=ScanSyncParams.max_lateness_s, metavar="S",
+                        help="a scan arriving up to S seconds after its beam times is still placed by them "
+                             f"(default {ScanSyncParams.max_lateness_s:g})")
+    parser.add_argument("--input-timeout", type=positive_float, metavar="S",
+                        help="report LIDAR or the pose source silent after S seconds (default: "
+                             f"{StalenessParams.periods:g} of the longer intervals they arrive at, "
+                             f"{SlamNodeParams.input_timeout.floor_s:g} s at least)")
+    parser.add_argument("--map-period", type=positive_float, default=SlamNodeParams.map_period_s, metavar="S",
+                        help=f"publish SLAM_MAP every S seconds (default {SlamNodeParams.map_period_s:g})")
     parser.add_argument("--autosave", metavar="PREFIX", type=output_file(),  # PREFIX.map and PREFIX.pose
                         help="save map and pose to PREFIX.map and PREFIX.pose now and then, and at exit")
-    parser.add_argument("--autosave-period", type=positive_float, default=5.0, metavar="S",
-                        help="autosave every S seconds (default 5)")
+    parser.add_argument("--autosave-period", type=positive_float, default=SlamNodeParams.autosave_period_s,
+                        metavar="S", help=f"autosave every S seconds (default {SlamNodeParams.autosave_period_s:g})")
     parser.add_argument("--resume", metavar="PREFIX", help="start from a state saved with --autosave PREFIX")
     add_lcm_arguments(parser)
 
@@ -85,12 +99,15 @@ def node_from_args(args: argparse.Namespace) -> SlamNode:
     mode = _mode(args)
     if mode != LOCALIZATION_ONLY and (args.global_start or args.no_recovery):
         raise UserError("--global and --no-recovery need --map (localization on a given map)")
+    if args.max_range_m <= MappingParams.min_range_m:
+        raise UserError(f"--max-range-m {args.max_range_m:g} is not beyond the lidar's minimum range "
+                        f"({MappingParams.min_range_m:g} m)")
     if args.global_start and args.start_pose:
         raise UserError("--global starts anywhere on the map: it takes no --start-pose")
     slam_params = SlamParams(
         mode=mode,
         mapping=dataclasses.replace(MappingParams(), width_m=args.map_size[0], height_m=args.map_size[1],
-                                    meters_per_cell=args.cell_size),
+                                    meters_per_cell=args.cell_size, max_range_m=args.max_range_m),
         sensor=dataclasses.replace(SensorModelParams(), model=args.sensor_model, max_beams=args.beams),
         filter=dataclasses.replace(ParticleFilterParams(), num_particles=args.particles),
         global_localization=GlobalLocalizationParams(unknown_start=args.global_start,
@@ -108,6 +125,8 @@ def node_from_args(args: argparse.Namespace) -> SlamNode:
         pose_source=args.pose_source if mode == MAPPING_ONLY else channels.ODOMETRY,
         start_pose=Pose(*args.start_pose) if args.start_pose else None,
         map_period_s=args.map_period,
+        sync=dataclasses.replace(SlamNodeParams.sync, max_lateness_s=args.max_lateness),
+        input_timeout=dataclasses.replace(SlamNodeParams.input_timeout, limit_s=args.input_timeout),
         autosave_prefix=args.autosave,
         autosave_period_s=args.autosave_period,
         record_trajectory=args.log is not None,
@@ -135,11 +154,8 @@ def run(args: argparse.Namespace) -> int:
     written = write_outputs(args.out, result)
     counts = node.counts()
     print(f"{args.log}: {result.log_s:.1f} s of log in {result.wall_s:.2f} s ({result.speedup:.0f}x real time); "
-          f"{counts['scans_processed']} scans, {counts.get('filter_updates', 0)} filter updates")
-    problems = {k: v for k, v in counts.items() if v and not k.startswith(("scans_processed", "scans_received",
-                                                                            "filter_updates", "beams_used"))}
-    if problems:
-        print("counted: " + ", ".join(f"{k} {v}" for k, v in problems.items()))
+          f"{counts.get('filter_updates', 0)} filter updates")
+    print(node.summary())
     errors = result.errors()
     if errors is not None:
         print(errors.table())

@@ -18,8 +18,9 @@ from slam.beams import Beams
 class MappingParams:
     """How scans become log-odds (seed II.B.1) and how big the map is.
 
-    Beams longer than `max_range_m` (and ranges beyond it) clear free space up to `max_range_m` and mark no
-    obstacle: the lidar saw nothing nearer. Beams without a return (range 0) are skipped: a dark or glassy
+    Beams reading `max_range_m` (within `max_range_tolerance_m`: a lidar reports its maximum when nothing is in
+    reach) or more clear free space up to their range, at most `max_range_m`, and mark no obstacle: the lidar
+    saw nothing nearer. Beams without a return (range 0) are skipped: a dark or glassy
     surface returns nothing too, and clearing through it would erase a real obstacle.
     """
 
@@ -27,6 +28,7 @@ class MappingParams:
     miss_odds: int = 1                # taken from every cell a beam passes
     min_range_m: float = MIN_VALID_RANGE_M
     max_range_m: float = 12.0         # the RPLidar A1's range
+    max_range_tolerance_m: float = 0.01   # a reading this close to max_range_m is a no-return too
     meters_per_cell: float = 0.05
     width_m: float = 10.0
     height_m: float = 10.0

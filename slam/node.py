@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
-from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -14,19 +14,28 @@ from lcmtypes import lidar_t, odometry_t, pose_xyt_t
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.messages import (MessageError, checked_utime, grid_to_msg, particles_encoded, pose_from_msg, pose_to_msg,
-                           scan_from_msg, slam_status_to_msg)
+from mbot.messages import (MessageError, grid_to_msg, particles_encoded, pose_from_msg, pose_to_msg, scan_from_msg,
+                           slam_status_to_msg)
 from mbot.runtime import Node, Subscription, Timer
 from mbot.scan import LidarScan
-from mbot.slam_status import SlamStatus
+from mbot.slam_status import GLOBAL, MAPPING, SlamStatus
+from mbot.staleness import Staleness, StalenessParams
 from slam import autosave
-from slam.beams import reference_time_us
 from slam.frames import compose, relative_pose
 from slam.pose_track import PoseTrack, PoseTrackParams
+from slam.scan_sync import WHY, Drop, Placed, ScanSync, ScanSyncParams
 from slam.slam import LOCALIZATION_ONLY, MAPPING_ONLY, Slam, SlamParams
-from slam.time_order import Order, TimeOrder
 
-POSE_SOURCES = (channels.ODOMETRY, channels.TRUE_POSE, channels.SLAM_POSE)
+
+class PoseSource(str, enum.Enum):
+    """Where SLAM takes the pose at each scan from; the value is the channel."""
+
+    ODOMETRY = channels.ODOMETRY
+    TRUE_POSE = channels.TRUE_POSE     # mapping-only: the simulator's or a dataset's true pose
+    SLAM_POSE = channels.SLAM_POSE     # mapping-only: another SLAM's poses
+
+
+POSE_SOURCES = tuple(source.value for source in PoseSource)
 
 
 @dataclass(frozen=True)
@@ -34,51 +43,46 @@ class SlamNodeParams:
     """The node around `Slam`: where poses come from, what it publishes how often, what it saves."""
 
     slam: SlamParams = SlamParams()
-    pose_source: str = channels.ODOMETRY   # mapping-only may map from TRUE_POSE or SLAM_POSE instead
+    pose_source: PoseSource = PoseSource.ODOMETRY   # mapping-only may map from TRUE_POSE or SLAM_POSE instead
     start_pose: Pose | None = None         # None: the true pose at the first scan if TRUE_POSE is heard, else 0 0 0
     map_period_s: float = 1.0
-    max_hold_s: float = 0.2                # a source pose older than this is never held for a scan (dropped instead)
+    sync: ScanSyncParams = ScanSyncParams()   # how long a pose is held for a scan, how late a scan may come
     particles_published: int = 200         # at most this many particles in each SLAM_PARTICLES (0: none)
     autosave_prefix: str | None = None     # save map and pose to PREFIX.map and PREFIX.pose ...
     autosave_period_s: float = 5.0         # ... this often, and at stop
     record_trajectory: bool = False        # keep every estimate and TRUE_POSE for evaluation (log replays)
-    input_timeout_s: float = 2.0           # LIDAR or the pose source silent this long (once heard) is reported
+    input_timeout: StalenessParams = StalenessParams(floor_s=2.0)   # LIDAR or the pose source silent this long
+                                                                    # (once heard) is reported
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.pose_source not in POSE_SOURCES:
-            raise ValueError(f"pose source must be one of {', '.join(POSE_SOURCES)}, got '{self.pose_source}'")
-        if self.pose_source != channels.ODOMETRY and self.slam.mode != MAPPING_ONLY:
+        try:
+            object.__setattr__(self, "pose_source", PoseSource(self.pose_source))
+        except ValueError:
+            raise ValueError(f"pose source must be one of {', '.join(POSE_SOURCES)}, got '{self.pose_source}'") \
+                from None
+        if self.pose_source is not PoseSource.ODOMETRY and self.slam.mode != MAPPING_ONLY:
             raise ValueError("only mapping-only SLAM takes its poses from a source other than ODOMETRY")
-        if not (self.map_period_s > 0 and self.autosave_period_s > 0 and self.particles_published >= 0
-                and self.input_timeout_s > 0 and self.max_hold_s >= 0):
-            raise ValueError("map and autosave periods and the input timeout must be positive, "
-                             "particles_published and max_hold_s non-negative")
+        if not (self.map_period_s > 0 and self.autosave_period_s > 0 and self.particles_published >= 0):
+            raise ValueError("map and autosave periods must be positive, particles_published non-negative")
 
 
 @dataclass
 class SlamNodeStats:
-    """What the node did with its input (running totals); the pose tracks and `Slam` count the rest."""
+    """What the node did with the scans placed (running totals); `ScanSync`, the pose tracks and `Slam`
+    count the rest."""
 
-    scans_received: int = 0
-    scans_malformed: int = 0         # num_ranges disagreeing with the arrays (also counted by the runtime)
-    scans_repeated: int = 0          # utime equal to the previous scan's: dropped
-    scans_out_of_order: int = 0      # utime older than the previous scan's: dropped
-    scan_clock_restarts: int = 0     # the lidar's clock went back (see slam.time_order): a new start
-    scans_without_pose: int = 0      # no source pose within max_hold_s of the scan (none yet, silent, clocks apart)
-    scans_with_held_pose: int = 0    # the source had not reached the scan's time: its latest pose was used
     scans_processed: int = 0
-    input_silences: int = 0          # times LIDAR or the pose source fell silent for input_timeout_s
+    input_silences: int = 0          # times LIDAR or the pose source fell silent for the input timeout
 
 
 class SlamNode(Node):
     """Runs `Slam` on each scan with the source pose interpolated at the scan's reference time.
 
-    A scan waits until the pose source has a sample at or after its time (odometry usually lags the lidar
-    by a few milliseconds); if the next scan arrives first, the latest source pose is held, when it is at most
-    `max_hold_s` older than the scan. Otherwise the scan is dropped: a scan laid on the map at a pose from
-    before the source fell silent would draw walls where the robot has since turned, and without SLAM_POSE
-    the robot stops.
+    `slam.scan_sync.ScanSync` places each scan on the pose source's clock (by its beam times, however late it
+    arrives, else by utime), holds the source's latest pose briefly when the source lags, and drops (counting
+    each by reason) what it cannot place: a scan laid on the map at a pose from before the source fell
+    silent would draw walls where the robot has since turned, and without SLAM_POSE the robot stops.
     """
 
     name = "slam"
@@ -93,35 +97,36 @@ class SlamNode(Node):
         self.resume = resume
         self.slam: Slam | None = None
         self.stats = SlamNodeStats()
-        self.odometry = PoseTrack(PoseTrackParams(correct_jumps=True))
-        self.true_pose = PoseTrack()
-        self.slam_pose_in = PoseTrack()
-        self.source = {channels.ODOMETRY: self.odometry, channels.TRUE_POSE: self.true_pose,
-                       channels.SLAM_POSE: self.slam_pose_in}[params.pose_source]
+        horizon = PoseTrackParams(horizon_s=params.sync.max_lateness_s)   # the history late scans are placed in
+        self.odometry = PoseTrack(dataclasses.replace(horizon, correct_jumps=True))
+        self.true_pose = PoseTrack(horizon)
+        self.slam_pose_in = PoseTrack(horizon)
+        self.tracks = {PoseSource.ODOMETRY: self.odometry, PoseSource.TRUE_POSE: self.true_pose,
+                       PoseSource.SLAM_POSE: self.slam_pose_in}
+        self.source = self.tracks[params.pose_source]
+        self.sync = ScanSync(self.source, params.sync)
         self.trajectory: list[Pose] = []   # every estimate, with record_trajectory
         self.dead_reckoning: list[Pose] = []  # the source pose at each scan, moved to start where SLAM did
         self.truth: list[Pose] = []        # every TRUE_POSE, with record_trajectory
-        self._pending: deque[LidarScan] = deque()
-        self._scan_order = TimeOrder()
-        self._stepped_scan_utime: int | None = None   # the first scan accepted after a run of them
         self._first_source: Pose | None = None
         self._published_updates = 0
         self._status: SlamStatus | None = None   # the last status published
         self._warned: set[str] = set()
-        self._heard_us: dict[str, int] = {}    # the inputs watched for silence: when each was last heard
+        self._inputs = {channel: Staleness(params.input_timeout)
+                        for channel in (channels.LIDAR, params.pose_source.value)}
         self._silent: set[str] = set()
 
     def subscriptions(self) -> Iterable[Subscription]:
         subs = [Subscription(channels.LIDAR, lidar_t, self.on_lidar),
                 Subscription(channels.ODOMETRY, odometry_t, self.on_odometry),
                 Subscription(channels.TRUE_POSE, pose_xyt_t, self.on_true_pose)]
-        if self.params.pose_source == channels.SLAM_POSE:
+        if self.params.pose_source is PoseSource.SLAM_POSE:
             subs.append(Subscription(channels.SLAM_POSE, pose_xyt_t, self.on_slam_pose))
         return subs
 
     def timers(self) -> Iterable[Timer]:
         timers = [Timer(self.params.map_period_s, self.publish_map),
-                  Timer(self.params.input_timeout_s / 4, self.watch_inputs)]
+                  Timer(self.params.input_timeout.floor_s / 4, self.watch_inputs)]
         if self.params.autosave_prefix:
             timers.append(Timer(self.params.autosave_period_s, self.save))
         return timers
@@ -130,43 +135,29 @@ class SlamNode(Node):
         self._process(flush=True)
         if self.params.autosave_prefix:
             self.save()
-        problems = {k: v for k, v in self.counts().items() if v and k not in ("scans_received", "scans_processed",
-                                                                              "filter_updates", "beams_used",
-                                                                              "scans_not_mapped")}
-        self.log.info("%d scans, %d processed%s", self.stats.scans_received, self.stats.scans_processed,
-                      "; " + ", ".join(f"{k} {v}" for k, v in problems.items()) if problems else "")
+        self.log.info("%s", self.summary())
+
+    def summary(self) -> str:
+        """One line: scans received and processed, the drops by reason, and every other problem counted."""
+        sync = self.sync.stats
+        counts = self.counts()
+        dropped = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in sync.dropped.items())
+        quiet = {"scans_received", "scans_processed", "scans_placed", "scans_dropped", "filter_updates",
+                 "beams_used", "scans_not_mapped", *(f"scans_{k}" for k in sync.dropped)}
+        others = ", ".join(f"{k} {v}" for k, v in counts.items() if v and k not in quiet)
+        return (f"{sync.scans_received} scans, {self.stats.scans_processed} processed, {sync.scans_dropped} dropped"
+                + (f" ({dropped})" if dropped else "") + (f"; {others}" if others else ""))
 
     # input
 
     def on_lidar(self, msg: lidar_t) -> None:
         self._heard(channels.LIDAR)
-        self.stats.scans_received += 1
         try:
             scan = scan_from_msg(msg)
         except MessageError:
-            self.stats.scans_malformed += 1
+            self.sync.offer(None)
             raise  # the runtime counts and logs it as a malformed message
-        checked_utime(scan.utime, "lidar_t")
-        order = self._scan_order.offer(scan.utime, scan)
-        if order is Order.RESTART:
-            # the lidar's clock went back (or the scans before were stamped far ahead): start again there
-            self.stats.scan_clock_restarts += 1
-            self.stats.scans_out_of_order -= self._scan_order.restart_after - 1  # counted when held
-            self.stats.scans_without_pose += len(self._pending)
-            self._pending.clear()
-            self._pending.extend(self._scan_order.take_held())
-            self._warn_once("scan_restart", "scan utimes went back by more than a second: starting again there")
-        elif order is not Order.NEXT:
-            if order is Order.REPEATED:
-                self.stats.scans_repeated += 1
-            else:
-                self.stats.scans_out_of_order += 1
-            self._warn_once("scan_order", "dropping scans whose utime does not increase")
-            return
-        else:
-            if self._scan_order.stepped:  # the lidar's clock stepped back a little: it does not follow the last
-                self._stepped_scan_utime = scan.utime
-            self._pending.append(scan)
+        self.sync.offer(scan)
         self._process()
 
     def on_odometry(self, msg: odometry_t) -> None:
@@ -183,7 +174,7 @@ class SlamNode(Node):
         pose = pose_from_msg(msg)
         if self.true_pose.add(pose) and self.params.record_trajectory:
             self.truth.append(pose)
-        if self.source is self.true_pose:
+        if self.source is self.true_pose or self.slam is None:   # the first scan may wait for its start pose
             self._process()
 
     def on_slam_pose(self, msg: pose_xyt_t) -> None:
@@ -192,47 +183,48 @@ class SlamNode(Node):
         self._process()
 
     def watch_inputs(self) -> None:
-        """Say when LIDAR or the pose source, once heard, has been silent for `input_timeout_s`."""
+        """Say when LIDAR or the pose source, once heard, has been silent for longer than its input timeout."""
         now = self.now_us()
-        for channel, heard_us in self._heard_us.items():
-            quiet_s = (now - heard_us) / 1e6
-            if quiet_s >= self.params.input_timeout_s and channel not in self._silent:
+        for channel, staleness in self._inputs.items():
+            age = staleness.age_s(now)
+            if age is not None and age >= staleness.limit_s and channel not in self._silent:
                 self._silent.add(channel)
                 self.stats.input_silences += 1
-                self.log.warning("no %s for %.1f s: SLAM is %s", channel, quiet_s,
+                self.log.warning("no %s for %.1f s: SLAM is %s", channel, age,
                                  "blind" if channel == channels.LIDAR else "without poses")
 
     def _heard(self, channel: str) -> None:
-        if channel not in (channels.LIDAR, self.params.pose_source):
+        staleness = self._inputs.get(channel)
+        if staleness is None:
             return
         now = self.now_us()
         if channel in self._silent:
             self._silent.discard(channel)
-            self.log.info("%s is back after %.1f s", channel, (now - self._heard_us[channel]) / 1e6)
-        self._heard_us[channel] = now
+            self.log.info("%s is back after %.1f s", channel, staleness.age_s(now))
+        staleness.heard(now)
 
     # processing
 
     def _process(self, flush: bool = False) -> None:
-        hold_us = self.params.max_hold_s * 1e6
-        while self._pending:
-            scan = self._pending[0]
-            t_ref = reference_time_us(scan)
-            pose = self.source.at(t_ref)
-            if pose is None and len(self._pending) == 1 and not flush:
-                return  # wait for the source to pass this scan's time
-            latest, earliest = self.source.latest, self.source.earliest
-            if latest is None or t_ref - latest.utime > hold_us or earliest.utime - t_ref > hold_us:
-                # nothing near the scan's time: the source fell silent, or its clock and the lidar's differ
-                self._pending.popleft()
-                self.stats.scans_without_pose += 1
-                self._warn_once("no_pose", f"no {self.params.pose_source} near the scans' times: dropping scans")
-                continue
-            if pose is None:
-                pose = self.source.at(t_ref, hold=True)
-                self.stats.scans_with_held_pose += 1
-            self._pending.popleft()
-            self._handle(scan, self._judge_jump(scan, t_ref, pose))
+        start_track = self.true_pose if self.slam is None and self.params.start_pose is None else None
+        while True:
+            placed = self.sync.next_placed(flush, also_covered_by=start_track)
+            self._warn_drops()
+            if placed is None:
+                return
+            self._handle(placed, self._judge_jump(placed.scan, placed.scan.utime, placed.pose))
+            start_track = None
+
+    def _warn_drops(self) -> None:
+        source = self.params.pose_source.value
+        for drop in self.sync.take_drops():
+            message = WHY[drop].format(source=source, horizon=self.params.sync.max_lateness_s)
+            if drop is Drop.BEFORE_FIRST_POSE:   # every start-up has some: the lidar wakes before the odometry
+                if "before_first_pose" not in self._warned:
+                    self._warned.add("before_first_pose")
+                    self.log.info("%s", message)
+            else:
+                self._warn_once(f"drop_{drop.value}", message)
 
     def _judge_jump(self, scan: LidarScan, t_ref: int, pose: Pose) -> Pose:
         """The odometry pose for a scan, after the scan has judged an odometry jump before it: a reset stays
@@ -251,13 +243,14 @@ class SlamNode(Node):
             return alternative
         return pose
 
-    def _handle(self, scan: LidarScan, source_pose: Pose) -> None:
+    def _handle(self, placed: Placed, source_pose: Pose) -> None:
+        scan = placed.scan
         if self.slam is None:
-            self.slam = self._make_slam(scan, source_pose, reference_time_us(scan))
-        elif scan.utime == self._stepped_scan_utime:
+            self.slam = self._make_slam(scan, source_pose, scan.utime)
+        elif not placed.continuous:
             self.slam.break_continuity()
         before = dataclasses.replace(self.slam.stats.beams)
-        pose = self.slam.update(scan, source_pose)
+        pose = self.slam.update(scan, source_pose, sweep_start=placed.sweep_start)
         self.stats.scans_processed += 1
         self._warn_bad_beams(before)
         if self.params.record_trajectory:
@@ -265,7 +258,7 @@ class SlamNode(Node):
             first_estimate, first_source = self.trajectory[0], self._first_source or source_pose
             self._first_source = first_source
             self.dead_reckoning.append(compose(first_estimate, relative_pose(first_source, source_pose), pose.utime))
-        if self.params.pose_source != channels.SLAM_POSE:
+        if self.params.pose_source is not PoseSource.SLAM_POSE:
             self.publish(channels.SLAM_POSE, pose_to_msg(pose))
         self._publish_status(pose)
         if self.slam.stats.filter_updates != self._published_updates:
@@ -292,10 +285,19 @@ class SlamNode(Node):
     def publish_map(self) -> None:
         if self.slam is not None and self.slam.grid is not None:
             self.publish(channels.SLAM_MAP, grid_to_msg(self.slam.grid, self.now_us()))
+        elif self.sync.stats.scans_received:
+            # scans come and none could be processed: say so (the viewer shows why) rather than stay silent
+            mode = GLOBAL if self.params.slam.mode == LOCALIZATION_ONLY else MAPPING
+            self.publish(channels.SLAM_STATUS, slam_status_to_msg(self._counted(SlamStatus(self.now_us(), mode, False))))
+
+    def _counted(self, status: SlamStatus) -> SlamStatus:
+        sync = self.sync.stats
+        return dataclasses.replace(status, scans_processed=self.stats.scans_processed,
+                                   scans_dropped=sync.scans_dropped, main_drop_reason=sync.main_drop_reason)
 
     def _publish_status(self, pose: Pose) -> None:
         assert self.slam is not None
-        status = self.slam.status(pose.utime)
+        status = self._counted(self.slam.status(pose.utime))
         before = self._status
         if before is not None and status.recoveries > before.recoveries:
             self.log.warning("the scans no longer fit the particles (kidnapped?): spreading them over the map")
@@ -328,7 +330,8 @@ class SlamNode(Node):
 
     def counts(self) -> dict[str, int]:
         """Every counter of the node, its pose tracks and its Slam, by name."""
-        out = dataclasses.asdict(self.stats)
+        out = dataclasses.asdict(self.sync.stats)
+        out.update(dataclasses.asdict(self.stats), scans_dropped=self.sync.stats.scans_dropped)
         for label, track in (("odometry", self.odometry), ("true_pose", self.true_pose),
                              ("slam_pose_in", self.slam_pose_in)):
             for key, value in dataclasses.asdict(track.stats).items():

@@ -17,7 +17,7 @@ IDENTITY = Pose(0.0, 0.0, 0.0)
 class PoseTrackParams:
     """How much history to keep and what counts as a jump (odometry reset or glitch)."""
 
-    horizon_s: float = 10.0
+    horizon_s: float = 10.0             # poses kept at least this long: how late a scan may come and be placed
     correct_jumps: bool = False         # odometry: continue smoothly across a jump instead of following it
     restart_backstep_s: float = 1.0     # poses this much older than the latest ...
     restart_after: int = 3              # ... this many in a row: the source's clock went back (see TimeOrder)
@@ -66,6 +66,7 @@ class PoseTrack:
         self._last_raw: Pose | None = None
         self._order = TimeOrder(round(params.restart_backstep_s * 1e6), params.restart_after)
         self._unjudged: tuple[int, Pose, Pose] | None = None   # last corrected jump: utime, correction before, after
+        self.trimmed = False          # whether poses older than the horizon were ever let go
 
     def __len__(self) -> int:
         return len(self._poses)
@@ -186,3 +187,4 @@ class PoseTrack:
         cut = min(cut, len(self._utimes) - 8)
         if cut > 64:  # trim in batches: deleting one at a time from the front is quadratic
             del self._utimes[:cut], self._poses[:cut]
+            self.trimmed = True

@@ -13,7 +13,7 @@ from mbot.mapimage import save_png
 from mbot.runtime import feed_log
 from mbot.runtime.logfeed import FeedResult
 from slam import evaluation
-from slam.node import SlamNode
+from slam.node import PoseSource, SlamNode
 
 
 @dataclass
@@ -46,7 +46,7 @@ def replay(path: str | Path, node: SlamNode, progress: Callable[[float], None] |
            record: str | Path | None = None) -> Replay:
     """Feed the log's LIDAR, ODOMETRY, TRUE_POSE (and, mapping-only, SLAM_POSE) through `node`."""
     wanted = [channels.LIDAR, channels.ODOMETRY, channels.TRUE_POSE]
-    if node.params.pose_source == channels.SLAM_POSE:
+    if node.params.pose_source is PoseSource.SLAM_POSE:
         wanted.append(channels.SLAM_POSE)
     start = time.perf_counter()
     feed = feed_log(path, [node], channels=wanted, progress=progress, record=record, strict=False)

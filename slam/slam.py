@@ -124,7 +124,8 @@ class Slam:
         p = self.params
         if p.mode not in (FULL, LOCALIZATION_ONLY) or self.grid is None:
             return None
-        beams = prepare_beams(scan, None, Pose(0.0, 0.0, 0.0), None, p.mapping.min_range_m, p.mapping.max_range_m)
+        beams = prepare_beams(scan, None, Pose(0.0, 0.0, 0.0), None, p.mapping.min_range_m, p.mapping.max_range_m,
+                              max_range_tolerance_m=p.mapping.max_range_tolerance_m)
         if not beams.hits.any():
             return None
         n = poses.shape[0]
@@ -140,7 +141,8 @@ class Slam:
         grid, p = self.grid, self.params.mapping
         if grid is None:
             return None
-        beams = prepare_beams(scan, None, Pose(0.0, 0.0, 0.0), None, p.min_range_m, p.max_range_m)
+        beams = prepare_beams(scan, None, Pose(0.0, 0.0, 0.0), None, p.min_range_m, p.max_range_m,
+                              max_range_tolerance_m=p.max_range_tolerance_m)
         starts, ends = beams.transformed(pose)
         starts, ends = starts[beams.hits], ends[beams.hits]
         if ends.shape[0] == 0:
@@ -177,10 +179,12 @@ class Slam:
             return self.filter.status(utime)
         return SlamStatus(int(utime), MAPPING, True, num_particles=int(self.filter.poses.shape[0]))
 
-    def update(self, scan: LidarScan, odometry: Pose) -> Pose:
+    def update(self, scan: LidarScan, odometry: Pose, sweep_start: Pose | None = None) -> Pose:
         """Take one scan and the odometry pose at its reference time; return the map-frame pose then.
 
         In mapping-only mode `odometry` is the pose to map from (true pose, another SLAM's pose).
+        `sweep_start` (the odometry at the scan's oldest beam) gives the first scan its moving-scan correction;
+        later scans interpolate from the previous scan's odometry.
         """
         t_ref = reference_time_us(scan)
         self.stats.scans += 1
@@ -188,8 +192,11 @@ class Slam:
             self.stats.scans_with_bad_pose += 1
             return replace(self.start_pose if self.pose is None else self.pose, utime=t_ref)
         p = self.params
-        beams = prepare_beams(scan, self._odometry, odometry, self._time_us, p.mapping.min_range_m,
-                              p.mapping.max_range_m, round(p.max_scan_interval_s * 1e6))
+        previous, previous_us = self._odometry, self._time_us
+        if previous is None and sweep_start is not None:   # the first scan: a robot may be turning already
+            previous, previous_us = sweep_start, sweep_start.utime
+        beams = prepare_beams(scan, previous, odometry, previous_us, p.mapping.min_range_m,
+                              p.mapping.max_range_m, round(p.max_scan_interval_s * 1e6), p.mapping.max_range_tolerance_m)
         self.stats.beams.add(beams.counts)
         if len(beams) == 0:
             self.stats.scans_without_beams += 1

@@ -126,12 +126,20 @@ def test_a_scan_stamped_far_from_the_others_does_not_stop_slam(shift_s):
 
 
 @pytest.mark.parametrize("utime", [0, -1, 2**63 - 1])
-def test_a_scan_with_an_impossible_utime_is_refused(utime):
+@pytest.mark.parametrize("beam_times", [True, False])
+def test_a_scan_with_an_impossible_utime_is_placed_by_its_beam_times_or_refused(utime, beam_times):
+    """The course's simulator sends utime 0: the beam times say when the scan was taken. Without them the scan
+    has no time at all, and is counted malformed."""
     def inject(rig):
         msg = rig.scan(rig._t() - 0.005)
         msg.utime = utime
+        if not beam_times:
+            msg.times = [0] * msg.num_ranges
         rig.publish(channels.LIDAR, msg)
-    assert _healthy_after(inject).sim.dispatcher.stats[channels.LIDAR].malformed == 1
+    rig = _healthy_after(inject)
+    counts = rig.node.counts()
+    assert counts["scans_malformed"] == (0 if beam_times else 1)
+    assert counts["scans_processed"] == counts["scans_received"] - (0 if beam_times else 1)
 
 
 @pytest.mark.parametrize("channel", [channels.ODOMETRY, channels.TRUE_POSE])

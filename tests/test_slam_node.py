@@ -85,13 +85,13 @@ def test_a_scan_waits_for_odometry_that_arrives_after_it():
     late = sorted([(u + 30_000, c, m) if c == channels.ODOMETRY else (u, c, m) for u, c, m in items],
                   key=lambda e: e[0])
     node, _, out = run(late)
-    assert len(out["poses"]) == 10 and node.stats.scans_with_held_pose == 0
+    assert len(out["poses"]) == 10 and node.sync.stats.scans_with_held_pose == 0
 
 
 def test_scans_without_any_odometry_are_dropped_until_odometry_comes():
     items = [e for e in events(until_s=2.0) if e[1] != channels.ODOMETRY or e[0] >= T0 + 1_000_000]
     node, _, out = run(items)
-    assert node.stats.scans_without_pose >= 8 and len(out["poses"]) == node.stats.scans_processed >= 9
+    assert node.sync.stats.scans_before_first_pose >= 8 and len(out["poses"]) == node.stats.scans_processed >= 9
 
 
 def bad_scan(utime, ranges):
@@ -131,7 +131,7 @@ def test_num_ranges_disagreeing_with_the_arrays_is_malformed_and_the_node_goes_o
     assert len(poses) == 10
     with pytest.raises(MessageError):  # handed over in-process with arrays of the wrong length
         node.on_lidar(wrong)
-    assert node.stats.scans_malformed == 1
+    assert node.sync.stats.scans_malformed == 1
 
 
 def _encode_inconsistent(msg: lidar_t) -> bytes:
@@ -238,8 +238,8 @@ def test_resume_after_driving_on_or_after_the_firmware_restarted(tmp_path, firmw
         later = [(u, c, pose_to_msg(Pose(0.0, 0.0, 0.0, pose_from_msg(m).utime), odometry_t))
                  if c == channels.ODOMETRY else (u, c, m) for u, c, m in later]
     node, _, out = run(later, node_params(), resume=saved)
-    truth = Pose(0.3, 0.0, 0.0) if firmware_restarted else true_pose_at(drive, 2.6, T0)
     first = pose_from_msg(out["poses"][0])
+    truth = Pose(0.3, 0.0, 0.0) if firmware_restarted else true_pose_at(drive, (first.utime - T0) / 1e6, T0)
     assert math.hypot(first.x - truth.x, first.y - truth.y) < 0.03
 
 
@@ -248,7 +248,7 @@ def test_scans_are_dropped_not_laid_down_at_an_old_pose_while_odometry_is_silent
     silent = [e for e in events(drive) if not (e[1] == channels.ODOMETRY and T0 + 1_000_000 < e[0] < T0 + 2_000_000)]
     node, _, out = run(silent)
     # the odometry of 1.0 s is held for scans up to 0.2 s later, the rest dropped
-    assert node.stats.scans_with_held_pose == 2 and node.stats.scans_without_pose == 6
+    assert node.sync.stats.scans_with_held_pose == 2 and node.sync.stats.scans_without_pose == 6
     times = [pose_from_msg(p).utime for p in out["poses"]]
     assert not any(T0 + 1_300_000 < t < T0 + 1_800_000 for t in times)
     assert max(_error_m(p, drive) for p in out["poses"]) < 0.03

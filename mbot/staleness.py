@@ -1,0 +1,58 @@
+"""How old an input may get before it counts as stale: fixed, or a few of the intervals it has been arriving at."""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class StalenessParams:
+    """`limit_s` set: that limit, whatever the rate. None: `periods` times the longer intervals seen lately
+    (the 90th percentile of the last `window`), never below `floor_s`; so a 1-2 Hz lidar's poses, arriving
+    every 0.5-1 s and in bursts, are not stale between two scans, while a 10 Hz one is judged by `floor_s`."""
+
+    limit_s: float | None = None
+    floor_s: float = 1.0
+    periods: float = 4.0
+    window: int = 20
+
+    def __post_init__(self) -> None:
+        if not (self.floor_s > 0 and self.periods > 0 and self.window >= 1
+                and (self.limit_s is None or self.limit_s > 0)):
+            raise ValueError("staleness limit, floor and periods must be positive, window at least 1")
+
+
+class Staleness:
+    """The age limit of one input, learnt from when it arrives (`heard`, microseconds of the node's clock)."""
+
+    def __init__(self, params: StalenessParams = StalenessParams()) -> None:
+        self.params = params
+        self._intervals_us: deque[int] = deque(maxlen=params.window)
+        self._last_us: int | None = None
+
+    def heard(self, now_us: int) -> None:
+        if self._last_us is not None and now_us > self._last_us:
+            self._intervals_us.append(now_us - self._last_us)
+        self._last_us = now_us
+
+    @property
+    def limit_s(self) -> float:
+        p = self.params
+        if p.limit_s is not None:
+            return p.limit_s
+        if not self._intervals_us:
+            return p.floor_s
+        longer_s = float(np.percentile(np.fromiter(self._intervals_us, float), 90)) / 1e6
+        return max(p.floor_s, p.periods * longer_s)
+
+    def age_s(self, now_us: int) -> float | None:
+        """Seconds since last heard (None: never)."""
+        return None if self._last_us is None else (now_us - self._last_us) / 1e6
+
+    def stale(self, now_us: int) -> bool:
+        """Heard once and silent for longer than the limit since."""
+        age = self.age_s(now_us)
+        return age is not None and age > self.limit_s
