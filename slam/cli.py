@@ -22,7 +22,7 @@ from slam.mapping import MappingParams
 from slam.particle_filter import ParticleFilterParams
 from slam.replay import replay, write_outputs
 from slam.sensor_model import MODELS, SensorModelParams
-from slam.slam import ACTION_ONLY, FULL, LOCALIZATION_ONLY, MAPPING_ONLY, SlamParams
+from slam.slam import ACTION_ONLY, FULL, LOCALIZATION_ONLY, MAPPING_ONLY, METHODS, SlamParams
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -47,6 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--record", metavar="FILE", type=output_file(),
                         help="with --log: also write the input and SLAM's output here")
     parser.add_argument("--no-progress", action="store_true", help="with --log: no progress bar")
+    parser.add_argument("--method", choices=METHODS, default=SlamParams.method,
+                        help="full SLAM with the particle filter (pf) or on submaps and a GTSAM pose graph (graph) "
+                             f"(default {SlamParams.method})")
     parser.add_argument("--particles", type=positive_int, default=ParticleFilterParams.num_particles,
                         help=f"particle count (default {ParticleFilterParams.num_particles})")
     parser.add_argument("--sensor-model", choices=MODELS, default=SensorModelParams.model,
@@ -89,6 +92,7 @@ def node_from_args(args: argparse.Namespace) -> SlamNode:
         raise UserError("--global starts anywhere on the map: it takes no --start-pose")
     slam_params = SlamParams(
         mode=mode,
+        method=args.method,
         mapping=dataclasses.replace(MappingParams(), width_m=args.map_size[0], height_m=args.map_size[1],
                                     meters_per_cell=args.cell_size),
         sensor=dataclasses.replace(SensorModelParams(), model=args.sensor_model, max_beams=args.beams),

@@ -23,7 +23,8 @@ from slam import autosave
 from slam.beams import reference_time_us
 from slam.frames import compose, relative_pose
 from slam.pose_track import PoseTrack, PoseTrackParams
-from slam.slam import LOCALIZATION_ONLY, MAPPING_ONLY, Slam, SlamParams
+from slam.graph_slam import GraphSlam
+from slam.slam import LOCALIZATION_ONLY, MAPPING_ONLY, Slam, SlamParams, make_slam
 from slam.time_order import Order, TimeOrder
 
 POSE_SOURCES = (channels.ODOMETRY, channels.TRUE_POSE, channels.SLAM_POSE)
@@ -91,7 +92,7 @@ class SlamNode(Node):
         self.params = params
         self.map = grid
         self.resume = resume
-        self.slam: Slam | None = None
+        self.slam: Slam | GraphSlam | None = None
         self.stats = SlamNodeStats()
         self.odometry = PoseTrack(PoseTrackParams(correct_jumps=True))
         self.true_pose = PoseTrack()
@@ -272,11 +273,11 @@ class SlamNode(Node):
             self._published_updates = self.slam.stats.filter_updates
             self.publish_particles(pose.utime)
 
-    def _make_slam(self, scan: LidarScan, source_pose: Pose, t_ref: int) -> Slam:
+    def _make_slam(self, scan: LidarScan, source_pose: Pose, t_ref: int) -> Slam | GraphSlam:
         p = self.params
         if self.resume is None:
             start = p.start_pose if p.start_pose is not None else self.true_pose.at(t_ref, hold=True)
-            return Slam(p.slam, start_pose=start or Pose(0.0, 0.0, 0.0), grid=self.map, seed=p.seed)
+            return make_slam(p.slam, start_pose=start or Pose(0.0, 0.0, 0.0), grid=self.map, seed=p.seed)
         candidates = self.resume.resume_candidates(source_pose)
         slam = Slam(p.slam, start_pose=candidates[0], grid=self.resume.grid, seed=p.seed)
         # the first scan on the saved map says which: moved by the odometry since the save, or not moved
@@ -309,9 +310,9 @@ class SlamNode(Node):
         count = self.params.particles_published
         if count == 0 or self.slam is None:
             return
-        pf = self.slam.filter
-        stride = max(1, math.ceil(pf.poses.shape[0] / count))
-        self.publish(channels.SLAM_PARTICLES, particles_encoded(pf.poses[::stride], pf.weights[::stride], utime))
+        poses, weights = self.slam.particles()
+        stride = max(1, math.ceil(poses.shape[0] / count))
+        self.publish(channels.SLAM_PARTICLES, particles_encoded(poses[::stride], weights[::stride], utime))
 
     def save(self) -> None:
         """Write the map and the latest pose (with its odometry) under the autosave prefix."""
@@ -341,6 +342,9 @@ class SlamNode(Node):
                        map_grown=self.slam.mapper.times_grown,
                        beams_clipped=self.slam.mapper.beams_clipped)
             out.update({f"beams_{k}": v for k, v in dataclasses.asdict(s.beams).items()})
+            if isinstance(self.slam, GraphSlam):
+                out.update(graph_nodes=s.nodes, submaps=s.submaps, tracking_failures=s.tracking_failures,
+                           loop_closures_found=s.loop_closures_found, loop_closures_accepted=s.loop_closures_accepted)
         return out
 
     def _warn_bad_beams(self, before) -> None:

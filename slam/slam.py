@@ -22,6 +22,7 @@ from slam.action_model import ActionModel, ActionModelParams
 from slam.beams import BeamCounts, prepare_beams, reference_time_us
 from slam.fixed_map_field import FixedMapField
 from slam.frames import compose, relative_pose
+from slam.graph_slam import GraphSlam, GraphSlamParams
 from slam.global_localization import GlobalLocalizationParams, RelocalizingFilter, global_sensor_params
 from slam.mapping import Mapper, MappingParams
 from slam.particle_filter import ParticleFilter, ParticleFilterParams
@@ -32,6 +33,9 @@ MAPPING_ONLY = "mapping_only"      # map from poses given as truth (no filter)
 LOCALIZATION_ONLY = "localization_only"  # localize on a fixed map
 ACTION_ONLY = "action_only"        # dead reckoning through the action model; the map follows it
 MODES = (FULL, MAPPING_ONLY, LOCALIZATION_ONLY, ACTION_ONLY)
+PF = "pf"                          # full SLAM with the particle filter (seed II.B)
+GRAPH = "graph"                    # full SLAM on submaps and a pose graph (slam.graph_slam)
+METHODS = (PF, GRAPH)
 
 
 @dataclass(frozen=True)
@@ -39,11 +43,13 @@ class SlamParams:
     """Every SLAM setting: the mode and one parameter set per component."""
 
     mode: str = FULL
+    method: str = PF                   # how full SLAM is done; the other modes always use the particle filter's parts
     mapping: MappingParams = MappingParams()
     action: ActionModelParams = ActionModelParams()
     sensor: SensorModelParams = SensorModelParams()
     filter: ParticleFilterParams = ParticleFilterParams()
     global_localization: GlobalLocalizationParams = GlobalLocalizationParams()  # localization-only mode
+    graph: GraphSlamParams = GraphSlamParams()  # method graph
     max_scan_interval_s: float = 1.0   # longer gaps between scans get no moving-scan correction
     # Once the robot has driven, full SLAM and action-only map a scan only when the odometry moved (by the
     # filter's update thresholds) since the last scan mapped: should the odometry be stuck while the robot
@@ -55,6 +61,8 @@ class SlamParams:
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"SLAM mode must be one of {', '.join(MODES)}, got '{self.mode}'")
+        if self.method not in METHODS:
+            raise ValueError(f"SLAM method must be one of {', '.join(METHODS)}, got '{self.method}'")
 
 
 @dataclass
@@ -171,6 +179,10 @@ class Slam:
                        for pose in (odometry, alternative))
         return stay is not None and moved is not None and moved > stay
 
+    def particles(self) -> tuple[np.ndarray, np.ndarray]:
+        """The filter's particles ((n, 3) map frame) and weights ((n,))."""
+        return self.filter.poses, self.filter.weights
+
     def status(self, utime: int) -> SlamStatus:
         """Whether the pose can be trusted: always when SLAM makes its own map, else as the filter says."""
         if isinstance(self.filter, RelocalizingFilter):
@@ -245,6 +257,14 @@ class Slam:
             self._anchor = replace(pf.update(odometry, beams, self.mapper), utime=t_ref)
             self.stats.filter_updates += 1
         return self._anchor
+
+
+def make_slam(params: SlamParams = SlamParams(), start_pose: Pose = Pose(0.0, 0.0, 0.0),
+              grid: OccupancyGrid | None = None, seed: int = 0) -> Slam | GraphSlam:
+    """The SLAM of `params`: graph SLAM for full SLAM with method graph from no map, else `Slam`."""
+    if params.mode == FULL and params.method == GRAPH and grid is None:
+        return GraphSlam(params, start_pose)
+    return Slam(params, start_pose, grid, seed)
 
 
 def _moved(poses: np.ndarray, delta: tuple[float, float, float]) -> np.ndarray:

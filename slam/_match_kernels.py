@@ -1,0 +1,198 @@
+"""Numba kernels of the scan matcher: max-pooled lookup grids, branch-and-bound search, Gauss-Newton refinement."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def pool_level(previous, step, out):
+    """out[j, i] = max of `previous` over rows j, j + step and columns i, i + step (0 beyond the grid): with
+    `previous` the max over a (step x step) window starting at each cell, `out` is that over a 2*step window."""
+    height, width = previous.shape
+    for j in range(height):
+        for i in range(width):
+            best = previous[j, i]
+            if i + step < width and previous[j, i + step] > best:
+                best = previous[j, i + step]
+            if j + step < height:
+                if previous[j + step, i] > best:
+                    best = previous[j + step, i]
+                if i + step < width and previous[j + step, i + step] > best:
+                    best = previous[j + step, i + step]
+            out[j, i] = best
+
+
+@njit(cache=True)
+def mean_score(grid, cells, angle, dx, dy):
+    """Mean of `grid` at the cells `cells[angle]` ((n, 2) column, row) shifted by (dx, dy); 0 off the grid."""
+    height, width = grid.shape
+    n = cells.shape[1]
+    total = 0.0
+    for k in range(n):
+        i = cells[angle, k, 0] + dx
+        j = cells[angle, k, 1] + dy
+        if 0 <= i < width and 0 <= j < height:
+            total += grid[j, i]
+    return total / n if n > 0 else 0.0
+
+
+@njit(cache=True)
+def branch_and_bound(levels, cells, window_x, window_y, min_score):
+    """The best (score, angle index, dx, dy) over angles `cells.shape[0]` and shifts |dx| <= window_x,
+    |dy| <= window_y cells, score = mean of levels[0] at the shifted cells; (-1, -1, 0, 0) when no shift
+    scores above `min_score`.
+
+    levels[h][j, i] is the max of levels[0] over the 2^h x 2^h window starting at (i, j), so the score of a
+    shift on level h bounds every shift of the 2^h box it starts (Cartographer's fast correlative matcher).
+    Depth first, best child first, boxes whose bound is not above the best so far are pruned.
+    """
+    depth = levels.shape[0]
+    top = depth - 1
+    side = 1 << top
+    n_angles = cells.shape[0]
+    nx = (2 * window_x) // side + 1
+    ny = (2 * window_y) // side + 1
+    n_top = n_angles * nx * ny
+    capacity = n_top + 4 * depth + 4
+    s_score = np.empty(capacity)
+    s_angle = np.empty(capacity, np.int64)
+    s_x = np.empty(capacity, np.int64)
+    s_y = np.empty(capacity, np.int64)
+    s_level = np.empty(capacity, np.int64)
+    top_scores = np.empty(n_top)
+    k = 0
+    for a in range(n_angles):
+        for ix in range(nx):
+            for iy in range(ny):
+                top_scores[k] = mean_score(levels[top], cells, a, -window_x + ix * side, -window_y + iy * side)
+                k += 1
+    order = np.argsort(top_scores)  # ascending: the best is pushed last and popped first
+    size = 0
+    for r in range(n_top):
+        k = order[r]
+        a = k // (nx * ny)
+        rest = k % (nx * ny)
+        s_score[size] = top_scores[k]
+        s_angle[size] = a
+        s_x[size] = -window_x + (rest // ny) * side
+        s_y[size] = -window_y + (rest % ny) * side
+        s_level[size] = top
+        size += 1
+    best_score, best_a, best_x, best_y = min_score, -1, 0, 0
+    child_scores = np.empty(4)
+    child_x = np.empty(4, np.int64)
+    child_y = np.empty(4, np.int64)
+    while size > 0:
+        size -= 1
+        score, a, x, y, h = s_score[size], s_angle[size], s_x[size], s_y[size], s_level[size]
+        if score <= best_score:
+            continue
+        if h == 0:
+            best_score, best_a, best_x, best_y = score, a, x, y
+            continue
+        half = 1 << (h - 1)
+        m = 0
+        for cx in (x, x + half):
+            if cx > window_x:
+                continue
+            for cy in (y, y + half):
+                if cy > window_y:
+                    continue
+                child_scores[m] = mean_score(levels[h - 1], cells, a, cx, cy)
+                child_x[m], child_y[m] = cx, cy
+                m += 1
+        child_order = np.argsort(child_scores[:m])
+        for r in range(m):
+            c = child_order[r]
+            if child_scores[c] > best_score:
+                s_score[size] = child_scores[c]
+                s_angle[size], s_x[size], s_y[size], s_level[size] = a, child_x[c], child_y[c], h - 1
+                size += 1
+    if best_a < 0:
+        return -1.0, -1, 0, 0
+    return best_score, best_a, best_x, best_y
+
+
+@njit(cache=True)
+def _solve3(a, b):
+    """x with a x = b for a symmetric positive definite 3 x 3 `a` (Cholesky; numba's solve needs SciPy)."""
+    l00 = np.sqrt(a[0, 0])
+    l10 = a[1, 0] / l00
+    l20 = a[2, 0] / l00
+    l11 = np.sqrt(a[1, 1] - l10 * l10)
+    l21 = (a[2, 1] - l20 * l10) / l11
+    l22 = np.sqrt(a[2, 2] - l20 * l20 - l21 * l21)
+    y0 = b[0] / l00
+    y1 = (b[1] - l10 * y0) / l11
+    y2 = (b[2] - l20 * y0 - l21 * y1) / l22
+    x2 = y2 / l22
+    x1 = (y1 - l21 * x2) / l11
+    x0 = (y0 - l10 * x1 - l20 * x2) / l00
+    return np.array([x0, x1, x2])
+
+
+@njit(cache=True)
+def refine_pose(points, pose, nearest, origin_x_m, origin_y_m, meters_per_cell, prior, prior_weights,
+                max_distance_m, iterations):
+    """Gauss-Newton on the squared distances from the scan points to their nearest obstacle points.
+
+    points: (n, 2) metres in the scan frame; pose, prior: (3,) x, y, theta in the grid's frame; nearest:
+    (h, w, 2) per cell the nearest obstacle point in cell units (NaN: none near); prior_weights: (3,) the
+    weights (1 / m^2, 1 / m^2, 1 / rad^2) of the pull toward `prior`, per point of the scan. Points farther
+    than `max_distance_m` from their obstacle point are left out (outliers). Returns (x, y, theta, rms of the
+    distances used in metres, share of the points used).
+    """
+    height, width = nearest.shape[0], nearest.shape[1]
+    n = points.shape[0]
+    x, y, theta = pose[0], pose[1], pose[2]
+    rms, used_share = 0.0, 0.0
+    for _ in range(iterations):
+        c, s = np.cos(theta), np.sin(theta)
+        hessian = np.zeros((3, 3))
+        gradient = np.zeros(3)
+        used = 0
+        total_sq = 0.0
+        for k in range(n):
+            px, py = points[k, 0], points[k, 1]
+            wx = x + c * px - s * py
+            wy = y + s * px + c * py
+            i = int(np.floor((wx - origin_x_m) / meters_per_cell))
+            j = int(np.floor((wy - origin_y_m) / meters_per_cell))
+            if not (0 <= i < width and 0 <= j < height):
+                continue
+            qx = nearest[j, i, 0]
+            if np.isnan(qx):
+                continue
+            ex = wx - (origin_x_m + qx * meters_per_cell)
+            ey = wy - (origin_y_m + nearest[j, i, 1] * meters_per_cell)
+            d_sq = ex * ex + ey * ey
+            if d_sq > max_distance_m * max_distance_m:
+                continue
+            used += 1
+            total_sq += d_sq
+            jt_x = -s * px - c * py  # d(wx)/d(theta)
+            jt_y = c * px - s * py   # d(wy)/d(theta)
+            hessian[0, 0] += 1.0
+            hessian[1, 1] += 1.0
+            hessian[0, 2] += jt_x
+            hessian[1, 2] += jt_y
+            hessian[2, 2] += jt_x * jt_x + jt_y * jt_y
+            gradient[0] += ex
+            gradient[1] += ey
+            gradient[2] += jt_x * ex + jt_y * ey
+        if used < 3:
+            return x, y, theta, np.inf, used / max(n, 1)
+        rms, used_share = np.sqrt(total_sq / used), used / n
+        hessian[2, 0] = hessian[0, 2]
+        hessian[2, 1] = hessian[1, 2]
+        current = np.array([x, y, theta])
+        for d in range(3):
+            hessian[d, d] += prior_weights[d] * n
+            gradient[d] += prior_weights[d] * n * (current[d] - prior[d])
+        step = _solve3(hessian, -gradient)
+        x, y, theta = x + step[0], y + step[1], theta + step[2]
+        if abs(step[0]) + abs(step[1]) < 1e-5 and abs(step[2]) < 1e-5:
+            break
+    return x, y, theta, rms, used_share

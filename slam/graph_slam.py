@@ -1,0 +1,294 @@
+"""Graph SLAM: scans tracked against local submaps (front end), loop closures in a GTSAM pose graph (back end).
+
+`GraphSlam(params).update(scan, odometry_pose) -> Pose` is a drop-in for full SLAM's `Slam` (see
+docs/SLAM.md): each scan is matched to the older of the two active submaps around the odometry prediction;
+scans taken after the robot moved become pose-graph nodes, go into the active submaps, and are matched
+against nearby finished submaps for loop closures; an accepted closure re-optimizes the graph, and the
+global occupancy grid is rebuilt from every node's scan at its corrected pose before it is next read.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from mbot.geometry import Pose
+from mbot.grid import OccupancyGrid
+from mbot.scan import LidarScan
+from mbot.slam_status import MAPPING, SlamStatus
+from slam import scan_matcher
+from slam.beams import Beams, BeamCounts, prepare_beams, reference_time_us
+from slam.frames import compose, relative_pose
+from slam.mapping import Mapper
+from slam.pose_graph import PoseGraph, PoseGraphParams
+from slam.scan_matcher import MatcherParams
+from slam.submap import Submap
+
+if TYPE_CHECKING:
+    from slam.slam import SlamParams
+
+
+@dataclass(frozen=True)
+class GraphSlamParams:
+    """The front end (submaps, tracking), the loop-closure search and the back end (`PoseGraphParams`)."""
+
+    scans_per_submap: int = 30          # nodes per submap; a new submap starts every half of this
+    submap_size_m: float = 10.0         # a submap's first grid (it grows as beams leave it)
+    node_motion_m: float = 0.1          # a scan becomes a node when the robot moved this far ...
+    node_rotation_rad: float = 0.1      # ... or turned this much since the last node (always before it first moved)
+    tracking_min_score: float = 0.25    # a tracking match scoring less is not trusted: odometry is followed
+    matcher: MatcherParams = MatcherParams()
+    loop_search_m: float = 5.0          # finished submaps with a node this near the scan are loop candidates ...
+    loop_min_node_gap: int = 60         # ... when their newest node is at least this many nodes older
+    loop_window_m: float = 1.5          # loop-closure search window around the current estimate ...
+    loop_window_rad: float = 0.4        # ... and in heading
+    loop_min_score: float = 0.55        # a closure needs this correlative score ...
+    loop_min_inliers: float = 0.6       # ... and this share of its points near obstacles after refinement
+    loop_submaps_per_node: int = 2      # candidates tried per new node (those tried longest ago first)
+    graph: PoseGraphParams = PoseGraphParams()
+
+    def __post_init__(self) -> None:
+        if self.scans_per_submap < 2 or self.loop_submaps_per_node < 0 or self.loop_min_node_gap < 0:
+            raise ValueError("scans_per_submap must be >= 2, loop_submaps_per_node and loop_min_node_gap >= 0")
+        if not (self.submap_size_m > 0 and self.node_motion_m >= 0 and self.node_rotation_rad >= 0
+                and self.loop_window_m >= 0 and self.loop_window_rad >= 0 and self.loop_search_m >= 0):
+            raise ValueError("submap size must be positive, motion thresholds and loop windows non-negative")
+
+
+@dataclass
+class GraphSlamStats:
+    """Running totals; the fields `SlamStats` has keep its meaning (`filter_updates` counts scan matches)."""
+
+    scans: int = 0
+    filter_updates: int = 0
+    scans_without_beams: int = 0
+    scans_with_bad_pose: int = 0
+    scans_not_mapped: int = 0           # tracked but not made a node (the robot had not moved enough)
+    beams: BeamCounts = field(default_factory=BeamCounts)
+    nodes: int = 0
+    submaps: int = 0
+    tracking_failures: int = 0          # no match above tracking_min_score: the odometry prediction was used
+    loop_closures_found: int = 0        # closures that passed the score and inlier tests
+    loop_closures_accepted: int = 0     # of those, kept in the graph after optimization
+    optimizations: int = 0
+    map_rebuilds: int = 0
+
+
+class GraphSlam:
+    """Full SLAM on a pose graph of scans (see the module docstring). `start_pose` is the first pose."""
+
+    def __init__(self, params: SlamParams, start_pose: Pose = Pose(0.0, 0.0, 0.0)) -> None:
+        self.params = params
+        self.start_pose = start_pose
+        self.mapper = Mapper(params.mapping)
+        self.stats = GraphSlamStats()
+        self.pose: Pose | None = None
+        self.graph = PoseGraph(params.graph.graph)
+        self.active: list[Submap] = []
+        self.finished: list[Submap] = []
+        self._node_beams: list[Beams] = []
+        self._node_odometry: list[Pose] = []
+        self._tried: dict[int, int] = {}      # finished submap index -> node at which it was last tried
+        self._map_stale = False
+        self._odometry: Pose | None = None
+        self._time_us: int | None = None
+        self._driven = False
+        self._last_match: tuple[int, Pose] | None = None   # (anchor node, pose in its submap) of the latest scan
+
+    # the interface of slam.slam.Slam
+
+    @property
+    def grid(self) -> OccupancyGrid | None:
+        """The global map, rebuilt from the nodes' scans at their corrected poses when the graph moved them."""
+        if self._map_stale:
+            self._rebuild_map()
+        return self.mapper.grid
+
+    @property
+    def last_odometry(self) -> Pose | None:
+        return self._odometry
+
+    @property
+    def maps(self) -> bool:
+        return True
+
+    def break_continuity(self) -> None:
+        """The next scan gets no moving-scan correction (see `Slam.break_continuity`)."""
+        self._time_us = None
+
+    def status(self, utime: int) -> SlamStatus:
+        return SlamStatus(int(utime), MAPPING, True, num_particles=1)
+
+    def particles(self) -> tuple[np.ndarray, np.ndarray]:
+        """The pose estimate as one particle of weight 1 ((1, 3), (1,))."""
+        pose = self.pose or self.start_pose
+        return np.array([[pose.x, pose.y, pose.theta]]), np.ones(1)
+
+    def agrees_better(self, scan: LidarScan, odometry: Pose, alternative: Pose) -> bool:
+        """Whether `scan` fits the submap better from the pose the odometry `alternative` predicts than from
+        the one `odometry` predicts (how an odometry jump is judged); False with nothing to judge by."""
+        if self.pose is None or self._odometry is None or not self.active:
+            return False
+        submap = self.active[0]
+        points = self._points(prepare_beams(scan, None, Pose(0.0, 0.0, 0.0), None, self.params.mapping.min_range_m,
+                                            self.params.mapping.max_range_m))
+        if points is None:
+            return False
+        anchor = self.graph.poses[submap.anchor_node]
+        grid = submap.match_grid()
+        stay, moved = (scan_matcher.score_at(grid, points, Pose(*relative_pose(
+            anchor, compose(self.pose, relative_pose(self._odometry, pose))))) for pose in (odometry, alternative))
+        return moved > stay
+
+    def update(self, scan: LidarScan, odometry: Pose) -> Pose:
+        """Take one scan and the odometry pose at its reference time; return the map-frame pose then."""
+        t_ref = reference_time_us(scan)
+        self.stats.scans += 1
+        if not odometry.is_finite():
+            self.stats.scans_with_bad_pose += 1
+            return _at(self.pose or self.start_pose, t_ref)
+        m = self.params.mapping
+        beams = prepare_beams(scan, self._odometry, odometry, self._time_us, m.min_range_m, m.max_range_m,
+                              round(self.params.max_scan_interval_s * 1e6))
+        self.stats.beams.add(beams.counts)
+        if len(beams) == 0:
+            self.stats.scans_without_beams += 1
+        if self.pose is None:
+            pose = _at(self.start_pose, t_ref)
+        else:
+            pose = self._track(beams, compose(self.pose, relative_pose(self._odometry, odometry), t_ref))
+        self.pose = pose
+        if len(beams) and self._becomes_node(odometry):
+            self.pose = self._add_node(beams, pose, odometry)
+        else:
+            self.stats.scans_not_mapped += 1
+        self._odometry, self._time_us = odometry, t_ref
+        return self.pose
+
+    # front end
+
+    def _points(self, beams: Beams) -> np.ndarray | None:
+        ends = beams.ends[beams.hits]
+        if ends.shape[0] < 3:
+            return None
+        return scan_matcher.scan_points(ends, self.params.graph.matcher.max_points)
+
+    def _track(self, beams: Beams, predicted: Pose) -> Pose:
+        """The pose of the scan matched to the older active submap around `predicted`."""
+        self._last_match = None
+        points = self._points(beams)
+        if points is None or not self.active:
+            return predicted
+        submap = self.active[0]
+        anchor = self.graph.poses[submap.anchor_node]
+        g = self.params.graph
+        result = scan_matcher.match(submap.match_grid(), points, Pose(*relative_pose(anchor, predicted)), g.matcher,
+                                    min_score=g.tracking_min_score)
+        if result is None:
+            self.stats.tracking_failures += 1
+            return predicted
+        self.stats.filter_updates += 1
+        self._last_match = (submap.anchor_node, result.pose)
+        return compose(anchor, (result.pose.x, result.pose.y, result.pose.theta), predicted.utime)
+
+    def _becomes_node(self, odometry: Pose) -> bool:
+        if not self._node_odometry:
+            return True
+        dx, dy, dtheta = relative_pose(self._node_odometry[-1], odometry)
+        g = self.params.graph
+        moved = math.hypot(dx, dy) >= g.node_motion_m or abs(dtheta) >= g.node_rotation_rad
+        self._driven = self._driven or moved
+        return moved or not self._driven
+
+    def _add_node(self, beams: Beams, pose: Pose, odometry: Pose) -> Pose:
+        """Make the scan a node: its edges, its submaps, loop closures; returns its (re-optimized) pose."""
+        graph, g = self.graph, self.params.graph
+        node = graph.add_node(pose)
+        self.stats.nodes += 1
+        if node > 0:
+            graph.add_odometry(node - 1, node, relative_pose(self._node_odometry[-1], odometry))
+            if self._last_match is not None:
+                anchor_node, local = self._last_match
+                graph.add_match(anchor_node, node, (local.x, local.y, local.theta))
+        self._last_match = None
+        self._node_beams.append(beams)
+        self._node_odometry.append(odometry)
+        if not self.active or len(self.active[-1]) >= g.scans_per_submap // 2:
+            self.active.append(Submap(node, self.params.mapping, g.matcher.refine_max_distance_m + 0.1,
+                                      g.matcher.sigma_m, g.submap_size_m))
+            self.stats.submaps += 1
+        for submap in self.active:
+            submap.insert(node, beams, graph.poses[submap.anchor_node], pose)
+        if len(self.active[0]) >= g.scans_per_submap:
+            done = self.active.pop(0)
+            done.finish()
+            self.finished.append(done)
+        if not self._map_stale:
+            self.mapper.update(beams, pose)
+        if self._close_loops(node, beams):
+            graph.optimize()
+            self.stats.optimizations += 1
+            self.stats.loop_closures_accepted = graph.loops
+            self._map_stale = True
+        return _at(graph.poses[node], pose.utime)
+
+    # loop closure
+
+    def _close_loops(self, node: int, beams: Beams) -> bool:
+        """Match the node's scan against nearby finished submaps; add the closures found (True if any)."""
+        g = self.params.graph
+        points = self._points(beams)
+        if points is None or g.loop_submaps_per_node == 0:
+            return False
+        pose = self.graph.poses[node]
+        candidates = []
+        for index, submap in enumerate(self.finished):
+            if submap.nodes[-1] > node - g.loop_min_node_gap:
+                continue
+            near = min(self.graph.poses[i].distance_to(pose) for i in submap.nodes)
+            if near <= g.loop_search_m:
+                candidates.append((self._tried.get(index, -1), index))
+        found = False
+        for _, index in sorted(candidates)[:g.loop_submaps_per_node]:
+            self._tried[index] = node
+            submap = self.finished[index]
+            anchor = self.graph.poses[submap.anchor_node]
+            grid = submap.match_grid()
+            result = scan_matcher.match(grid, points, Pose(*relative_pose(anchor, pose)), g.matcher,
+                                        g.loop_window_m, g.loop_window_rad, g.loop_min_score, use_prior=False)
+            grid.drop_levels()
+            if result is None or result.inliers < g.loop_min_inliers:
+                continue
+            self.graph.add_loop(submap.anchor_node, node, (result.pose.x, result.pose.y, result.pose.theta))
+            self.stats.loop_closures_found += 1
+            found = True
+        return found
+
+    # global map
+
+    def _rebuild_map(self) -> None:
+        """Map every node's scan again at its corrected pose, on a grid of the current one's geometry."""
+        old = self.mapper.grid
+        start = None if old is None else OccupancyGrid.unknown(old.width, old.height, old.meters_per_cell,
+                                                                old.origin_x_m, old.origin_y_m)
+        mapper = Mapper(self.params.mapping, start)
+        mapper.times_grown, mapper.beams_clipped = self.mapper.times_grown, 0
+        for beams, pose in zip(self._node_beams, self.graph.poses):
+            mapper.update(beams, pose)
+        mapper.version = self.mapper.version + 1
+        self.mapper, self._map_stale = mapper, False
+        self.stats.map_rebuilds += 1
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held by the submaps, the global map and the nodes' scans (bytes)."""
+        grid = self.mapper.grid
+        total = sum(s.nbytes for s in self.active + self.finished) + (0 if grid is None else grid.cells.size * 10)
+        return total + sum(b.starts.nbytes + b.ends.nbytes + b.ranges.nbytes + b.hits.nbytes for b in self._node_beams)
+
+
+def _at(pose: Pose, utime: int) -> Pose:
+    return Pose(pose.x, pose.y, pose.theta, int(utime))

@@ -1,0 +1,166 @@
+"""Scan-to-grid matching: branch-and-bound correlative search over a window, then Gauss-Newton refinement."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mbot.geometry import Pose
+from slam import _match_kernels
+
+
+@dataclass(frozen=True)
+class MatcherParams:
+    """How a scan is matched to a submap.
+
+    The correlative search scores a pose by the mean over the scan points of exp(-d^2 / 2 sigma^2), d the
+    distance from the point's cell centre to the nearest obstacle point, over every shift of whole cells and
+    every rotation step (one cell at the farthest point) in the window; the best is refined by Gauss-Newton on
+    the points' exact distances to their nearest obstacle points, pulled toward the guess with the prior
+    weights (none for loop closures).
+    """
+
+    window_m: float = 0.5              # tracking: search +- this around the odometry prediction ...
+    window_rad: float = 0.3            # ... and +- this in heading
+    sigma_m: float = 0.05              # width of the correlative score
+    max_points: int = 200              # scan points matched, spread evenly over the scan
+    max_levels: int = 7                # at most 2^(levels - 1) cells per side on the coarsest level
+    refine_iterations: int = 15
+    refine_max_distance_m: float = 0.2 # points farther than this from an obstacle point are outliers
+    prior_weight_per_m2: float = 1.0   # refinement's pull toward the guess, per point (1 / m^2) ...
+    prior_weight_per_rad2: float = 1.0 # ... and in heading (1 / rad^2)
+
+    def __post_init__(self) -> None:
+        if not (self.window_m >= 0 and self.window_rad >= 0 and self.sigma_m > 0 and self.max_points >= 3
+                and 1 <= self.max_levels <= 12 and self.refine_iterations >= 0 and self.refine_max_distance_m > 0):
+            raise ValueError("matcher needs windows >= 0, sigma_m > 0, max_points >= 3, 1 <= max_levels <= 12")
+
+
+@dataclass(frozen=True)
+class MatchResult:
+    """A matched pose in the grid's frame; `score` its correlative score (0..1), `rms_m` the points' rms
+    distance to the obstacle points after refinement, `inliers` the share of points within the refinement's
+    outlier distance."""
+
+    pose: Pose
+    score: float
+    rms_m: float
+    inliers: float
+
+
+class MatchGrid:
+    """A grid prepared for matching: per cell the nearest obstacle point (cell units, NaN when none within
+    reach), the correlative score of its centre, and the max-pooled levels of that score (made when asked)."""
+
+    def __init__(self, nearest: np.ndarray, origin_x_m: float, origin_y_m: float, meters_per_cell: float,
+                 sigma_m: float) -> None:
+        if nearest.dtype != np.float32 or nearest.ndim != 3 or nearest.shape[2] != 2:
+            raise ValueError(f"nearest must be (h, w, 2) float32, got {nearest.dtype} {nearest.shape}")
+        self.nearest = nearest
+        self.origin_x_m, self.origin_y_m, self.meters_per_cell = float(origin_x_m), float(origin_y_m), meters_per_cell
+        h, w = nearest.shape[:2]
+        cols, rows = np.meshgrid(np.arange(w, dtype=np.float32) + 0.5, np.arange(h, dtype=np.float32) + 0.5)
+        d_sq = ((nearest[..., 0] - cols) ** 2 + (nearest[..., 1] - rows) ** 2) * meters_per_cell ** 2
+        self.score = np.where(np.isnan(d_sq), 0.0, np.exp(-d_sq / (2 * sigma_m ** 2))).astype(np.float32)
+        self._levels = self.score[None]
+
+    @property
+    def nbytes(self) -> int:
+        return self.nearest.nbytes + self.score.nbytes + (self._levels.nbytes if len(self._levels) > 1 else 0)
+
+    def levels(self, depth: int) -> np.ndarray:
+        """(depth, h, w): level k is the max of the score over the 2^k x 2^k window starting at each cell."""
+        if self._levels.shape[0] < depth:
+            levels = np.empty((depth,) + self.score.shape, np.float32)
+            levels[0] = self.score
+            for k in range(1, depth):
+                _match_kernels.pool_level(levels[k - 1], 1 << (k - 1), levels[k])
+            self._levels = levels
+        return self._levels[:depth]
+
+    def drop_levels(self) -> None:
+        """Free the pooled levels (kept only while a search needs them)."""
+        self._levels = self.score[None]
+
+
+def scan_points(ends: np.ndarray, max_points: int) -> np.ndarray:
+    """At most `max_points` of the (n, 2) points `ends`, spread evenly over the scan, as contiguous float64."""
+    if ends.shape[0] > max_points:
+        ends = ends[np.unique(np.linspace(0, ends.shape[0] - 1, max_points).round().astype(np.int64))]
+    return np.ascontiguousarray(ends, np.float64)
+
+
+def _angle_step(points: np.ndarray, meters_per_cell: float) -> float:
+    """The rotation that moves the farthest point by about one cell."""
+    reach = max(float(np.max(np.hypot(points[:, 0], points[:, 1]))), 3 * meters_per_cell)
+    return math.acos(max(-1.0, 1.0 - meters_per_cell ** 2 / (2 * reach ** 2)))
+
+
+def _cells(points: np.ndarray, x: float, y: float, thetas: np.ndarray, grid: MatchGrid) -> np.ndarray:
+    """(a, n, 2) int32 (column, row) of the points seen from (x, y, thetas[k])."""
+    c, s = np.cos(thetas)[:, None], np.sin(thetas)[:, None]
+    wx = x + c * points[None, :, 0] - s * points[None, :, 1]
+    wy = y + s * points[None, :, 0] + c * points[None, :, 1]
+    mpc = grid.meters_per_cell
+    cols = np.floor((wx - grid.origin_x_m) / mpc)
+    rows = np.floor((wy - grid.origin_y_m) / mpc)
+    return np.ascontiguousarray(np.clip(np.stack((cols, rows), axis=2), -2**30, 2**30).astype(np.int32))
+
+
+def score_at(grid: MatchGrid, points: np.ndarray, pose: Pose) -> float:
+    """The correlative score of `points` (scan frame, metres) seen from `pose` (grid frame)."""
+    cells = _cells(points, pose.x, pose.y, np.array([pose.theta]), grid)
+    return float(_match_kernels.mean_score(grid.score, cells, 0, 0, 0))
+
+
+def search(grid: MatchGrid, points: np.ndarray, guess: Pose, window_m: float, window_rad: float,
+           params: MatcherParams, min_score: float = 0.0) -> tuple[Pose, float] | None:
+    """The best pose of the correlative score within the window around `guess` (branch and bound), or None
+    when none scores above `min_score`."""
+    if points.ndim != 2 or points.shape[1] != 2 or points.shape[0] == 0:
+        raise ValueError(f"points must be (n, 2) with n > 0, got {points.shape}")
+    mpc = grid.meters_per_cell
+    step = _angle_step(points, mpc)
+    n_steps = int(math.ceil(window_rad / step))
+    thetas = guess.theta + step * np.arange(-n_steps, n_steps + 1)
+    window_cells = int(math.ceil(window_m / mpc))
+    depth = max(1, min(params.max_levels, int(math.ceil(math.log2(max(window_cells, 1)))) + 1))
+    cells = _cells(points, guess.x, guess.y, thetas, grid)
+    score, a, dx, dy = _match_kernels.branch_and_bound(grid.levels(depth), cells, window_cells, window_cells,
+                                                       float(min_score))
+    if a < 0:
+        return None
+    return Pose(guess.x + dx * mpc, guess.y + dy * mpc, float(thetas[a])), float(score)
+
+
+def refine(grid: MatchGrid, points: np.ndarray, start: Pose, prior: Pose, params: MatcherParams,
+           use_prior: bool = True) -> tuple[Pose, float, float]:
+    """Gauss-Newton from `start` on the points' distances to their nearest obstacle points, pulled toward
+    `prior` when `use_prior`; (pose, rms metres, inlier share)."""
+    weights = (np.array([params.prior_weight_per_m2, params.prior_weight_per_m2, params.prior_weight_per_rad2])
+               if use_prior else np.full(3, 1e-6))   # a trace of prior keeps a corridor's system solvable
+    prior_theta = start.theta + math.remainder(prior.theta - start.theta, 2 * math.pi)
+    x, y, theta, rms, inliers = _match_kernels.refine_pose(
+        points, np.array([start.x, start.y, start.theta]), grid.nearest, grid.origin_x_m, grid.origin_y_m,
+        grid.meters_per_cell, np.array([prior.x, prior.y, prior_theta]), weights, params.refine_max_distance_m,
+        params.refine_iterations)
+    return Pose(x, y, theta), rms, inliers
+
+
+def match(grid: MatchGrid, points: np.ndarray, guess: Pose, params: MatcherParams, window_m: float | None = None,
+          window_rad: float | None = None, min_score: float = 0.0, use_prior: bool = True) -> MatchResult | None:
+    """Search the window around `guess` (default: the params' tracking window), then refine; None when no
+    pose scores above `min_score`."""
+    found = search(grid, points, guess, params.window_m if window_m is None else window_m,
+                   params.window_rad if window_rad is None else window_rad, params, min_score)
+    if found is None:
+        return None
+    coarse, _ = found
+    pose, rms, inliers = refine(grid, points, coarse, guess, params, use_prior)
+    if not (pose.is_finite() and math.hypot(pose.x - coarse.x, pose.y - coarse.y) <= 2 * grid.meters_per_cell
+            and abs(math.remainder(pose.theta - coarse.theta, 2 * math.pi)) <= 0.05):
+        pose = coarse  # the refinement ran off (too few points near obstacles): keep the search's pose
+    return MatchResult(Pose(pose.x, pose.y, math.remainder(pose.theta, 2 * math.pi)), score_at(grid, points, pose),
+                       rms, inliers)
