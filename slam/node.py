@@ -21,7 +21,7 @@ from mbot.scan import LidarScan
 from mbot.slam_status import GLOBAL, MAPPING, SlamStatus
 from mbot.staleness import Staleness, StalenessParams
 from slam import autosave
-from slam.pose_track import PoseTrack, PoseTrackParams
+from mbot.pose_track import PoseTrack, PoseTrackParams
 from slam.graph_slam import GraphSlam
 from slam.scan_sync import WHY, Drop, Placed, ScanSync, ScanSyncParams
 from slam.slam import LOCALIZATION_ONLY, MAPPING_ONLY, Slam, SlamParams, make_slam

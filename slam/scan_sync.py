@@ -12,8 +12,8 @@ import numpy as np
 from mbot.geometry import Pose
 from mbot.scan import MAX_UTIME_US, LidarScan
 from slam.beams import beam_times_usable, reference_time_us
-from slam.pose_track import PoseTrack
-from slam.time_order import Order, TimeOrder
+from mbot.pose_track import PoseTrack
+from mbot.time_order import Order, TimeOrder
 
 
 class Drop(enum.Enum):
@@ -70,7 +70,7 @@ class ScanSyncStats:
     scans_older_than_history: int = 0
     scans_without_pose: int = 0
     scans_clock_restart: int = 0
-    scan_clock_restarts: int = 0     # the lidar's clock went back (see slam.time_order): a new start
+    scan_clock_restarts: int = 0     # the lidar's clock went back (see mbot.time_order): a new start
     scans_with_held_pose: int = 0    # the source had not reached the scan's time: its latest pose was used
     scans_on_utime: int = 0          # beam times on another clock than the source's, or none: placed by utime
 

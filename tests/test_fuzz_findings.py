@@ -20,8 +20,8 @@ from mbot.messages import (MessageError, goal_to_msg, grid_from_msg, grid_to_msg
                            path_to_msg, pose_from_msg, pose_to_msg)
 from mbot.runtime import Node, SimRunner
 from planner.node import PlannerNode
-from slam.pose_track import PoseTrack, PoseTrackParams
-from slam.time_order import Order, TimeOrder
+from mbot.pose_track import PoseTrack, PoseTrackParams
+from mbot.time_order import Order, TimeOrder
 
 
 # ---- the firmware

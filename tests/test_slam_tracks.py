@@ -12,7 +12,7 @@ from mbot.geometry import Pose, compose, interpolate, relative_pose
 from mbot.grid import OccupancyGrid
 from slam import autosave
 from slam.evaluation import TrackErrors, plot_against_truth, track_errors, write_tum
-from slam.pose_track import PoseTrack, PoseTrackParams
+from mbot.pose_track import PoseTrack, PoseTrackParams
 
 
 def test_compose_undoes_relative_pose():

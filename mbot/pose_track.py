@@ -7,7 +7,7 @@ import math
 from dataclasses import dataclass
 
 from mbot.geometry import Pose, compose, interpolate, relative_pose
-from slam.time_order import Order, TimeOrder
+from mbot.time_order import Order, TimeOrder
 
 IDENTITY = Pose(0.0, 0.0, 0.0)
 
