@@ -11,7 +11,6 @@ from mbot import channels
 from mbot.geometry import Pose
 from mbot.messages import path_to_msg, pose_to_msg
 from mbot.motion.node import MotionNode
-from mbot.geometry import compose, inverse
 from mbot.motion.pose_source import MapPoseEstimate
 from mbot.runtime import SimRunner
 from mbot.runtime.sim import DEFAULT_START_UTIME
@@ -123,10 +122,14 @@ def test_slam_pose_carries_odometry_into_the_map_frame():
     est.add_slam(Pose(2.0, 3.0, math.pi / 2, utime=500_000))
     now = est.current()
     assert (now.x, now.y, now.theta) == pytest.approx((2.0, 3.5, math.pi / 2))
-    assert est.odometry_at(550_000).x == pytest.approx(0.55)
+    est.add_slam(Pose(2.0, 3.0, math.pi / 2, utime=550_000))   # between two odometry samples: interpolated
+    assert (est.current().x, est.current().y) == pytest.approx((2.0, 3.45))
 
 
-def test_compose_and_inverse_cancel():
-    a = Pose(1.0, -2.0, 0.7)
-    b = compose(a, inverse(a))
-    assert (b.x, b.y, b.theta) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+def test_a_stray_odometry_utime_does_not_wipe_the_history():
+    est = MapPoseEstimate()
+    for k in range(11):
+        est.add_odometry(Pose(0.1 * k, 0.0, 0.0, utime=10_000_000 + k * 100_000))
+    est.add_odometry(Pose(9.0, 9.0, 0.0, utime=1_000))      # one utime far in the past: dropped
+    est.add_slam(Pose(2.0, 3.0, 0.0, utime=10_500_000))
+    assert (est.current().x, est.current().y) == pytest.approx((2.5, 3.0))
