@@ -381,7 +381,7 @@ class MotionRig(Rig):
     def retained(self) -> dict[str, tuple[int, int]]:
         node, p = self.node, self.node.params
         most_points = round(p.max_path_length_m / p.follower.interval_m) + self.largest(channels.CONTROLLER_PATH)
-        return {"odometry history": (len(node.estimate._odometry), self.per_second(20, node.estimate.history_us / 1e6)),
+        return {"odometry history": (len(node.estimate._odometry), self.per_second(20, node.estimate._odometry.params.horizon_s)),
                 "path points": (sum(len(leg.xy) for leg in node.follower.legs), most_points)}
 
 
