@@ -10,7 +10,7 @@ from matplotlib.figure import Figure
 
 from botgui.node import ViewerNode
 from botgui.render import RenderParams, Renderer
-from mbot.mapfile import write_map
+from mbot.maps import save_map_and_ros
 from mbot.mapimage import save_png
 
 log = logging.getLogger("mbot.botgui")
@@ -76,8 +76,9 @@ class Viewer:
         goal = self.node.request_goal(x_m, y_m)
         log.info("goal requested at (%.2f, %.2f)", goal.x, goal.y)
 
-    def save_map(self) -> tuple[Path, Path] | None:
-        """Write the current map as `botgui_map_<time>.map` and `.png` in the save folder."""
+    def save_map(self) -> list[Path] | None:
+        """Write the current map as `botgui_map_<time>.map`, `.png` and the ROS `.yaml` + `.pgm` in the save
+        folder; returns the files written."""
         grid = self.node.state.grid
         if grid is None:
             log.warning("no map received yet: nothing to save")
@@ -86,13 +87,14 @@ class Viewer:
         map_path = self.save_dir / f"botgui_map_{stamp}.map"
         png_path = map_path.with_suffix(".png")
         try:
-            write_map(grid, map_path)
+            written = save_map_and_ros(grid, map_path)
             save_png(grid, png_path, pixels_per_cell=2)
         except OSError as err:
             log.error("cannot save the map in %s: %s", self.save_dir, err)
             return None
-        log.info("saved the map as %s and %s", map_path, png_path)
-        return map_path, png_path
+        written.append(png_path)
+        log.info("saved the map as %s", ", ".join(str(p) for p in written))
+        return written
 
     def update(self, now_us: int) -> None:
         """Update every artist for a new frame."""

@@ -31,7 +31,7 @@ from mbot.mapimage import save_png
 from mbot.motion.node import MotionNodeParams
 from mbot.robot import RobotParams
 from mbot.runtime import Node, SimRunner
-from mbot.sim.cli import load_world
+from mbot.sim.cli import load_world, parse_pose
 from mbot.sim.world import World
 from mbot.sim.worlds import GENERATORS
 from slam import autosave
@@ -247,7 +247,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"generated world (default {DEFAULT_WORLD})")
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED,
                         help=f"world variation, robot and sensor noise (default {DEFAULT_SEED})")
-    parser.add_argument("--map", help="explore the world of this .map file instead (occupied cells are walls)")
+    parser.add_argument("--map", help="explore the world of this .map or ROS map_server .yaml file instead "
+                                      "(occupied cells are walls)")
+    parser.add_argument("--start", type=parse_pose, metavar="X,Y,THETA",
+                        help="start pose in metres and radians, '--start=-1,0.5,0' when X is negative (default: "
+                             "the world's; for --map the free place nearest its middle)")
     parser.add_argument("--particles", type=positive_int, default=MissionParams.particles,
                         help=f"SLAM particles (default {MissionParams.particles})")
     parser.add_argument("--max-time", type=positive_float, default=MissionParams.max_sim_s,
@@ -264,7 +268,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    world, start = load_world(WORLD_NAMES[args.world], args.map, args.seed, None)
+    world, start = load_world(WORLD_NAMES[args.world], args.map, args.seed, args.start)
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)

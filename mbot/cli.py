@@ -33,7 +33,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "launch": ("mbot.launch", "start the whole live stack as separate processes"),
     "fault-drill": ("mbot.tools.fault_drill",
                     "live stack put through faults: SLAM killed, processes frozen, packets lost"),
-    "map": ("mbot.mapcli", "inspect a .map file and render it as PNG"),
+    "map": ("mbot.mapcli", "inspect a map (.map or ROS .yaml), render it as PNG, convert between the two"),
 }
 
 

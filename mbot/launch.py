@@ -17,7 +17,7 @@ from pathlib import Path
 
 from mbot.cli import add_lcm_arguments
 from mbot.errors import UserError
-from mbot.mapfile import read_map
+from mbot.maps import load_map
 
 log = logging.getLogger("mbot.launch")
 
@@ -39,12 +39,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--profile", choices=("sim", "robot"), default="sim",
                         help="sim: a simulated MBot stands in (default); robot: a real one on serial ports")
     parser.add_argument("--world", default="convex", help="sim profile: built-in world (see mbot sim --help)")
-    parser.add_argument("--map", help="sim profile: world from a .map file instead")
+    parser.add_argument("--map", help="sim profile: world from a .map or ROS map_server .yaml file instead")
     parser.add_argument("--seed", type=int, default=0, help="sim profile: world and robot variation")
     parser.add_argument("--board-port", default="/dev/ttyS1", help="robot profile: the board's serial port")
     parser.add_argument("--lidar-port", default="/dev/ttyUSB0", help="robot profile: the lidar's serial port")
-    parser.add_argument("--localize", metavar="FILE.map",
-                        help="instead of exploring, localize from an unknown start on this map (SLAM global "
+    parser.add_argument("--localize", metavar="FILE",
+                        help="instead of exploring, localize from an unknown start on this map (.map or ROS .yaml; SLAM global "
                              "localization and the localization driver); then click goals in the viewer")
     parser.add_argument("--without", action="append", default=[], choices=PROCESS_NAMES, metavar="NAME",
                         help=f"leave a process out (repeatable): {', '.join(PROCESS_NAMES)}")
@@ -144,6 +144,8 @@ def _wait_for_ports(path: Path, sim: subprocess.Popen, stop: threading.Event) ->
 def run(args: argparse.Namespace) -> int:
     lcm_args = [*(["--lcm-url", args.lcm_url] if args.lcm_url else []),
                 *(["--channel-prefix", args.channel_prefix] if args.channel_prefix else [])]
+    if args.localize:
+        load_map(args.localize)  # a bad map is one line here, before any process starts
     stack = Stack(lcm_args)
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -155,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
                 if "sim" in _left_out(args):
                     raise UserError("the sim profile needs its simulator; use --profile robot without one")
                 if args.map:
-                    read_map(args.map)  # a bad map is one line here, before any process starts
+                    load_map(args.map)  # a bad map is one line here, before any process starts
                 ports_file = Path(tmp) / "ports.json"
                 world = ("--map", args.map) if args.map else ("--world", args.world)
                 sim = stack.start(ProcessSpec("sim", ("sim", *world, "--seed", str(args.seed),

@@ -11,7 +11,7 @@ from mbot.geometry import MAX_POSITION_M
 from mbot.grid import LOG_ODDS_MAX, LOG_ODDS_MIN, MAX_METERS_PER_CELL, MIN_METERS_PER_CELL, OccupancyGrid
 
 # A sanity bound on the header so a corrupt file cannot ask for gigabytes: 20000 x 20000 cells.
-_MAX_SIDE_CELLS = 20000
+MAX_SIDE_CELLS = 20000
 
 
 class MapFileError(UserError):
@@ -43,8 +43,8 @@ def read_map(path: str | Path) -> OccupancyGrid:
         raise fail(1, f"header '{lines[0].strip()}' is not 'float float int int float'") from None
     if not (abs(origin_x) <= MAX_POSITION_M and abs(origin_y) <= MAX_POSITION_M):
         raise fail(1, f"origin ({header[0]}, {header[1]}) is not finite, or beyond {MAX_POSITION_M:g} m")
-    if not (0 <= width <= _MAX_SIDE_CELLS and 0 <= height <= _MAX_SIDE_CELLS):
-        raise fail(1, f"size {width} x {height} is out of range 0..{_MAX_SIDE_CELLS}")
+    if not (0 <= width <= MAX_SIDE_CELLS and 0 <= height <= MAX_SIDE_CELLS):
+        raise fail(1, f"size {width} x {height} is out of range 0..{MAX_SIDE_CELLS}")
     if not MIN_METERS_PER_CELL <= meters_per_cell <= MAX_METERS_PER_CELL:
         raise fail(1, f"meters_per_cell {header[4]} is not a positive cell size "
                       f"of {MIN_METERS_PER_CELL:g} to {MAX_METERS_PER_CELL:g} m")

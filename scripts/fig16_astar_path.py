@@ -18,7 +18,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from mazes import maze_map  # noqa: E402
 from mbot.geometry import Pose  # noqa: E402
-from mbot.mapfile import read_map  # noqa: E402
+from mbot.maps import load_map  # noqa: E402
 from planner.astar import AStarParams, plan_path  # noqa: E402
 from planner.distance import DistanceGrid  # noqa: E402
 from planner.plot import save_path_png  # noqa: E402
@@ -27,12 +27,12 @@ from planner.plot import save_path_png  # noqa: E402
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", nargs="?", default="out/fig16_astar_path.png")
-    parser.add_argument("--map", help="a .map file (default: the generated lab maze)")
+    parser.add_argument("--map", help="a .map or ROS .yaml file (default: the generated lab maze)")
     parser.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"))
     parser.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"))
     args = parser.parse_args()
     if args.map:
-        grid = read_map(args.map)
+        grid = load_map(args.map)
         if not (args.start and args.goal):
             parser.error("--map needs --start and --goal")
         start, goal = Pose(*args.start, 0.0), Pose(*args.goal, 0.0)

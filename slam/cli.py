@@ -11,7 +11,7 @@ from mbot.cli import (add_lcm_arguments, finite_float, make_output_folder, outpu
                       positive_int)
 from mbot.errors import UserError
 from mbot.geometry import Pose
-from mbot.mapfile import read_map
+from mbot.maps import load_map
 from mbot.progress import ProgressBar
 from mbot.runtime import LiveRunner
 from slam import autosave
@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--mapping-only", action="store_true",
                       help="only map, from the poses of --pose-source (no particle filter)")
-    mode.add_argument("--map", metavar="FILE.map", help="localization only, on this fixed map")
+    mode.add_argument("--map", metavar="FILE", help="localization only, on this fixed map (.map or ROS .yaml)")
     mode.add_argument("--action-only", action="store_true",
                       help="dead reckoning through the action model (no sensor model); the map follows it")
     parser.add_argument("--global", dest="global_start", action="store_true",
@@ -96,7 +96,7 @@ def node_from_args(args: argparse.Namespace) -> SlamNode:
         global_localization=GlobalLocalizationParams(unknown_start=args.global_start,
                                                      recover_kidnapping=not args.no_recovery,
                                                      global_particles=args.global_particles))
-    grid = read_map(args.map) if args.map else None
+    grid = load_map(args.map) if args.map else None
     if grid is not None and args.global_start:
         clearance = slam_params.global_localization.min_clearance_m
         if len(FreeSpace(grid, clearance)) == 0:

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mbot import channels
-from mbot.mapfile import write_map
+from mbot.maps import save_map_and_ros
 from mbot.mapimage import save_png
 from mbot.runtime import feed_log
 from mbot.runtime.logfeed import FeedResult
@@ -54,16 +54,17 @@ def replay(path: str | Path, node: SlamNode, progress: Callable[[float], None] |
 
 
 def write_outputs(out_dir: str | Path, run: Replay, name: str = "slam") -> list[Path]:
-    """Map (.map, PNG), trajectory (TUM), and with TRUE_POSE the RMS table, true trajectory and Figs. 14-15."""
+    """Map (.map, ROS .yaml + .pgm, PNG), trajectory (TUM), and with TRUE_POSE the RMS table, true trajectory
+    and Figs. 14-15."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
     node = run.node
     grid = node.slam.grid if node.slam is not None else None
     if grid is not None:
-        write_map(grid, out / f"{name}.map")
+        written += save_map_and_ros(grid, out / f"{name}.map")  # and the ROS map_saver pair, .yaml + .pgm
         save_png(grid, out / f"{name}_map.png", pixels_per_cell=2)
-        written += [out / f"{name}.map", out / f"{name}_map.png"]
+        written.append(out / f"{name}_map.png")
     evaluation.write_tum(out / f"{name}_trajectory.tum", node.trajectory)
     written.append(out / f"{name}_trajectory.tum")
     errors = run.errors()

@@ -22,6 +22,7 @@ from mbot import channels
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
 from mbot.mapfile import read_map
+from mbot.maps import load_map
 from mbot.messages import (grid_to_msg, particles_to_msg, path_to_msg, goal_from_msg, pose_to_msg,
                            scan_to_msg)
 from mbot.runtime import SimRunner
@@ -332,16 +333,17 @@ def test_click_on_the_map_requests_a_path_there(rig):
     assert len(rig.goals) == 1
 
 
-def test_save_key_writes_the_map_and_png(rig, tmp_path):
+def test_save_key_writes_the_map_png_and_ros_pair(rig, tmp_path):
     rig.key("ctrl+s")
     assert list(tmp_path.iterdir()) == []  # no map yet: nothing to save
     rig.sim.publish(channels.SLAM_MAP, grid_to_msg(world_grid(), 0))
     rig.sim.run_for(0.01)
     rig.key("ctrl+s")
     saved = sorted(tmp_path.iterdir())
-    assert [p.suffix for p in saved] == [".map", ".png"]
+    assert [p.suffix for p in saved] == [".map", ".pgm", ".png", ".yaml"]
     assert read_map(saved[0]) == world_grid()
-    image = matplotlib.image.imread(saved[1])
+    assert load_map(saved[3]) == world_grid()  # every cell fully occupied, free or unknown
+    image = matplotlib.image.imread(saved[2])
     assert image.shape[:2] == (120, 160)
 
 

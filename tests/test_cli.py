@@ -32,7 +32,7 @@ def test_no_command_prints_help_and_fails(capsys):
 
 @pytest.mark.parametrize("args, words", [
     (["frobnicate"], "unknown command 'frobnicate'"),
-    (["map"], "the following arguments are required: map_file"),
+    (["map"], "the following arguments are required: show|convert|FILE"),
     (["map", "x.map", "--pixels-per-cell", "zero"], "'zero' is not an integer"),
     (["map", "x.map", "--bogus"], "unrecognized arguments: --bogus"),
     (["map", "/nonexistent/x.map"], "cannot read map file"),

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import lcm
+import numpy as np
 import pytest
 
 from boxworld import Drive, room, write_log
@@ -16,6 +17,7 @@ from livebus import Listener
 from mbot.cli import main
 from mbot.geometry import Pose
 from mbot.mapfile import read_map
+from mbot.maps import load_map
 
 ROOM = room(4.0, 3.0, x0=-1.0, y0=-1.0) + [(1.5, 0.5, 1.8, 0.8)]
 DRIVE = Drive(Pose(0.0, 0.0, 0.0), [(0.3, 0.0, 2.0), (0.0, 1.2, 1.3), (0.3, 0.0, 2.0)])
@@ -39,6 +41,8 @@ def test_log_replay_writes_map_trajectory_errors_and_plots(drive_log, tmp_path, 
     assert "RMS error in x" in out and "x real time" in out
     grid = read_map(tmp_path / "slam.map")
     assert grid.occupied().sum() > 100
+    ros = load_map(tmp_path / "slam.yaml")  # the ROS map_saver pair beside it: each cell's class kept
+    assert ros.same_geometry(grid) and np.array_equal(np.sign(ros.cells), np.sign(grid.cells))
     lines = (tmp_path / "slam_trajectory.tum").read_text().splitlines()
     assert len(lines) == SCANS and all(len(line.split()) == 8 for line in lines)
     rms = [float(line.split()[-2]) for line in (tmp_path / "slam_rms.txt").read_text().splitlines()[:3]]
@@ -61,6 +65,8 @@ def test_every_mode_runs_on_a_log(drive_log, tmp_path, capsys):
     assert "RMS error in x      0.0000 m" in capsys.readouterr().out
     assert slam("--log", drive_log, "--out", tmp_path / "l", "--map", tmp_path / "m" / "slam.map") == 0
     assert read_map(tmp_path / "l" / "slam.map") == read_map(tmp_path / "m" / "slam.map")
+    assert slam("--log", drive_log, "--out", tmp_path / "y", "--map", tmp_path / "m" / "slam.yaml") == 0
+    assert read_map(tmp_path / "y" / "slam.map") == load_map(tmp_path / "m" / "slam.yaml")
     assert slam("--log", drive_log, "--out", tmp_path / "a", "--action-only") == 0
     assert slam("--log", drive_log, "--out", tmp_path / "s", "--sensor-model", "simplified",
                 "--map-size", "3", "2", "--cell-size", "0.1") == 0

@@ -63,7 +63,7 @@ def load_world(world_name: str, map_file: str | None, seed: int, start: Pose | N
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--world", choices=sorted(GENERATORS), default="convex",
                         help="built-in world (default convex)")
-    parser.add_argument("--map", help="world from a .map file instead (occupied cells are walls)")
+    parser.add_argument("--map", help="world from a .map or ROS map_server .yaml file instead (occupied cells are walls)")
     parser.add_argument("--seed", type=int, default=0, help="world variation and robot variation (default 0)")
     parser.add_argument("--start", type=parse_pose, help="start pose x,y,theta (default: the world's)")
     parser.add_argument("--ports-file", help="also write the two device paths to this JSON file")

@@ -11,7 +11,7 @@ import numpy as np
 from mbot.errors import UserError
 from mbot.geometry import Pose
 from mbot.grid import LOG_ODDS_MAX, LOG_ODDS_MIN, OccupancyGrid
-from mbot.mapfile import read_map
+from mbot.maps import load_map
 from mbot.sim import _kernels
 
 
@@ -78,7 +78,7 @@ class World:
 
     @classmethod
     def from_map_file(cls, path: str | Path, patches: tuple[SurfacePatch, ...] = ()) -> World:
-        return cls.from_grid(read_map(path), patches)
+        return cls.from_grid(load_map(path), patches)
 
     def with_patches(self, *patches: SurfacePatch) -> World:
         """The same walls with more floor patches on top of the existing ones."""

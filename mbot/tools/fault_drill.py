@@ -26,7 +26,7 @@ from lcmtypes import exploration_status_t, pose_xyt_t
 from mbot import channels
 from mbot.cli import add_lcm_arguments, non_negative_float, output_file, positive_float
 from mbot.errors import UserError
-from mbot.mapfile import read_map
+from mbot.maps import load_map
 from mbot.messages import exploration_status_names
 from mbot.sim.worlds import GENERATORS
 
@@ -144,7 +144,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--world", choices=sorted(GENERATORS), default="maze",
                         help="built-in world of the simulator (default maze)")
     parser.add_argument("--seed", type=int, default=3, help="world and robot variation (default 3)")
-    parser.add_argument("--map", help="world from a .map file instead")
+    parser.add_argument("--map", help="world from a .map or ROS map_server .yaml file instead")
     parser.add_argument("--kill-slam-at", type=non_negative_float, default=20.0, metavar="S",
                         help="SIGKILL SLAM this many seconds after exploration began (default 20)")
     parser.add_argument("--down-for", type=positive_float, default=3.0, metavar="S",
@@ -181,7 +181,7 @@ def _pause(text: str) -> Pause:
 
 def run(args: argparse.Namespace) -> int:
     if args.map:
-        read_map(args.map)  # a bad map is one line here, before any process starts
+        load_map(args.map)  # a bad map is one line here, before any process starts
     if args.packet_loss > 0 and os.environ.get(NETNS_ENV) != "1":
         return _in_network_namespace(args)
     if os.environ.get(NETNS_ENV) == "1" and args.packet_loss > 0:

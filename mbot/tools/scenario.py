@@ -147,7 +147,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stationary; square (1 m, --loops); circuit (the obstacle room's loop, its own world); "
                              "waypoints (--waypoints)")
     parser.add_argument("--world", choices=sorted(GENERATORS), default="convex", help="built-in world (default convex)")
-    parser.add_argument("--map", help="world from a .map file instead")
+    parser.add_argument("--map", help="world from a .map or ROS map_server .yaml file instead")
     parser.add_argument("--start", type=parse_pose, help="start pose x,y,theta in the world (default: the world's)")
     parser.add_argument("--seed", type=int, default=0, help="world, robot and sensor noise seed (default 0)")
     parser.add_argument("--loops", type=positive_int, default=1, help="times round the square or circuit")
