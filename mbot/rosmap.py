@@ -15,7 +15,7 @@ from mbot.errors import UserError
 from mbot.geometry import MAX_POSITION_M
 from mbot.grid import LOG_ODDS_MAX, LOG_ODDS_MIN, MAX_METERS_PER_CELL, MIN_METERS_PER_CELL, OccupancyGrid
 from mbot.mapfile import MAX_SIDE_CELLS
-from mbot.pgm import PgmImage, read_pgm, write_pgm
+from mbot.pgm import PgmError, PgmImage, read_pgm, write_pgm
 
 MODES = ("trinary", "scale", "raw")
 WRITE_MODES = ("trinary", "raw")  # scale needs an alpha channel for unknown cells, which PGM has not
@@ -143,7 +143,10 @@ def occupancy_from_log_odds(cells: np.ndarray) -> np.ndarray:
 def read_ros_map(path: str | Path) -> OccupancyGrid:
     """The occupancy grid of a map_server YAML file and its PGM image (image row 0 is the map's top)."""
     info = read_info(path)
-    image = read_pgm(info.image, MAX_SIDE_CELLS)
+    try:
+        image = read_pgm(info.image, MAX_SIDE_CELLS)
+    except PgmError as err:
+        raise RosMapError(f"{path}: {err}") from None  # both files named: the YAML may name the wrong image
     cells = np.flipud(log_odds_from_occupancy(occupancy(image, info)))
     return OccupancyGrid(np.ascontiguousarray(cells), info.origin_x_m, info.origin_y_m, info.resolution_m)
 

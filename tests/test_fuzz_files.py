@@ -20,6 +20,8 @@ from mbot.firmware.calibration import OdometryCalibration, RobotCalibration
 from mbot.geometry import Pose
 from mbot.grid import MAX_METERS_PER_CELL, MIN_METERS_PER_CELL, OccupancyGrid
 from mbot.mapfile import read_map, write_map
+from mbot.maps import load_map
+from mbot.rosmap import write_ros_map
 from mbot.runtime.logfeed import LogEvent, LogReader
 from planner.astar_test import read_poses
 from slam import autosave
@@ -61,6 +63,29 @@ def test_map_files(tmp_path):
 
     counts = check_reader(tmp_path / "bad.map", good.read_bytes(), read_map, sound, seed=1)
     assert counts["refused"] > counts["variants"] // 2
+
+
+def test_ros_map_yaml_and_pgm_files(tmp_path):
+    """The YAML damaged beside a sound image, then the image (P5, 16-bit P5 and P2) beside a sound YAML."""
+    good = tmp_path / "good.yaml"
+    write_ros_map(small_grid(), good)
+    text = good.read_text().replace("good.pgm", "bad.pgm")
+    (tmp_path / "bad.pgm").write_bytes((tmp_path / "good.pgm").read_bytes())
+
+    def sound(grid):
+        return grid.cells.dtype == np.int8 and grid.cells.shape[0] >= 1 and grid.meters_per_cell == 0.05
+
+    def sound_yaml(grid):
+        return grid.cells.dtype == np.int8 and MIN_METERS_PER_CELL <= grid.meters_per_cell <= MAX_METERS_PER_CELL
+
+    counts = check_reader(tmp_path / "bad.yaml", text.encode(), load_map, sound_yaml, seed=2)
+    assert counts["refused"] > counts["variants"] // 2
+    (tmp_path / "bad.yaml").write_text(text)
+    wide = b"P5\n4 3\n65535\n" + (np.arange(12) * 5000).astype(">u2").tobytes()
+    plain = b"P2\n# plain\n4 3\n255\n" + b" ".join(b"%d" % v for v in range(0, 240, 20)) + b"\n"
+    for seed, image in enumerate([(tmp_path / "good.pgm").read_bytes(), wide, plain], start=3):
+        counts = check_reader(tmp_path / "bad.pgm", image, lambda p: load_map(p.with_suffix(".yaml")), sound, seed)
+        assert counts["refused"] > counts["variants"] // 4
 
 
 @pytest.mark.parametrize("header", ["0 0 20000 20000 0.05", "0 0 99999999999 1 0.05", "0 0 -3 2 0.05",
