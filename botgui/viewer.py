@@ -10,6 +10,7 @@ from matplotlib.figure import Figure
 
 from botgui.node import ViewerNode
 from botgui.render import RenderParams, Renderer
+from mbot.errors import UserError
 from mbot.maps import save_map_and_ros
 from mbot.mapimage import save_png
 
@@ -89,7 +90,7 @@ class Viewer:
         try:
             written = save_map_and_ros(grid, map_path)
             save_png(grid, png_path, pixels_per_cell=2)
-        except OSError as err:
+        except (OSError, UserError) as err:  # UserError: an empty map has no PGM image
             log.error("cannot save the map in %s: %s", self.save_dir, err)
             return None
         written.append(png_path)

@@ -40,4 +40,5 @@ def save_map(grid: OccupancyGrid, path: str | Path, ros_mode: str = "trinary") -
 def save_map_and_ros(grid: OccupancyGrid, map_path: str | Path) -> list[Path]:
     """Write the `.map` and, beside it under the same name, the ROS `.yaml` + `.pgm` pair (map_saver's values)."""
     map_path = Path(map_path)
-    return save_map(grid, map_path) + write_ros_map(grid, map_path.with_suffix(".yaml"))
+    ros = write_ros_map(grid, map_path.with_suffix(".yaml"))  # first: it refuses an empty map, before any file
+    return save_map(grid, map_path) + ros

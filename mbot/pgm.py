@@ -54,6 +54,8 @@ def _header(data: bytes, path: Path) -> tuple[bytes, list[int], int]:
 def read_pgm(path: str | Path, max_side: int) -> PgmImage:
     """Read a PGM image of at most `max_side` pixels a side; PgmError (one line) for anything else."""
     path = Path(path)
+    if path.exists() and not path.is_file():  # a device or a pipe could be read for ever
+        raise PgmError(f"{path}: cannot read the image: not a regular file")
     try:
         data = path.read_bytes()
     except OSError as err:

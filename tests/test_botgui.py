@@ -347,6 +347,14 @@ def test_save_key_writes_the_map_png_and_ros_pair(rig, tmp_path):
     assert image.shape[:2] == (120, 160)
 
 
+def test_save_key_on_an_empty_map_says_why_and_goes_on(rig, tmp_path, caplog):
+    rig.sim.publish(channels.SLAM_MAP, grid_to_msg(OccupancyGrid(np.zeros((0, 0), np.int8), 0.0, 0.0, 0.05), 0))
+    rig.sim.run_for(0.01)
+    assert rig.viewer.save_map() is None
+    assert "cannot save the map" in caplog.text and "an empty map" in caplog.text
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_every_key_is_documented():
     from conftest import REPO
     from botgui.viewer import KEY_ACTIONS

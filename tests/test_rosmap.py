@@ -11,6 +11,7 @@ import yaml
 from PIL import Image
 
 from mbot.cli import main
+from mbot.errors import UserError
 from mbot.grid import OccupancyGrid
 from mbot.mapfile import read_map, write_map
 from mbot.maps import load_map, save_map_and_ros
@@ -254,3 +255,19 @@ def test_write_pgm_refuses_what_is_not_8_bit_and_2_d(tmp_path):
     with pytest.raises(ValueError):
         write_pgm(tmp_path / "x.pgm", np.zeros(4, np.uint8))
     assert not (tmp_path / "x.pgm").exists()
+
+
+def test_an_image_name_that_needs_quoting_and_an_empty_map(tmp_path):
+    write_ros_map(asymmetric_grid(), tmp_path / "my map: #1.yaml")
+    assert yaml.safe_load((tmp_path / "my map: #1.yaml").read_text())["image"] == "my map: #1.pgm"
+    assert load_map(tmp_path / "my map: #1.yaml") == asymmetric_grid()
+    with pytest.raises(UserError, match="an empty map"):
+        write_ros_map(OccupancyGrid(np.zeros((0, 0), np.int8), 0.0, 0.0, 0.05), tmp_path / "empty.yaml")
+    assert not (tmp_path / "empty.yaml").exists() and not (tmp_path / "empty.pgm").exists()
+
+
+def test_an_image_that_is_a_device_or_a_folder_is_refused_without_reading_it(tmp_path):
+    for image in ("/dev/zero", str(tmp_path)):
+        (tmp_path / "d.yaml").write_text(GOOD_YAML.replace("m.pgm", image))
+        with pytest.raises(UserError, match="not a regular file"):
+            load_map(tmp_path / "d.yaml")
