@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from mbot.grid_distance import nearest_obstacles
 from slam import _kernels as K
 
 
@@ -54,7 +55,7 @@ def trace_rays_reference(cells, offsets, counts, ox, oy, mpc, starts, ends, hits
 
 
 def transform_ends(pose, ends_cells, ox, oy, mpc):
-    c, s = math.cos(pose[2]), math.sin(pose[2])
+    c, s = np.cos(pose[2]), np.sin(pose[2])  # NaN for an infinite heading
     px, py = (pose[0] - ox) / mpc, (pose[1] - oy) / mpc
     return [(px + c * ex - s * ey, py + s * ex + c * ey) for ex, ey in ends_cells]
 
@@ -86,22 +87,14 @@ def score_points_reference(poses, ends, points, ox, oy, mpc, table, per_cell_sq,
     for pose in poses:
         total = 0.0
         for ex, ey in transform_ends(pose, ends, ox, oy, mpc):
-            i, j = math.floor(ex), math.floor(ey)
-            if 0 <= i < w and 0 <= j < h and not np.isnan(points[j, i, 0]):
+            if 0 <= ex < w and 0 <= ey < h and not np.isnan(points[math.floor(ey), math.floor(ex), 0]):
+                i, j = math.floor(ex), math.floor(ey)
                 d2 = (ex - points[j, i, 0]) ** 2 + (ey - points[j, i, 1]) ** 2
                 total += table[min(int(d2 * per_cell_sq), len(table) - 1)]
             else:
                 total += outside
         out.append(total)
     return np.array(out)
-
-
-def brute_squared_distance(obstacle):
-    jj, ii = np.nonzero(obstacle)
-    rows, cols = np.mgrid[0:obstacle.shape[0], 0:obstacle.shape[1]]
-    if jj.size == 0:
-        return np.full(obstacle.shape, np.inf)
-    return ((rows[..., None] - jj) ** 2 + (cols[..., None] - ii) ** 2).min(axis=-1).astype(float)
 
 
 # --- mapping ----------------------------------------------------------------------------------------------
@@ -156,37 +149,24 @@ def test_score_simplified_matches_reference(seed):
     np.testing.assert_allclose(out, score_simplified_reference(poses, ends, steps, cells, 0.0, 0.0, 0.05, 1 / 3))
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_score_nearest_points_matches_reference(seed):
-    rng = np.random.default_rng(seed)
-    h, w = 20, 25
+def random_points(rng, h, w):
+    """(h, w, 2) float32 obstacle points, each inside its own cell, 30 % of the cells without (NaN)."""
     grid_j, grid_i = np.mgrid[0:h, 0:w]
     points = np.stack((grid_i + rng.random((h, w)), grid_j + rng.random((h, w))), -1).astype(np.float32)
     points[rng.random((h, w)) < 0.3] = np.nan
+    return points
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_score_nearest_points_matches_reference(seed):
+    rng = np.random.default_rng(seed)
+    points = random_points(rng, 20, 25)
     table = np.sort(rng.normal(size=200))[::-1].copy()
     poses = np.column_stack((rng.uniform(-0.2, 1.4, 30), rng.uniform(-0.2, 1.1, 30), rng.uniform(-4, 4, 30)))
     ends = rng.normal(0, 8, (12, 2))
     out = np.empty(30)
-    K.score_nearest_points(poses, ends, points, 0.0, 0.0, 0.05, table, 64.0, -7.5, out)
+    K.score_nearest_points(poses, ends, points, 0.0, 0.0, 0.05, table, 64.0, -7.5, np.inf, out)
     np.testing.assert_allclose(out, score_points_reference(poses, ends, points, 0.0, 0.0, 0.05, table, 64.0, -7.5))
-
-
-@pytest.mark.parametrize("shape, density", [((17, 23), 0.05), ((40, 9), 0.3), ((1, 30), 0.1), ((30, 1), 0.1),
-                                            ((12, 12), 1.0)])
-def test_nearest_obstacle_transform_is_exact(shape, density):
-    rng = np.random.default_rng(shape[0] * 100 + shape[1])
-    obstacle = rng.random(shape) < density
-    obstacle.flat[0] = True
-    squared, col, row = K.nearest_obstacle_transform(obstacle)
-    np.testing.assert_array_equal(squared, brute_squared_distance(obstacle))
-    rows, cols = np.mgrid[0:shape[0], 0:shape[1]]
-    assert obstacle[row, col].all()  # the named cell is an obstacle ...
-    np.testing.assert_array_equal((rows - row) ** 2 + (cols - col) ** 2, squared)  # ... at that distance
-
-
-def test_nearest_obstacle_transform_without_obstacles():
-    squared, _, _ = K.nearest_obstacle_transform(np.zeros((5, 7), bool))
-    assert (squared >= K.NO_OBSTACLE_SQ).all()
 
 
 def surface_points_reference(obstacle, offsets, counts, radius):
@@ -229,7 +209,7 @@ def test_surface_points_match_reference_and_join_a_face_split_over_two_cells():
 def test_nearest_point_table_takes_the_point_of_the_nearest_cell():
     obstacle = np.zeros((6, 6), bool)
     obstacle[2, 3] = True
-    squared, col, row = K.nearest_obstacle_transform(obstacle)
+    squared, col, row = nearest_obstacles(obstacle)
     points = np.zeros((6, 6, 2), np.float32)
     points[2, 3] = (3.2, 2.7)
     out = np.empty((6, 6, 2), np.float32)
@@ -308,18 +288,34 @@ def test_weighted_mean_pose_uses_the_circular_mean_of_headings():
     assert theta == pytest.approx(expected) and abs(theta) > 3.0
 
 
-@pytest.mark.parametrize("seed", range(5))
-def test_incremental_nearest_obstacles_match_the_full_transform_within_the_radius(seed):
+@pytest.mark.parametrize("seed", range(4))
+def test_score_nearest_points_cuts_short_only_particles_of_negligible_weight(seed):
     rng = np.random.default_rng(seed)
-    old = rng.random((40, 50)) < 0.04
-    new = old.copy()
-    flips = rng.integers(0, new.size, 12 if seed else 300)  # a few cells, or many
-    new.flat[flips] = ~new.flat[flips]
-    squared, col, row = K.nearest_obstacle_transform(old)
-    rows, cols = np.nonzero(old != new)
-    K.update_nearest_obstacles(new, rows, cols, squared, col, row, 7.5)
-    exact = brute_squared_distance(new)
-    near = exact <= 7.5 ** 2
-    np.testing.assert_array_equal(squared[near], exact[near])
-    assert new[row[near], col[near]].all()
-    assert (squared[~near] > 7.5 ** 2).all()  # farther cells are known to be far
+    points = random_points(rng, 30, 30)
+    table = np.linspace(0.5, -3.0, 300)  # its best entry above 0: the bound must use it
+    poses = np.column_stack((rng.uniform(0.3, 1.2, 200), rng.uniform(0.3, 1.2, 200), rng.uniform(-4, 4, 200)))
+    ends = rng.normal(0, 6, (70, 2))
+    full = score_points_reference(poses, ends, points, 0.0, 0.0, 0.05, table, 32.0, -4.0)
+    out = np.empty(200)
+    K.score_nearest_points(poses, ends, points, 0.0, 0.0, 0.05, table, 32.0, -4.0, 10.0, out)
+    kept = full >= full.max() - 10.0
+    np.testing.assert_allclose(out[kept], full[kept])
+    assert np.all(out[~kept] >= full[~kept] - 1e-9) and np.all(out[~kept] < full.max() - 10.0)
+    assert np.any(out[~kept] > full[~kept] + 1e-6)  # some were cut short (else the test shows nothing)
+
+
+@pytest.mark.filterwarnings("ignore:invalid value")
+def test_score_nearest_points_edges_off_grid_non_finite_and_empty():
+    points = np.full((4, 5, 2), np.nan, np.float32)
+    points[1, 2] = (2.5, 1.5)
+    table = np.array([0.0, -1.0, -2.0, -3.0])
+    ends = np.array([[0.0, 0.0], [1e12, 0.0], [-0.4, 0.0], [0.25, 0.0], [np.inf, 0.0]])
+    poses = np.array([[0.125, 0.075, 0.0], [np.nan, 0.0, 0.0], [1e300, 0.0, 0.0], [0.125, 0.075, np.inf]])
+    out = np.empty(4)
+    K.score_nearest_points(poses, ends, points, 0.0, 0.0, 0.05, table, 10.0, -7.5, np.inf, out)
+    np.testing.assert_allclose(out, score_points_reference(poses, ends, points, 0.0, 0.0, 0.05, table, 10.0, -7.5))
+    assert out[0] == 0.0 - 7.5 - 1.0 + 0.0 - 7.5  # on the point, off the grid, 0.4 and 0.25 cells from it, off
+    assert out[1] == out[2] == out[3] == 5 * -7.5
+    empty = np.empty(4)
+    K.score_nearest_points(poses, np.empty((0, 2)), points, 0.0, 0.0, 0.05, table, 10.0, -7.5, 3.0, empty)
+    assert empty.tolist() == [0.0] * 4
