@@ -74,7 +74,7 @@ class BridgeNode(Node):
     """Publishes ODOMETRY, MBOT_ENCODERS and MBOT_IMU from the board's frames (utimes on the Pi's clock: the
     board stamps them after our timesync); subscribes MBOT_MOTOR_COMMAND (sent to the board) and
     RESET_ODOMETRY (applied here, as a change of the board odometry's frame, so frames already on the wire
-    cannot undo it)."""
+    cannot undo it). Published odometry starts at (0, 0, 0) (SPEC section 3) however long the board has run."""
 
     name = "bridge"
 
@@ -94,7 +94,7 @@ class BridgeNode(Node):
         self._silent = False
         self._last_utime: dict[int, int] = {}
         self._stale_runs: dict[int, int] = {}
-        self._anchor = Pose(0.0, 0.0, 0.0)     # published odometry = anchor (+) board odometry
+        self._anchor: Pose | None = None      # published odometry = anchor (+) board odometry
         self._board_pose: Pose | None = None
         self._published_pose: Pose | None = None
         self._ticks: tuple[int, tuple[int, int]] | None = None   # utime and board ticks (forward-positive)
@@ -128,7 +128,7 @@ class BridgeNode(Node):
         target = Pose(float(msg.x), float(msg.y), wrap_angle(float(msg.theta)))
         board = self._board_pose or Pose(0.0, 0.0, 0.0)
         self._anchor = compose(target, inverse(board))
-        self._published_pose = None
+        self._published_pose = target
         self.log.info("odometry reset to (%.3f, %.3f, %.3f)", target.x, target.y, target.theta)
 
     def send_timesync(self) -> None:
@@ -265,6 +265,8 @@ class BridgeNode(Node):
                 self._anchor = compose(last, inverse(suspect))
         self._suspects.pop(p.ODOMETRY, None)
         self._board_pose = board
+        if self._anchor is None:
+            self._anchor = inverse(board)   # ODOMETRY starts at (0, 0, 0), whatever the board had counted
         pose = compose(self._anchor, board, utime=msg.utime)
         self._published_pose = pose
         self.publish(channels.ODOMETRY, pose_to_msg(pose, odometry_t, msg.utime))
