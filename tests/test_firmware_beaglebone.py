@@ -124,3 +124,19 @@ def test_without_rcpy_the_firmware_says_what_to_install_in_one_line(lcm_url):
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2
     assert out.strip().splitlines() == [f"mbot firmware: error: {RCPY_MISSING}"]
+
+
+def test_a_failing_imu_read_is_a_silent_board_counted_and_logged_once(caplog):
+    with fake_rcpy() as rcpy:
+        board = BeagleboneBoard(clock_us=lambda: 1)
+        good = rcpy.cape.imu_read
+
+        def failing():
+            raise rcpy.mpu9250.error("Failed to read IMU")
+
+        rcpy.cape.imu_read = failing
+        assert board.read() is None and board.read() is None
+        assert board.imu_errors == 2
+        assert sum("IMU read failed" in r.message for r in caplog.records) == 1
+        rcpy.cape.imu_read = good
+        assert board.read() is not None

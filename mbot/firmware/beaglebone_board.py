@@ -3,10 +3,10 @@
 
 from __future__ import annotations
 
-import concurrent.futures
 import importlib
 import logging
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -68,9 +68,9 @@ class BeagleboneBoard:
         rcpy.set_state(rcpy.RUNNING)
         self._imu = rcpy.mpu9250.IMU(enable_dmp=True, dmp_sample_rate=params.dmp_sample_rate_hz,
                                      enable_magnetometer=params.enable_magnetometer)
-        # The DMP read blocks until the next sample; it runs in a worker so a dead DMP cannot hang the loop.
-        self._worker = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="mpu9250")
-        self._pending: concurrent.futures.Future | None = None
+        # The DMP read blocks until the next sample; it runs on a daemon thread so that a dead DMP can hang
+        # neither the loop nor the process's exit.
+        self._pending: _Call | None = None
         self.imu_timeouts = 0
         self.imu_errors = 0
         self._failing = False
@@ -98,23 +98,37 @@ class BeagleboneBoard:
 
     def close(self) -> None:
         self.set_duty(0.0, 0.0)
-        self._worker.shutdown(wait=False, cancel_futures=True)
 
     def _read_imu(self) -> dict | None:
         if self._pending is None:
-            self._pending = self._worker.submit(self._imu.read)
-        try:
-            data = self._pending.result(timeout=self.params.imu_timeout_s)
-        except concurrent.futures.TimeoutError:
+            self._pending = _Call(self._imu.read)
+        if not self._pending.done.wait(self.params.imu_timeout_s):
             self.imu_timeouts += 1   # the same read is waited for again next step
             return None
-        except Exception as err:     # rcpy.mpu9250.error, or whatever the bindings raise on a failed read
-            self._pending = None
+        call, self._pending = self._pending, None
+        if call.error is not None:   # rcpy.mpu9250.error, or whatever the bindings raise on a failed read
             self.imu_errors += 1
             if not self._failing:
-                log.warning("IMU read failed: %s", err)
+                log.warning("IMU read failed: %s", call.error)
             self._failing = True
             return None
-        self._pending = None
         self._failing = False
-        return data
+        return call.result
+
+
+class _Call:
+    """`fn()` on a daemon thread; `done` is set when it returned (`result`) or raised (`error`)."""
+
+    def __init__(self, fn: Callable[[], dict]) -> None:
+        self.done = threading.Event()
+        self.result: dict | None = None
+        self.error: Exception | None = None
+        threading.Thread(target=self._run, args=(fn,), name="mpu9250", daemon=True).start()
+
+    def _run(self, fn: Callable[[], dict]) -> None:
+        try:
+            self.result = fn()
+        except Exception as err:    # handed to the loop's thread, which logs and counts it
+            self.error = err
+        finally:
+            self.done.set()
