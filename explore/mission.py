@@ -14,8 +14,10 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from explore.evaluation import MapAgreement, agreement
+from explore.cli import add_strategy_argument, with_strategy
+from explore.evaluation import MapAgreement, agreement, unexplored_floor_m2
 from explore.explorer import TERMINAL, ExplorationParams, ExplorerStats, State
+from explore.selection import GivenUp
 from explore.node import ExplorationNode
 from explore.plot import save_mission_png
 from mbot import channels
@@ -69,7 +71,8 @@ class MissionParams:
 
 @dataclass
 class MissionResult:
-    """What a mission did. `result`: completed, failed (see `reason`) or timeout."""
+    """What a mission did. `result`: completed (no reachable frontier left), incomplete (home again with
+    frontiers given up: `given_up`), failed (see `reason`) or timeout."""
 
     result: str
     reason: str
@@ -78,11 +81,13 @@ class MissionResult:
     cpu_s: float                  # processor time this process spent (what the stack costs, whatever else runs)
     collisions: int
     home_error_m: float
+    driven_m: float               # distance the robot's true pose travelled
     map: MapAgreement
     slam_rms_m: float             # RMS position error of the SLAM pose against the true pose
     slam_max_m: float
     stats: ExplorerStats
     faults: list[str] = field(default_factory=list)
+    given_up: list[dict] = field(default_factory=list)          # place, size, why, and the floor it left unknown
     slam_counts: dict[str, int] = field(default_factory=dict)    # the (last) SLAM node's counters
     withheld: dict[str, int] = field(default_factory=dict)       # messages the faults kept off the bus, by channel
     grid: OccupancyGrid | None = field(repr=False, default=None)
@@ -110,9 +115,13 @@ class MissionResult:
                  f"({m.reachable_free_cells} cells)",
                  f"collisions        {self.collisions}",
                  f"home error        {self.home_error_m:.3f} m (true pose to the start)",
+                 f"driven            {self.driven_m:.1f} m",
                  f"map vs world      {100 * m.cell_accuracy:.2f}% of {m.known_cells} known cells right, "
                  f"{100 * m.walls_mapped:.1f}% of the wall cells facing free space mapped",
                  f"SLAM pose error   RMS {self.slam_rms_m:.3f} m, max {self.slam_max_m:.3f} m",
+                 *[f"given up          {g['x_m']:.2f}, {g['y_m']:.2f} m, {g['span_m']:.2f} m wide "
+                   f"({g['unexplored_m2']:.2f} m2 of floor left unknown around it): {g['reason']}"
+                   for g in self.given_up],
                  "explorer          " + ", ".join(f"{k} {v}" for k, v in asdict(self.stats).items() if v)]
         return "\n".join(lines)
 
@@ -204,17 +213,24 @@ def _run_mission(world: World, start: Pose, params: MissionParams, record: str |
         result, reason = "timeout", f"still {explorer.state.name} after {params.max_sim_s:.0f} s"
     elif explorer.state == State.COMPLETED_EXPLORATION:
         result, reason = "completed", ""
+    elif explorer.state == State.INCOMPLETE_EXPLORATION:
+        result, reason = "incomplete", f"{len(explorer.given_up)} frontiers given up"
     else:
         result, reason = "failed", explorer.reason
     empty = OccupancyGrid.unknown(1, 1, world.meters_per_cell)
     return MissionResult(
         result=result, reason=reason, sim_s=sim_s, wall_s=wall, cpu_s=cpu, collisions=collisions,
-        home_error_m=true_end.distance_to(start), map=agreement(grid or empty, world, start, radius),
+        home_error_m=true_end.distance_to(start), driven_m=sum(a.distance_to(b) for a, b in zip(slam.truth, slam.truth[1:])), map=agreement(grid or empty, world, start, radius),
         slam_rms_m=float((position ** 2).mean() ** 0.5) if position is not None else math.nan,
         slam_max_m=float(position.max()) if position is not None else math.nan,
         stats=explorer.stats, faults=[str(f) for f in params.faults], slam_counts=slam.node.counts(),
-        withheld=withheld, grid=grid, trajectory=slam.trajectory,
-        truth=slam.truth)
+        withheld=withheld, given_up=[_given_up(g, grid or empty, world, start, radius) for g in explorer.given_up],
+        grid=grid, trajectory=slam.trajectory, truth=slam.truth)
+
+
+def _given_up(frontier: GivenUp, grid: OccupancyGrid, world: World, start: Pose, radius_m: float) -> dict:
+    return {**asdict(frontier), "unexplored_m2": unexplored_floor_m2(grid, world, start, radius_m,
+                                                                     frontier.x_m, frontier.y_m)}
 
 
 def write_outputs(out: Path, result: MissionResult, world: World) -> list[Path]:
@@ -256,6 +272,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"SLAM particles (default {MissionParams.particles})")
     parser.add_argument("--max-time", type=positive_float, default=MissionParams.max_sim_s,
                         help=f"simulated seconds allowed (default {MissionParams.max_sim_s:.0f})")
+    add_strategy_argument(parser)
     parser.add_argument("--message-loss", type=probability, default=0.0, metavar="P",
                         help="drop each path, acknowledgement, controller status and map with probability P "
                              "(default 0)")
@@ -278,7 +295,8 @@ def run(args: argparse.Namespace) -> int:
     source = args.map or f"{args.world} world, seed {args.seed}"
     print(f"exploring the {source}: {world}", flush=True)
     params = MissionParams(seed=args.seed, particles=args.particles, max_sim_s=args.max_time,
-                           message_loss=args.message_loss, faults=tuple(args.fault))
+                           message_loss=args.message_loss, faults=tuple(args.fault),
+                           exploration=with_strategy(ExplorationParams(), args.strategy))
     result = run_mission(world, start, params, record=log_path)
     written = write_outputs(out, result, world)
     print(result.text())
