@@ -67,7 +67,7 @@ def status_lines(state: ViewerState, now_us: int, note: str = "") -> str:
     pose_text = "pose: -" if pose is None else (f"pose x={pose.x:+.2f} y={pose.y:+.2f} "
                                                  f"θ={math.degrees(wrap_angle(pose.theta)):+.0f}°")
     slam = state.slam_status
-    slam_text = "" if slam is None else (f"SLAM {slam.mode}" + ("" if slam.localized else
+    slam_text = "" if slam is None else (f"SLAM {slam.mode} ({slam.num_particles} particles)" + ("" if slam.localized else
                                          f" NOT LOCALIZED (spread {slam.position_spread_m:.2f} m)"))
     head = " | ".join(part for part in (state_text, slam_text, pose_text, note) if part)
     cells = []

@@ -58,7 +58,7 @@ class MissionParams:
     injected (`mbot.faults`), timed from the mission's start."""
 
     seed: int = 0
-    particles: int = 300
+    particles: int | None = ParticleFilterParams.num_particles   # None: SLAM's adaptive (KLD) count
     max_sim_s: float = 900.0
     map_margin_m: float = 1.0
     message_loss: float = 0.0
@@ -249,7 +249,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"world variation, robot and sensor noise (default {DEFAULT_SEED})")
     parser.add_argument("--map", help="explore the world of this .map file instead (occupied cells are walls)")
     parser.add_argument("--particles", type=positive_int, default=MissionParams.particles,
-                        help=f"SLAM particles (default {MissionParams.particles})")
+                        help="a fixed SLAM particle count (default: SLAM's adaptive count)")
     parser.add_argument("--max-time", type=positive_float, default=MissionParams.max_sim_s,
                         help=f"simulated seconds allowed (default {MissionParams.max_sim_s:.0f})")
     parser.add_argument("--message-loss", type=probability, default=0.0, metavar="P",

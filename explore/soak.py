@@ -82,7 +82,7 @@ class SoakResult:
 
 
 def run_soak(world: World, start: Pose, sim_s: float, sample_every_s: float = 60.0, seed: int = 0,
-             particles: int = 300, trace: bool = True,
+             particles: int | None = ParticleFilterParams.num_particles, trace: bool = True,
              progress: Callable[[SoakSample], None] | None = None) -> SoakResult:
     """Explore `world`, then patrol it, for `sim_s` simulated seconds; a sample every `sample_every_s`."""
     slam_params = SlamParams(mapping=aligned_mapping(world, 1.0), filter=ParticleFilterParams(num_particles=particles))

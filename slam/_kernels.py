@@ -412,20 +412,54 @@ def normalize_log_weights(log_weights, out):
 
 @njit(cache=True)
 def low_variance_resample(weights, u0, out_indices):
-    """Low-variance (systematic) resampling: out_indices[m] = the particle holding cumulative weight (u0 + m)/n.
+    """Low-variance (systematic) resampling of len(out_indices) particles (any count, more or fewer than the
+    weights'): out_indices[m] = the particle holding cumulative weight (u0 + m) / len(out_indices).
 
     weights sum to 1; u0 in [0, 1). The index never leaves 0..n-1, even when rounding leaves the cumulative
     sum a hair below 1.
     """
     n = weights.shape[0]
+    count = out_indices.shape[0]
     cumulative = weights[0]
     i = 0
-    for m in range(n):
-        u = (u0 + m) / n
+    for m in range(count):
+        u = (u0 + m) / count
         while u > cumulative and i < n - 1:
             i += 1
             cumulative += weights[i]
         out_indices[m] = i
+
+
+@njit(cache=True, inline="always")
+def _pose_bin(x, y, theta, bin_xy, bin_theta):
+    """One integer naming the histogram bin of a pose (x, y in bins of bin_xy, theta in bins of bin_theta;
+    positions beyond 2^20 bins, 500 km at 0.5 m, share the outermost bins)."""
+    span = 1 << 20
+    i = min(max(_floor_cell(x / bin_xy), -span), span - 1) + span
+    j = min(max(_floor_cell(y / bin_xy), -span), span - 1) + span
+    k = min(max(_floor_cell(_wrap(theta) / bin_theta), -64), 63) + 64
+    return (i << 28) | (j << 7) | k
+
+
+@njit(cache=True)
+def kld_sample_count(poses, weights, bin_xy, bin_theta, limits, rng):
+    """KLD sampling's particle count (Fox 2003): draw particles by weight (with replacement, uniforms from
+    `rng`), one at a time, until their count reaches limits[k] for the k distinct pose bins drawn so far, or
+    len(limits) - 1. limits[k] is the count needed for k bins (non-decreasing, at least 1)."""
+    n = weights.shape[0]
+    largest = limits.shape[0] - 1
+    cumulative = np.cumsum(weights)
+    total = cumulative[n - 1]
+    seen = {_pose_bin(poses[0, 0], poses[0, 1], poses[0, 2], bin_xy, bin_theta)}
+    seen.clear()
+    drawn = 0
+    while drawn < largest:
+        i = min(np.searchsorted(cumulative, rng.random() * total, side="right"), n - 1)
+        seen.add(_pose_bin(poses[i, 0], poses[i, 1], poses[i, 2], bin_xy, bin_theta))
+        drawn += 1
+        if drawn >= limits[len(seen)]:
+            break
+    return drawn
 
 
 @njit(cache=True)

@@ -17,7 +17,8 @@ from mbot.runtime import LiveRunner
 from slam import autosave
 from slam.node import POSE_SOURCES, SlamNode, SlamNodeParams
 from slam.free_space import FreeSpace
-from slam.global_localization import GlobalLocalizationParams
+from slam.global_localization import RECOVERIES, GlobalLocalizationParams
+from slam.kld import KldParams
 from slam.mapping import MappingParams
 from slam.particle_filter import ParticleFilterParams
 from slam.replay import replay, write_outputs
@@ -48,7 +49,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="with --log: also write the input and SLAM's output here")
     parser.add_argument("--no-progress", action="store_true", help="with --log: no progress bar")
     parser.add_argument("--particles", type=positive_int, default=ParticleFilterParams.num_particles,
-                        help=f"particle count (default {ParticleFilterParams.num_particles})")
+                        help="a fixed particle count (default: adaptive, by KLD sampling between --min-particles "
+                             "and --max-particles)")
+    parser.add_argument("--min-particles", type=positive_int, default=KldParams.min_particles, metavar="N",
+                        help=f"the adaptive count's smallest (default {KldParams.min_particles})")
+    parser.add_argument("--max-particles", type=positive_int, default=KldParams.max_particles, metavar="N",
+                        help=f"the adaptive count's largest (default {KldParams.max_particles})")
+    parser.add_argument("--recovery", choices=RECOVERIES, default=GlobalLocalizationParams.recovery,
+                        help="with --map: how a kidnapping is recovered from: the fit-collapse detector that "
+                             "re-spreads the particles, or augmented MCL's random particles "
+                             f"(default {GlobalLocalizationParams.recovery})")
     parser.add_argument("--sensor-model", choices=MODELS, default=SensorModelParams.model,
                         help=f"how scans are scored (default {SensorModelParams.model})")
     parser.add_argument("--beams", type=positive_int, default=SensorModelParams.max_beams,
@@ -87,14 +97,18 @@ def node_from_args(args: argparse.Namespace) -> SlamNode:
         raise UserError("--global and --no-recovery need --map (localization on a given map)")
     if args.global_start and args.start_pose:
         raise UserError("--global starts anywhere on the map: it takes no --start-pose")
+    if args.min_particles > args.max_particles:
+        raise UserError(f"--min-particles {args.min_particles} exceeds --max-particles {args.max_particles}")
     slam_params = SlamParams(
         mode=mode,
         mapping=dataclasses.replace(MappingParams(), width_m=args.map_size[0], height_m=args.map_size[1],
                                     meters_per_cell=args.cell_size),
         sensor=dataclasses.replace(SensorModelParams(), model=args.sensor_model, max_beams=args.beams),
-        filter=dataclasses.replace(ParticleFilterParams(), num_particles=args.particles),
+        filter=dataclasses.replace(ParticleFilterParams(), num_particles=args.particles,
+                                   kld=dataclasses.replace(KldParams(), min_particles=args.min_particles,
+                                                           max_particles=args.max_particles)),
         global_localization=GlobalLocalizationParams(unknown_start=args.global_start,
-                                                     recover_kidnapping=not args.no_recovery,
+                                                     recover_kidnapping=not args.no_recovery, recovery=args.recovery,
                                                      global_particles=args.global_particles))
     grid = read_map(args.map) if args.map else None
     if grid is not None and args.global_start:

@@ -13,6 +13,14 @@
   mean particle likelihood, per beam) is averaged over a short and a long horizon (AMCL's w_fast and
   w_slow, here on logarithms); when the short average stays well below the long one for several updates,
   the robot is not where the particles are: they are spread over the map again (global state).
+  Or (`recovery="augmented"`) the augmented MCL of Probabilistic Robotics (Table 8.3) as AMCL has it: the
+  per-beam mean likelihood exp(fit) is averaged with rates alpha_slow and alpha_fast, and each resampling
+  draws a share max(0, 1 - w_fast / w_slow) of the particles uniformly over the free space instead (both
+  averages restart after an injection, as in AMCL); the filter stays in the tracking state.
+
+With an adaptive particle count (`ParticleFilterParams.num_particles` None), KLD sampling sizes every
+resampling: between `kld.min_particles` and `kld.max_particles` while tracking, up to `global_particles`
+while global.
 
 With no given map (full SLAM) a kidnapped robot cannot be recovered in general: the map is built from the
 very poses that went wrong. So only localization-only SLAM uses this filter.
@@ -36,6 +44,9 @@ from slam.particle_stats import Spread, densest_cluster, mean_of_best, spread
 from slam.sensor_model import SensorModel, SensorModelParams
 
 ESTIMATORS = ("cluster", "best_fraction")
+DETECTOR = "detector"      # kidnapping: a lasting collapse of the scan fit re-spreads the particles (global state)
+AUGMENTED = "augmented"    # kidnapping: random particles injected as the short-term fit falls below the long-term
+RECOVERIES = (DETECTOR, AUGMENTED)
 
 
 @dataclass(frozen=True)
@@ -75,10 +86,17 @@ class GlobalLocalizationParams:
     fit_long_rate: float = 0.02              # ... and in the long-term one
     kidnap_drop: float = 0.5                 # short average this far (log-likelihood per beam) below the long
     kidnap_updates: int = 5                  # ... for this many updates in a row: kidnapped
+    recovery: str = DETECTOR                 # or AUGMENTED (see the module docstring)
+    alpha_slow: float = 0.001                # augmented MCL's averaging rates (AMCL's recommended values)
+    alpha_fast: float = 0.1
 
     def __post_init__(self) -> None:
         if self.estimator not in ESTIMATORS:
             raise ValueError(f"estimator must be one of {', '.join(ESTIMATORS)}, got '{self.estimator}'")
+        if self.recovery not in RECOVERIES:
+            raise ValueError(f"recovery must be one of {', '.join(RECOVERIES)}, got '{self.recovery}'")
+        if not 0 < self.alpha_slow < self.alpha_fast <= 1:
+            raise ValueError("need 0 < alpha_slow < alpha_fast <= 1")
         if self.global_particles < 1 or self.candidates_per_particle < 1:
             raise ValueError("global_particles and candidates_per_particle must be at least 1")
         if not 0 < self.best_fraction <= 1:
@@ -166,14 +184,6 @@ class _Scores:
         return self.last if self.localized else self.last * self.global_scale
 
 
-def systematic_indices(weights: np.ndarray, n: int, u0: float) -> np.ndarray:
-    """Low-variance resampling of `n` indices (n may differ from len(weights)): index m holds cumulative
-    weight (u0 + m) / n, u0 in [0, 1); weights sum to 1."""
-    cumulative = np.cumsum(weights)
-    positions = (u0 + np.arange(n)) / n
-    return np.minimum(np.searchsorted(cumulative, positions, side="left"), weights.shape[0] - 1)
-
-
 class RelocalizingFilter(ParticleFilter):
     """The particle filter of localization-only SLAM on the fixed map `grid` (see the module docstring).
 
@@ -196,6 +206,8 @@ class RelocalizingFilter(ParticleFilter):
         self._spread_pending = False        # score uniform candidates against the next scan
         self._converged_updates = 0
         self.travel_m = 0.0                 # odometry distance driven since going global
+        self.w_slow = self.w_fast = 0.0     # augmented MCL's averages of the per-beam likelihood (0: restart)
+        self.injected = 0                   # random particles augmented MCL has injected since start
 
     # state changes
 
@@ -233,25 +245,38 @@ class RelocalizingFilter(ParticleFilter):
                 or abs(motion.rot1) + abs(motion.rot2) >= g.min_rotation_rad)
 
     def resample(self) -> None:
-        """Low-variance resampling to the particle count of the state; while global only when the weights
-        have become uneven (effective sample size below `resample_below_ess` of the count), so that places
-        that fit equally well (a symmetric room) keep their share instead of drifting to one at random."""
-        target = self.params.num_particles if self.localized else self.global_params.global_particles
-        if target == self.poses.shape[0]:
-            if self.localized:
-                super().resample()
-                return
-            if 1.0 / float(np.sum(self.weights ** 2)) >= self.global_params.resample_below_ess * target:
-                return
-        indices = systematic_indices(self.weights, target, float(self.rng.random()))
-        self.poses = self.poses[indices]
-        self.weights = np.full(target, 1.0 / target)
-        if not self.localized:
-            g = self.global_params
-            noise = self.rng.standard_normal((target, 3))
-            self.poses[:, :2] += g.roughen_xy_m * noise[:, :2]
-            self.poses[:, 2] = np.remainder(self.poses[:, 2] + g.roughen_theta_rad * noise[:, 2] + np.pi,
-                                            2 * np.pi) - np.pi
+        """Low-variance resampling, to the fixed or KLD's count; while tracking, augmented MCL may then swap
+        some particles for random ones. While global, only when the weights have become uneven (effective
+        sample size below `resample_below_ess` of the count), so that places that fit equally well (a
+        symmetric room) keep their share instead of drifting to one at random, and jittered afterwards."""
+        g = self.global_params
+        if self.localized:
+            super().resample()
+            self._inject()
+            return
+        if 1.0 / float(np.sum(self.weights ** 2)) >= g.resample_below_ess * self.poses.shape[0]:
+            return
+        fixed = self.params.num_particles is not None
+        self.resample_to(g.global_particles if fixed else self.next_count(g.global_particles))
+        noise = self.rng.standard_normal(self.poses.shape)
+        self.poses[:, :2] += g.roughen_xy_m * noise[:, :2]
+        self.poses[:, 2] = np.remainder(self.poses[:, 2] + g.roughen_theta_rad * noise[:, 2] + np.pi,
+                                        2 * np.pi) - np.pi
+
+    def _inject(self) -> None:
+        """Augmented MCL: each particle becomes a uniform one over the free space with probability
+        max(0, 1 - w_fast / w_slow); both averages restart after an injection (AMCL does so, lest the
+        filter spiral into randomness)."""
+        g = self.global_params
+        if g.recovery != AUGMENTED or not g.recover_kidnapping or self.w_slow <= 0 or not len(self.free_space):
+            return
+        share = max(0.0, 1.0 - self.w_fast / self.w_slow)
+        count = int(self.rng.binomial(self.poses.shape[0], share)) if share > 0 else 0
+        if count:
+            self.poses[self.rng.choice(self.poses.shape[0], count, replace=False)] = self.free_space.sample(count,
+                                                                                                            self.rng)
+            self.w_slow = self.w_fast = 0.0
+            self.injected += count
 
     def predict(self, odometry: Pose) -> None:
         if self.odometry is not None:
@@ -266,7 +291,9 @@ class RelocalizingFilter(ParticleFilter):
         fit = scan_fit(self._scores.last, self._beams_scored(beams))
         self.spread = spread(self.poses, self.weights, self.global_params.spread_outlier_share)
         if self.localized:
-            if self.monitor.add(fit) and self.global_params.recover_kidnapping and len(self.free_space):
+            self._average_likelihood(math.exp(fit))
+            lost = self.monitor.add(fit) and self.global_params.recovery == DETECTOR
+            if lost and self.global_params.recover_kidnapping and len(self.free_space):
                 self.recoveries += 1
                 self._go_global()
                 self._spread_by_scan(beams, map_args)
@@ -279,6 +306,11 @@ class RelocalizingFilter(ParticleFilter):
         self._converged_updates = self._converged_updates + 1 if tight else 0
         if self._converged_updates >= g.converged_updates and self.travel_m >= g.min_travel_m:
             self._go_tracking(fit)
+
+    def _average_likelihood(self, likelihood: float) -> None:
+        g = self.global_params
+        self.w_slow = likelihood if self.w_slow <= 0 else self.w_slow + g.alpha_slow * (likelihood - self.w_slow)
+        self.w_fast = likelihood if self.w_fast <= 0 else self.w_fast + g.alpha_fast * (likelihood - self.w_fast)
 
     def estimate(self, utime: int = 0) -> Pose:
         g = self.global_params

@@ -10,6 +10,7 @@ from mbot.geometry import Pose
 from slam import _kernels
 from slam.action_model import ActionModel
 from slam.beams import Beams
+from slam.kld import KldParams, KldSampler
 from slam.mapping import Mapper
 from slam.particle_stats import mean_of_best
 from slam.sensor_model import SensorModel
@@ -17,9 +18,14 @@ from slam.sensor_model import SensorModel
 
 @dataclass(frozen=True)
 class ParticleFilterParams:
-    """Particle count, the start spread, the motion that triggers an update, and the pose estimator."""
+    """Particle count, the start spread, the motion that triggers an update, and the pose estimator.
 
-    num_particles: int = 1000
+    `num_particles` None (the default, for every use): the count adapts by KLD sampling between `kld`'s
+    min_particles and max_particles (a Gaussian start takes max_particles); a number: that many, always.
+    """
+
+    num_particles: int | None = None
+    kld: KldParams = KldParams()
     initial_std_xy_m: float = 0.02
     initial_std_theta_rad: float = 0.02
     min_motion_m: float = 0.02            # update when the odometry moved this far ...
@@ -27,12 +33,21 @@ class ParticleFilterParams:
     estimate_top_fraction: float = 1.0    # weighted mean over this best fraction of the particles
 
     def __post_init__(self) -> None:
-        if self.num_particles < 1:
+        if self.num_particles is not None and self.num_particles < 1:
             raise ValueError(f"num_particles must be at least 1, got {self.num_particles}")
         if not 0 < self.estimate_top_fraction <= 1:
             raise ValueError(f"estimate_top_fraction must lie in (0, 1], got {self.estimate_top_fraction}")
         if min(self.initial_std_xy_m, self.initial_std_theta_rad, self.min_motion_m, self.min_rotation_rad) < 0:
             raise ValueError("particle filter spreads and motion thresholds must be non-negative")
+
+    @property
+    def adaptive(self) -> bool:
+        return self.num_particles is None
+
+    @property
+    def start_particles(self) -> int:
+        """The count of a fresh start: the fixed count, else the adaptive count's largest."""
+        return self.kld.max_particles if self.num_particles is None else self.num_particles
 
 
 class ParticleFilter:
@@ -49,7 +64,8 @@ class ParticleFilter:
         self.action_model = action_model
         self.sensor_model = sensor_model
         self.rng = rng
-        n = params.num_particles
+        self.kld = KldSampler(params.kld)
+        n = params.start_particles
         self.poses = np.zeros((n, 3), np.float64)
         self.weights = np.full(n, 1.0 / n)
         self.odometry: Pose | None = None   # the odometry pose at the last update
@@ -73,7 +89,7 @@ class ParticleFilter:
     def initialize_gaussian(self, pose: Pose, odometry: Pose) -> None:
         """Particles drawn around `pose` with the configured spread."""
         p = self.params
-        noise = self.rng.standard_normal((p.num_particles, 3))
+        noise = self.rng.standard_normal((p.start_particles, 3))
         noise[:, :2] *= p.initial_std_xy_m
         noise[:, 2] *= p.initial_std_theta_rad
         self.initialize(noise + np.array([pose.x, pose.y, pose.theta]), odometry)
@@ -86,8 +102,18 @@ class ParticleFilter:
         return (abs(motion.trans) >= self.params.min_motion_m
                 or abs(motion.rot1) + abs(motion.rot2) >= self.params.min_rotation_rad)
 
+    def next_count(self, max_particles: int | None = None) -> int:
+        """The particle count of the next resampling: the fixed count, or KLD sampling's for the present set
+        (at most `max_particles` when given, else the parameters' largest)."""
+        if self.params.num_particles is not None:
+            return self.params.num_particles
+        return self.kld.count(self.poses, self.weights, self.rng, max_particles)
+
     def resample(self) -> None:
-        n = self.poses.shape[0]
+        self.resample_to(self.next_count())
+
+    def resample_to(self, n: int) -> None:
+        """Low-variance resampling to `n` equally weighted particles."""
         indices = np.empty(n, np.int64)
         _kernels.low_variance_resample(self.weights, float(self.rng.random()), indices)
         self.poses = self.poses[indices]

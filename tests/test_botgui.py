@@ -149,15 +149,16 @@ def test_slam_localization_shows_in_the_status_line(rig):
     from mbot.messages import slam_status_to_msg
     from mbot.slam_status import GLOBAL, TRACKING, SlamStatus
 
-    rig.sim.publish(channels.SLAM_STATUS, slam_status_to_msg(SlamStatus(1, GLOBAL, False, position_spread_m=1.234)))
+    rig.sim.publish(channels.SLAM_STATUS, slam_status_to_msg(SlamStatus(1, GLOBAL, False, position_spread_m=1.234,
+                                                                        num_particles=5000)))
     rig.sim.run_for(0.01)
     rig.frame()
-    assert "SLAM global NOT LOCALIZED (spread 1.23 m)" in rig.viewer.renderer.status_text.get_text()
-    rig.sim.publish(channels.SLAM_STATUS, slam_status_to_msg(SlamStatus(2, TRACKING, True)))
+    assert "SLAM global (5000 particles) NOT LOCALIZED (spread 1.23 m)" in rig.viewer.renderer.status_text.get_text()
+    rig.sim.publish(channels.SLAM_STATUS, slam_status_to_msg(SlamStatus(2, TRACKING, True, num_particles=180)))
     rig.sim.run_for(0.6)  # the status line is rewritten at most every 0.5 s
     rig.frame()
     text = rig.viewer.renderer.status_text.get_text()
-    assert "SLAM tracking |" in text and "NOT LOCALIZED" not in text
+    assert "SLAM tracking (180 particles) |" in text and "NOT LOCALIZED" not in text
 
 
 # --- drawing ---

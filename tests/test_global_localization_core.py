@@ -15,7 +15,7 @@ from slam import _global_kernels, _kernels
 from slam.beams import Beams
 from slam.fixed_map_field import FixedMapField
 from slam.free_space import FreeSpace
-from slam.global_localization import (GlobalLocalizationParams, ScanFitMonitor, scan_fit, systematic_indices)
+from slam.global_localization import GlobalLocalizationParams, ScanFitMonitor, scan_fit
 from slam.particle_stats import densest_cluster, mean_of_best, spread
 from slam.sensor_model import SensorModelParams
 
@@ -204,24 +204,24 @@ def _reference_systematic(weights, n, u0):
     return out
 
 
+def _resampled(weights, n, u0):
+    out = np.empty(n, np.int64)
+    _kernels.low_variance_resample(weights, u0, out)
+    return out
+
+
 @given(st.integers(1, 40), st.integers(1, 80), st.floats(0.0, 0.999), st.integers(0, 10_000))
-def test_systematic_indices_match_a_reference_and_the_kernel(m, n, u0, seed):
+def test_low_variance_resampling_to_another_count_matches_a_reference(m, n, u0, seed):
     rng = np.random.default_rng(seed)
     weights = rng.random(m) ** 3
     weights[rng.random(m) < 0.3] = 0.0
     weights = weights / weights.sum() if weights.sum() > 0 else np.full(m, 1.0 / m)
-    got = systematic_indices(weights, n, u0)
-    assert got.tolist() == _reference_systematic(weights, n, u0)
-    if n == m:
-        out = np.empty(m, np.int64)
-        _kernels.low_variance_resample(weights, u0, out)
-        assert got.tolist() == out.tolist()
+    assert _resampled(weights, n, u0).tolist() == _reference_systematic(weights, n, u0)
 
 
-def test_systematic_indices_never_pick_a_zero_weight_particle_or_leave_the_range():
+def test_low_variance_resampling_never_picks_a_zero_weight_particle_or_leaves_the_range():
     weights = np.array([0.0, 0.5, 0.0, 0.5 - 1e-16, 0.0])
-    got = systematic_indices(weights, 1000, 0.999)
-    assert set(got.tolist()) <= {1, 3}
+    assert set(_resampled(weights, 1000, 0.999).tolist()) <= {1, 3}
 
 
 # the fine likelihood field

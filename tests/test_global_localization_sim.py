@@ -63,11 +63,13 @@ def test_spread_decides_convergence_and_particles_shrink_to_the_tracking_count()
     s = [slam_status_from_msg(m) for m in statuses]
     first = next(k for k, st in enumerate(s) if st.localized)
     g = GlobalLocalizationParams()
-    assert all(st.mode == GLOBAL and st.num_particles == g.global_particles for st in s[:first])
+    assert all(st.mode == GLOBAL and st.num_particles <= g.global_particles for st in s[:first])
+    assert s[0].num_particles == g.global_particles
     assert s[0].position_spread_m > 1.0 and s[0].heading_spread_rad > 1.0    # spread over the whole room
     assert s[first].position_spread_m <= g.converged_position_m and s[first].heading_spread_rad <= g.converged_heading_rad
     assert all(st.mode == TRACKING and st.localized for st in s[first:])
-    assert s[-1].num_particles == SlamParams().filter.num_particles
+    kld = SlamParams().filter.kld  # the adaptive count while tracking
+    assert kld.min_particles <= s[-1].num_particles <= kld.max_particles < g.global_particles
     pf = slam.slam.filter
     assert isinstance(pf, RelocalizingFilter) and pf.localized
 
