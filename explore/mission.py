@@ -60,7 +60,7 @@ class MissionParams:
     injected (`mbot.faults`), timed from the mission's start."""
 
     seed: int = 0
-    particles: int = 300
+    particles: int | None = ParticleFilterParams.num_particles   # None: SLAM's adaptive (KLD) count
     max_sim_s: float = 900.0
     map_margin_m: float = 1.0
     message_loss: float = 0.0
@@ -269,7 +269,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="start pose in metres and radians, '--start=-1,0.5,0' when X is negative (default: "
                              "the world's; for --map the free place nearest its middle)")
     parser.add_argument("--particles", type=positive_int, default=MissionParams.particles,
-                        help=f"SLAM particles (default {MissionParams.particles})")
+                        help="a fixed SLAM particle count (default: SLAM's adaptive count)")
     parser.add_argument("--max-time", type=positive_float, default=MissionParams.max_sim_s,
                         help=f"simulated seconds allowed (default {MissionParams.max_sim_s:.0f})")
     add_strategy_argument(parser)
