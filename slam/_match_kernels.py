@@ -134,20 +134,70 @@ def _solve3(a, b):
 
 
 @njit(cache=True)
-def refine_pose(points, pose, nearest, origin_x_m, origin_y_m, meters_per_cell, prior, prior_weights,
-                max_distance_m, iterations):
-    """Gauss-Newton on the squared distances from the scan points to their nearest obstacle points.
+def _cubic_weights(t, weights, slopes):
+    """Catmull-Rom weights of the four samples around fraction t in [0, 1), and their derivatives in t."""
+    t2 = t * t
+    t3 = t2 * t
+    weights[0] = 0.5 * (-t3 + 2 * t2 - t)
+    weights[1] = 0.5 * (3 * t3 - 5 * t2 + 2)
+    weights[2] = 0.5 * (-3 * t3 + 4 * t2 + t)
+    weights[3] = 0.5 * (t3 - t2)
+    slopes[0] = 0.5 * (-3 * t2 + 4 * t - 1)
+    slopes[1] = 0.5 * (9 * t2 - 10 * t)
+    slopes[2] = 0.5 * (-9 * t2 + 8 * t + 1)
+    slopes[3] = 0.5 * (3 * t2 - 2 * t)
 
-    points: (n, 2) metres in the scan frame; pose, prior: (3,) x, y, theta in the grid's frame; nearest:
-    (h, w, 2) per cell the nearest obstacle point in cell units (NaN: none near); prior_weights: (3,) the
-    weights (1 / m^2, 1 / m^2, 1 / rad^2) of the pull toward `prior`, per point of the scan. Points farther
-    than `max_distance_m` from their obstacle point are left out (outliers). Returns (x, y, theta, rms of the
-    distances used in metres, share of the points used).
+
+@njit(cache=True)
+def bicubic(grid, u, v, out):
+    """Catmull-Rom interpolation of `grid` (samples at integer (column u, row v)) at (u, v): out = (value,
+    d/du, d/dv); False when the 4 x 4 samples around it are not all inside the grid."""
+    height, width = grid.shape
+    i0 = int(np.floor(u))
+    j0 = int(np.floor(v))
+    if i0 < 1 or j0 < 1 or i0 + 2 >= width or j0 + 2 >= height:
+        return False
+    wu = np.empty(4)
+    su = np.empty(4)
+    wv = np.empty(4)
+    sv = np.empty(4)
+    _cubic_weights(u - i0, wu, su)
+    _cubic_weights(v - j0, wv, sv)
+    value = 0.0
+    du = 0.0
+    dv = 0.0
+    for b in range(4):
+        for a in range(4):
+            g = grid[j0 - 1 + b, i0 - 1 + a]
+            value += wu[a] * wv[b] * g
+            du += su[a] * wv[b] * g
+            dv += wu[a] * sv[b] * g
+    out[0] = value
+    out[1] = du
+    out[2] = dv
+    return True
+
+
+@njit(cache=True)
+def refine_pose(points, pose, distance_sq, origin_x_m, origin_y_m, meters_per_cell, prior, prior_weights,
+                max_distance_m, huber_m, iterations):
+    """Gauss-Newton on the scan points' distances to the nearest obstacle point.
+
+    points: (n, 2) metres in the scan frame; pose, prior: (3,) x, y, theta in the grid's frame; distance_sq:
+    (h, w) the squared distance (m^2) from each cell centre to its nearest obstacle point, interpolated
+    bicubically (a straight wall's squared distance is a quadratic, which the interpolation keeps exactly, so
+    the minimum lies on the wall, not on a cell). Each point's residual is the square root of the interpolated
+    value, its Jacobian that of the value over twice the residual (the wall's normal): point-to-line.
+    prior_weights: (3,) weights (1 / m^2, 1 / m^2, 1 / rad^2) of the pull toward `prior`, per point. Points
+    farther than `max_distance_m` are left out (outliers), those farther than `huber_m` weighed down (Huber).
+    Returns (x, y, theta, rms of the distances used in
+    metres, share of the points used).
     """
-    height, width = nearest.shape[0], nearest.shape[1]
     n = points.shape[0]
     x, y, theta = pose[0], pose[1], pose[2]
     rms, used_share = 0.0, 0.0
+    sample = np.empty(3)
+    max_sq = max_distance_m * max_distance_m
     for _ in range(iterations):
         c, s = np.cos(theta), np.sin(theta)
         hessian = np.zeros((3, 3))
@@ -158,38 +208,33 @@ def refine_pose(points, pose, nearest, origin_x_m, origin_y_m, meters_per_cell, 
             px, py = points[k, 0], points[k, 1]
             wx = x + c * px - s * py
             wy = y + s * px + c * py
-            i = int(np.floor((wx - origin_x_m) / meters_per_cell))
-            j = int(np.floor((wy - origin_y_m) / meters_per_cell))
-            if not (0 <= i < width and 0 <= j < height):
+            u = (wx - origin_x_m) / meters_per_cell - 0.5
+            v = (wy - origin_y_m) / meters_per_cell - 0.5
+            if not bicubic(distance_sq, u, v, sample):
                 continue
-            qx = nearest[j, i, 0]
-            if np.isnan(qx):
-                continue
-            ex = wx - (origin_x_m + qx * meters_per_cell)
-            ey = wy - (origin_y_m + nearest[j, i, 1] * meters_per_cell)
-            d_sq = ex * ex + ey * ey
-            if d_sq > max_distance_m * max_distance_m:
+            d_sq = max(sample[0], 0.0)
+            if d_sq > max_sq:
                 continue
             used += 1
             total_sq += d_sq
-            jt_x = -s * px - c * py  # d(wx)/d(theta)
-            jt_y = c * px - s * py   # d(wy)/d(theta)
-            hessian[0, 0] += 1.0
-            hessian[1, 1] += 1.0
-            hessian[0, 2] += jt_x
-            hessian[1, 2] += jt_y
-            hessian[2, 2] += jt_x * jt_x + jt_y * jt_y
-            gradient[0] += ex
-            gradient[1] += ey
-            gradient[2] += jt_x * ex + jt_y * ey
+            r = np.sqrt(d_sq)
+            if r < 1e-6:
+                continue  # on the surface: no direction to move it
+            gx = sample[1] / meters_per_cell / (2 * r)   # d r / d wx
+            gy = sample[2] / meters_per_cell / (2 * r)
+            jt = gx * (-s * px - c * py) + gy * (c * px - s * py)  # d r / d theta
+            jac = (gx, gy, jt)
+            weight = 1.0 if r <= huber_m else huber_m / r   # Huber: far points pull less
+            for a in range(3):
+                gradient[a] += weight * jac[a] * r
+                for b in range(3):
+                    hessian[a, b] += weight * jac[a] * jac[b]
         if used < 3:
             return x, y, theta, np.inf, used / max(n, 1)
         rms, used_share = np.sqrt(total_sq / used), used / n
-        hessian[2, 0] = hessian[0, 2]
-        hessian[2, 1] = hessian[1, 2]
         current = np.array([x, y, theta])
         for d in range(3):
-            hessian[d, d] += prior_weights[d] * n
+            hessian[d, d] += prior_weights[d] * n + 1e-9
             gradient[d] += prior_weights[d] * n * (current[d] - prior[d])
         step = _solve3(hessian, -gradient)
         x, y, theta = x + step[0], y + step[1], theta + step[2]

@@ -28,9 +28,10 @@ class MatcherParams:
     max_points: int = 200              # scan points matched, spread evenly over the scan
     max_levels: int = 7                # at most 2^(levels - 1) cells per side on the coarsest level
     refine_iterations: int = 15
-    refine_max_distance_m: float = 0.2 # points farther than this from an obstacle point are outliers
-    prior_weight_per_m2: float = 1.0   # refinement's pull toward the guess, per point (1 / m^2) ...
-    prior_weight_per_rad2: float = 1.0 # ... and in heading (1 / rad^2)
+    refine_max_distance_m: float = 0.2 # points farther than this from an obstacle point are outliers ...
+    refine_huber_m: float = 0.02       # ... and those farther than this pull less (Huber)
+    prior_weight_per_m2: float = 0.01  # refinement's pull toward the guess, per point (1 / m^2) ...
+    prior_weight_per_rad2: float = 0.01 # ... and in heading (1 / rad^2)
 
     def __post_init__(self) -> None:
         if not (self.window_m >= 0 and self.window_rad >= 0 and self.sigma_m > 0 and self.max_points >= 3
@@ -64,11 +65,13 @@ class MatchGrid:
         cols, rows = np.meshgrid(np.arange(w, dtype=np.float32) + 0.5, np.arange(h, dtype=np.float32) + 0.5)
         d_sq = ((nearest[..., 0] - cols) ** 2 + (nearest[..., 1] - rows) ** 2) * meters_per_cell ** 2
         self.score = np.where(np.isnan(d_sq), 0.0, np.exp(-d_sq / (2 * sigma_m ** 2))).astype(np.float32)
+        reach_sq = np.nanmax(d_sq) if np.isfinite(d_sq).any() else 1.0
+        self.distance_sq = np.where(np.isnan(d_sq), reach_sq, d_sq).astype(np.float32)
         self._levels = self.score[None]
 
     @property
     def nbytes(self) -> int:
-        return self.nearest.nbytes + self.score.nbytes + (self._levels.nbytes if len(self._levels) > 1 else 0)
+        return self.nearest.nbytes + self.score.nbytes + self.distance_sq.nbytes + (self._levels.nbytes if len(self._levels) > 1 else 0)
 
     def levels(self, depth: int) -> np.ndarray:
         """(depth, h, w): level k is the max of the score over the 2^k x 2^k window starting at each cell."""
@@ -137,15 +140,15 @@ def search(grid: MatchGrid, points: np.ndarray, guess: Pose, window_m: float, wi
 
 def refine(grid: MatchGrid, points: np.ndarray, start: Pose, prior: Pose, params: MatcherParams,
            use_prior: bool = True) -> tuple[Pose, float, float]:
-    """Gauss-Newton from `start` on the points' distances to their nearest obstacle points, pulled toward
+    """Gauss-Newton from `start` on the points' distances to the obstacle surfaces, pulled toward
     `prior` when `use_prior`; (pose, rms metres, inlier share)."""
     weights = (np.array([params.prior_weight_per_m2, params.prior_weight_per_m2, params.prior_weight_per_rad2])
                if use_prior else np.full(3, 1e-6))   # a trace of prior keeps a corridor's system solvable
     prior_theta = start.theta + math.remainder(prior.theta - start.theta, 2 * math.pi)
     x, y, theta, rms, inliers = _match_kernels.refine_pose(
-        points, np.array([start.x, start.y, start.theta]), grid.nearest, grid.origin_x_m, grid.origin_y_m,
+        points, np.array([start.x, start.y, start.theta]), grid.distance_sq, grid.origin_x_m, grid.origin_y_m,
         grid.meters_per_cell, np.array([prior.x, prior.y, prior_theta]), weights, params.refine_max_distance_m,
-        params.refine_iterations)
+        params.refine_huber_m, params.refine_iterations)
     return Pose(x, y, theta), rms, inliers
 
 
