@@ -10,11 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mbot.geometry import Pose
+from mbot.geometry import Pose, compose, relative_pose
 from mbot.scan import LidarScan
 from mbot.sim.world import World
 from slam.beams import prepare_beams
-from slam.frames import compose, relative_pose
 from slam.graph_slam import GraphSlam, GraphSlamParams
 from slam.mapping import Mapper, MappingParams
 from slam.node import SlamNode, SlamNodeParams
