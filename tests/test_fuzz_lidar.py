@@ -88,7 +88,7 @@ def test_a_head_that_never_comes_round_cannot_grow_a_rotation_without_bound():
         for k in range(40):
             bench.device.inject_garbage(stuck[k * 500:(k + 1) * 500])
             bench.run(0.05)
-            assert len(bench.driver._rotation or []) <= 1500
+            assert len(bench.driver.rotation.beams or []) <= 1500
         assert bench.driver.stats.dropped_rotations >= 2
     finally:
         bench.close()

@@ -9,15 +9,14 @@ once and asked to scan again every `retry_period_s` until it answers; a port tha
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 from typing import Any
 
-import numpy as np
 
 from mbot.lidar import protocol as rp
+from mbot.lidar.rotation import RotationAssembler
 from mbot.scan import LidarScan
 
 log = logging.getLogger("mbot.lidar")
@@ -86,9 +85,8 @@ class RplidarDriver:
         self._now_us = 0
         self._port_down = False
         self._dtr_works = params.motor_control in ("auto", "dtr")
-        self._rotation: list[tuple[float, float, int, float]] | None = None   # angle, mm, quality, arrival us
-        self._last_angle: float | None = None
-        self._stalled = False                       # a rotation too long was dropped since the last scan
+        self.rotation = RotationAssembler(self.stats, params.min_beams, params.max_beams,
+                                          rp.NODE_SIZE * self._byte_us)
 
     # ---- life cycle ------------------------------------------------------------------------------------------
     def start(self, now_us: int) -> None:
@@ -168,7 +166,7 @@ class RplidarDriver:
                 pass
         self.port = None
         self.state = State.CLOSED
-        self._rotation = None
+        self.rotation.reset()
         self._next_open_us = now_us + round(self.params.retry_period_s * 1e6)
 
     # ---- polling ---------------------------------------------------------------------------------------------
@@ -213,7 +211,7 @@ class RplidarDriver:
             quiet_us = now_us - self._last_byte_us
             if quiet_us >= self.params.silence_timeout_s * 1e6 and now_us >= self._spinning_up_until_us:
                 self._went_silent(now_us, f"no data for {self.params.silence_timeout_s:.1f} s while scanning")
-                self._rotation = None
+                self.rotation.reset()
                 self._request(rp.CMD_SCAN, State.WAIT_SCAN, now_us)
                 self._deadline_us = now_us + retry_us
         elif self.state == State.WAIT_RESET:
@@ -270,7 +268,7 @@ class RplidarDriver:
                 self._start_scanning()
             self._spinning_up_until_us = 0
             # it arrived no later than the bytes after it in this read would have needed on the line
-            scan = self._add_node(node, now_us - (len(data) - 1 - last_index) * self._byte_us)
+            scan = self.rotation.add(node, now_us - (len(data) - 1 - last_index) * self._byte_us)
             if scan is not None:
                 scans.append(scan)
         return scans
@@ -278,45 +276,4 @@ class RplidarDriver:
     def _start_scanning(self) -> None:
         self._buffer.clear()
         self.state = State.SCANNING
-        self._rotation = None
-        self._last_angle = None
-
-    # ---- rotations -------------------------------------------------------------------------------------------
-    def _add_node(self, node: rp.ScanNode, arrival_us: float) -> LidarScan | None:
-        self.stats.nodes += 1
-        boundary = node.start or (self._last_angle is not None and node.angle_deg < self._last_angle - 180.0)
-        self._last_angle = node.angle_deg
-        scan = None
-        if boundary:
-            if self._rotation is not None:
-                if len(self._rotation) >= self.params.min_beams:
-                    scan = self._finish(self._rotation)
-                else:
-                    self.stats.dropped_rotations += 1
-            self._rotation = []
-        if self._rotation is not None:
-            if len(self._rotation) >= self.params.max_beams:
-                self.stats.dropped_rotations += 1
-                if not self._stalled:
-                    log.warning("a rotation of more than %d beams (a stalled head?) dropped", self.params.max_beams)
-                self._stalled = True
-                self._rotation = []
-            self._rotation.append((node.angle_deg, node.distance_mm, node.quality, arrival_us))
-        return scan
-
-    def _finish(self, beams: list[tuple[float, float, int, float]]) -> LidarScan:
-        angles, mm, quality, arrival = (np.array(col, np.float64) for col in zip(*beams))
-        angles = np.unwrap(np.radians(angles))             # a rotation's angles grow from ~0 toward 2 pi
-        # The bytes of each node arrived no later than estimated; the head turns steadily: fit a line in angle
-        # and lower it onto the earliest-looking nodes, then take off one node's time on the line.
-        if len(angles) >= 3 and np.ptp(angles) > 0.5:
-            slope, offset = np.polyfit(angles, arrival, 1)
-            fitted = offset + slope * angles
-            times = fitted + np.min(arrival - fitted)
-        else:
-            times = arrival
-        times = np.round(times - rp.NODE_SIZE * self._byte_us).astype(np.int64)
-        self.stats.scans += 1
-        self._stalled = False
-        return LidarScan(int(times[-1]), (mm / 1000.0).astype(np.float32),
-                         np.mod(angles, 2 * math.pi).astype(np.float32), times, quality.astype(np.float32))
+        self.rotation.reset(forget_angle=True)
