@@ -34,6 +34,7 @@ from lcmtypes import lidar_t, occupancy_grid_t, odometry_t, pose_xyt_t, slam_sta
 from mbot import channels
 from mbot.cli import add_lcm_arguments, positive_float
 from mbot.geometry import Pose, compose, relative_pose, wrap_angle
+from mbot.motion.handover import Handover, stop_path
 from mbot.messages import (grid_from_msg, motor_command_to_msg, path_to_msg, pose_from_msg,
                            scan_from_msg, slam_status_from_msg)
 from mbot.robot import RobotParams
@@ -65,7 +66,7 @@ class LocalizeDriveParams:
     k_speed_per_s: float = 1.5
     heading_tolerance_rad: float = 0.05
     goal_tolerance_m: float = 0.02
-    settle_s: float = 0.6                 # stand still before choosing (outlasts the motion controller's stop hold)
+    settle_s: float = Handover().controller_silent_after_s   # stand still before choosing (the controller is silent)
     brake_s: float = 0.2                  # a scan starting this long after stopping was taken at rest
     leg_timeout_s: float = 15.0
     visited_radius_m: float = 0.4         # a leg ending this close to a remembered leg end is a revisit
@@ -206,7 +207,9 @@ class LocalizeDriveNode(Node):
             return
         if self.phase in (Phase.IDLE, Phase.STOPPING):
             self.log.info("SLAM is not localized: driving toward long beams to gather evidence")
-            self.publish(channels.CONTROLLER_PATH, path_to_msg([], now))  # halt the motion controller
+            # halt the motion controller (not localized: the pose it is told is the odometry's, for display only)
+            here = self._odometry or Pose(0.0, 0.0, 0.0)
+            self.publish(channels.CONTROLLER_PATH, path_to_msg(stop_path(here, now), now))
             self._enter(Phase.SETTLE, now)
         odometry = self._odometry
         if odometry is None or self._odometry_rx_us is None or now - self._odometry_rx_us > p.input_timeout_s * 1e6:

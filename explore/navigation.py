@@ -10,6 +10,7 @@ from explore.frontiers import Frontier
 from explore.path_check import first_unsafe_m, path_ahead
 from explore.states import Command, ExplorerStats
 from mbot.geometry import Pose
+from mbot.motion.handover import stop_path
 from planner.distance import DistanceGrid
 
 
@@ -51,7 +52,7 @@ class Navigator:
     def stop(self, here: Pose, now_us: int) -> None:
         """A path of one pose, `here` (the robot's): the motion controller stops. The goal is kept, its path
         dropped."""
-        self.send([Pose(here.x, here.y, here.theta, now_us)], now_us)
+        self.send(stop_path(here, now_us), now_us)
         self.stats.stops += 1
         if self.goal is not None:
             self.goal.path = None

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from explore.checks import require_non_negative, require_positive
 from explore.manoeuvre import Manoeuvre, ManoeuvreRun, back_off, rotation
 from mbot.geometry import Pose, wrap_angle
+from mbot.motion.handover import Handover
 from planner.distance import DistanceGrid
 
 
@@ -24,7 +25,7 @@ class RecoveryParams:
     back_off_m: float = 0.15
     back_off_speed_mps: float = 0.1
     rotate_rate_radps: float = 1.0
-    controller_quiet_s: float = 0.6       # the motion controller sends zeros for 0.5 s after a stop
+    controller_quiet_s: float = Handover().controller_silent_after_s   # after the stop, before a manoeuvre
     manoeuvre_settle_s: float = 0.3
 
     def __post_init__(self) -> None:

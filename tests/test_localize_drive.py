@@ -159,7 +159,7 @@ def test_node_drives_legs_free_of_walls_toward_long_beams_and_stops_when_localiz
             for s in np.linspace(0.0, leg.distance_m, 50):
                 assert world.disc_is_free(pose.x + s * math.cos(heading), pose.y + s * math.sin(heading), radius)
         assert driver.legs[0].reason == "longest free beam"
-        assert len(halts) == 1 and halts[0].path_length == 0   # the motion controller was halted once
+        assert len(halts) == 1 and halts[0].path_length == 1   # the motion controller was stopped once
         bot.run_for(0.5)
         assert driver.phase is Phase.IDLE
         still = bot.true_pose

@@ -10,6 +10,7 @@ from lcmtypes import controller_status_t, message_received_t, odometry_t, pose_x
 from mbot import channels
 from mbot.messages import MessageError, motor_command_to_msg, path_from_msg, pose_from_msg
 from mbot.motion.follower import MotionParams, PathFollower, Phase
+from mbot.motion.handover import Handover
 from mbot.motion.pose_source import MapPoseEstimate
 from mbot.runtime import Node, Subscription, Timer
 
@@ -21,7 +22,8 @@ class MotionNodeParams:
     drive on by odometry, blind to what is in its way); `odometry_stuck_s`: odometry unchanged, bit for bit,
     this long while the robot is told to move (frozen odometry or stalled wheels; the MBot's odometry changes
     within 60 ms of a start) stops it until the odometry changes; `stop_hold_s`:
-    after stopping, zero commands go out this long, then the controller falls silent (so teleop can drive);
+    after stopping, zero commands go out this long, then the controller falls silent (so a direct driver can
+    drive: `mbot.motion.handover`);
     `max_path_length_m`: a longer path is refused (no map of the stack is that big; SLAM's grows to 200 m
     at most), since the follower resamples a path every `interval_m` and would need memory without bound."""
 
@@ -29,7 +31,7 @@ class MotionNodeParams:
     pose_timeout_s: float = 0.5
     slam_timeout_s: float = 1.0
     odometry_stuck_s: float = 0.3
-    stop_hold_s: float = 0.5
+    stop_hold_s: float = Handover.stop_hold_s
     status_period_s: float = 0.5
     max_path_length_m: float = 1000.0
     use_slam: bool = True
