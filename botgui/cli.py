@@ -8,15 +8,16 @@ import os
 import signal
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from botgui.node import ViewerNode
-from botgui.render import RenderParams
-from botgui.state import ViewerState
-from botgui.viewer import KEY_ACTIONS, Viewer
 from mbot.cli import add_lcm_arguments, output_file, positive_float
 from mbot.errors import UserError
 from mbot.runtime import LiveRunner
 from mbot.runtime.live import wall_clock_us
+
+if TYPE_CHECKING:  # the viewer's modules load matplotlib: imported where they are used, not for --help
+    from botgui.node import ViewerNode
+    from botgui.viewer import Viewer
 
 log = logging.getLogger("mbot.botgui")
 
@@ -37,6 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from botgui.node import ViewerNode
+    from botgui.state import ViewerState
+
     node = ViewerNode(ViewerState())
     runner = LiveRunner([node], args.lcm_url, args.channel_prefix)
     if args.snapshot:
@@ -73,6 +77,9 @@ def _snapshot(runner: LiveRunner, node: ViewerNode, args: argparse.Namespace) ->
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from botgui.render import RenderParams
+    from botgui.viewer import Viewer
+
     params = RenderParams()
     figure = Figure(figsize=params.figure_size_in, dpi=params.dpi)
     FigureCanvasAgg(figure)
@@ -106,6 +113,9 @@ def _window(runner: LiveRunner, node: ViewerNode, args: argparse.Namespace) -> i
     import matplotlib
 
     import matplotlib.pyplot as plt
+
+    from botgui.render import RenderParams
+    from botgui.viewer import Viewer
 
     _release_default_keys(matplotlib.rcParams)
     params = RenderParams()
@@ -147,6 +157,8 @@ def _window(runner: LiveRunner, node: ViewerNode, args: argparse.Namespace) -> i
 
 def _release_default_keys(rc) -> None:
     """Take the viewer's keys away from matplotlib's default shortcuts ('l' log scale, 's' save, ...)."""
+    from botgui.viewer import KEY_ACTIONS
+
     ours = set(KEY_ACTIONS)
     for name in [n for n in rc if n.startswith("keymap.")]:
         rc[name] = [key for key in rc[name] if key not in ours]

@@ -11,8 +11,8 @@ from lcmtypes import (exploration_status_t, lidar_t, occupancy_grid_t, odometry_
                       robot_path_t, slam_status_t)
 from mbot import channels
 from mbot.geometry import Pose
-from mbot.messages import (exploration_status_names, grid_from_msg, motor_command_to_msg, particles_from_msg,
-                           path_from_msg, goal_to_msg, pose_from_msg, scan_from_msg, slam_status_from_msg)
+from mbot.messages import (GridMessage, exploration_status_names, grid_from_msg, motor_command_to_msg,
+                           particles_from_msg, path_from_msg, goal_to_msg, pose_from_msg, scan_from_msg, slam_status_from_msg)
 from mbot.runtime import Node, Subscription, Timer
 from botgui.state import ViewerState
 from botgui.teleop import Teleop
@@ -31,7 +31,7 @@ class ViewerNode(Node):
 
     def subscriptions(self) -> Iterable[Subscription]:
         return [
-            Subscription(channels.SLAM_MAP, occupancy_grid_t, self._on_map),
+            Subscription(channels.SLAM_MAP, GridMessage, self._on_map),
             Subscription(channels.SLAM_POSE, pose_xyt_t, self._pose_handler(channels.SLAM_POSE)),
             Subscription(channels.ODOMETRY, odometry_t, self._pose_handler(channels.ODOMETRY)),
             Subscription(channels.TRUE_POSE, pose_xyt_t, self._pose_handler(channels.TRUE_POSE)),

@@ -32,23 +32,44 @@ def open_frontier_mask(cells, frontier, out):
 
 
 @njit(cache=True)
-def label_8_connected(mask, labels):
-    """Label the 8-connected groups of True cells 0, 1, ... in row-major order of their first cell; other
-    cells get -1. Returns the number of groups."""
+def label_8_connected(mask, open_mask, labels):
+    """Label the 8-connected groups of True cells of `mask` 0, 1, ... in row-major order of their first cell;
+    other cells get -1. Returns (count, the flat indices of the True cells in row-major order, and per group
+    the count, least and greatest column, least and greatest row of its cells that are True in `open_mask`:
+    an int64 (count, 5) array; a group without such cells has a count of 0 and meaningless bounds)."""
     h, w = mask.shape
     labels[:, :] = -1
-    stack = np.empty(h * w, np.int64)
+    n = 0
+    for r in range(h):
+        for c in range(w):
+            if mask[r, c]:
+                n += 1
+    cells = np.empty(n, np.int64)
+    stack = np.empty(n, np.int64)   # each cell is pushed once
+    stats = np.empty((n, 5), np.int64)
+    k = 0
     count = 0
     for r0 in range(h):
         for c0 in range(w):
-            if not mask[r0, c0] or labels[r0, c0] >= 0:
+            if not mask[r0, c0]:
                 continue
+            cells[k] = r0 * w + c0
+            k += 1
+            if labels[r0, c0] >= 0:
+                continue
+            stats[count, 0], stats[count, 1], stats[count, 2], stats[count, 3], stats[count, 4] = 0, w, -1, h, -1
             labels[r0, c0] = count
             stack[0] = r0 * w + c0
             top = 1
             while top > 0:
                 top -= 1
                 r, c = divmod(stack[top], w)
+                if open_mask[r, c]:
+                    stats[count, 0] += 1
+                    stats[count, 1] = min(stats[count, 1], c)
+                    stats[count, 2] = max(stats[count, 2], c)
+                    stats[count, 3] = min(stats[count, 3], r)
+                    stats[count, 4] = max(stats[count, 4], r)
                 for dr in range(-1, 2):
                     for dc in range(-1, 2):
                         rr, cc = r + dr, c + dc
@@ -57,7 +78,7 @@ def label_8_connected(mask, labels):
                             stack[top] = rr * w + cc
                             top += 1
             count += 1
-    return count
+    return count, cells, stats[:count]
 
 
 @njit(cache=True)

@@ -49,7 +49,7 @@ from mbot.geometry import Pose, wrap_angle
 from mbot.grid import OccupancyGrid
 from mbot.runtime.ratelimit import LogLimiter
 from planner.astar import AStarParams, PlanFailure, path_costs, plan_path
-from planner.distance import DistanceGrid
+from planner.distance import DistanceGrid, DistanceTracker
 
 log = logging.getLogger("mbot.explore")
 
@@ -218,6 +218,7 @@ class Explorer:
         self._pose_rx_us: int | None = None
         self._map_rx_us: int | None = None
         self._distances: DistanceGrid | None = None
+        self._distance_tracker = DistanceTracker(params.astar.unknown_is_obstacle)  # updated map to map
         self._outgoing: _Outgoing | None = None
         self._last_utime = 0
         self._visited: Frontier | None = None  # reached; judged on the next map
@@ -418,7 +419,7 @@ class Explorer:
     def distances(self) -> DistanceGrid:
         assert self.grid is not None
         if self._distances is None:
-            self._distances = DistanceGrid.from_grid(self.grid, self.params.astar.unknown_is_obstacle)
+            self._distances = self._distance_tracker.grid_for(self.grid)
         return self._distances
 
     def _on_new_map(self, now_us: int) -> None:

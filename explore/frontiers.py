@@ -66,10 +66,13 @@ def shared_fraction(points_m: np.ndarray, other_m: np.ndarray, cell_m: float, re
     if len(points_m) == 0 or len(other_m) == 0:
         return 0.0
     ij = np.floor(np.asarray(other_m) / cell_m).astype(np.int64)
+    mine = np.floor(np.asarray(points_m) / cell_m).astype(np.int64)
+    if ((mine.min(axis=0) > ij.max(axis=0) + reach_cells).any()
+            or (mine.max(axis=0) < ij.min(axis=0) - reach_cells).any()):
+        return 0.0  # the boxes the two cover, one grown by the reach, are apart: no cell is near (most pairs)
     offsets = np.arange(-reach_cells, reach_cells + 1)
     di, dj = np.meshgrid(offsets, offsets)
     near = ((ij[:, :1] + di.ravel()) << 32) + (ij[:, 1:] + dj.ravel())
-    mine = np.floor(np.asarray(points_m) / cell_m).astype(np.int64)
     return float(np.isin((mine[:, 0] << 32) + mine[:, 1], near.ravel()).mean())
 
 
@@ -88,17 +91,34 @@ def frontier_mask(cells: np.ndarray) -> np.ndarray:
     return out
 
 
+def _labelled(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The frontier groups of `cells` (int8, checked): labels, the frontier cells (flat, row-major), each
+    group's open-cell count and bounds (`_kernels.label_8_connected`), and the open mask."""
+    mask = frontier_mask(cells)
+    open_mask = np.empty(cells.shape, np.bool_)
+    _kernels.open_frontier_mask(cells, mask, open_mask)
+    labels = np.empty(cells.shape, np.int32)
+    _count, flat, stats = _kernels.label_8_connected(mask, open_mask, labels)
+    return labels, flat, stats, open_mask
+
+
+def _groups(labels: np.ndarray, flat: np.ndarray, keep: np.ndarray) -> list[np.ndarray]:
+    """The cells ((n, 2) column, row, row-major) of the groups where `keep` (bool per label), by label."""
+    label_of = labels.ravel()[flat]
+    chosen = keep[label_of]
+    flat, label_of = flat[chosen], label_of[chosen]
+    order = np.argsort(label_of, kind="stable")
+    flat, label_of = flat[order], label_of[order]
+    rows, cols = np.divmod(flat, labels.shape[1])
+    splits = np.flatnonzero(np.diff(label_of)) + 1
+    return [np.column_stack((c, r)) for c, r in zip(np.split(cols, splits), np.split(rows, splits))] if flat.size else []
+
+
 def frontier_groups(cells: np.ndarray) -> list[np.ndarray]:
     """The 8-connected groups of frontier cells, each an (n, 2) int array of column, row, in row-major order
     of their cells; groups ordered by their first cell."""
-    mask = frontier_mask(cells)
-    labels = np.empty(mask.shape, np.int32)
-    count = _kernels.label_8_connected(mask, labels)
-    rows, cols = np.nonzero(labels >= 0)
-    order = np.argsort(labels[rows, cols], kind="stable")
-    rows, cols = rows[order], cols[order]
-    splits = np.cumsum(np.bincount(labels[rows, cols], minlength=count))[:-1]
-    return [np.column_stack((c, r)) for c, r in zip(np.split(cols, splits), np.split(rows, splits))] if count else []
+    labels, flat, stats, _ = _labelled(_check_cells(cells))
+    return _groups(labels, flat, np.ones(len(stats), bool))
 
 
 def span_cells(cells: np.ndarray) -> float:
@@ -109,12 +129,13 @@ def span_cells(cells: np.ndarray) -> float:
 
 def counted_groups(grid: OccupancyGrid, params: FrontierParams = FrontierParams()) -> list[tuple[np.ndarray, np.ndarray]]:
     """(cells, open cells) of every group of frontier cells whose open cells span at least `min_span_m`."""
-    cells = _check_cells(grid.cells)
-    mask = frontier_mask(cells)
-    open_mask = np.empty(cells.shape, np.bool_)
-    _kernels.open_frontier_mask(cells, mask, open_mask)
+    labels, flat, stats, open_mask = _labelled(_check_cells(grid.cells))
+    # Most groups are specks: the kernel's bounds of their open cells rule them out without a look at their
+    # cells (with a margin for rounding: the span of the cells decides).
+    spans = np.hypot(stats[:, 2] - stats[:, 1] + 1, stats[:, 4] - stats[:, 3] + 1) * grid.meters_per_cell
+    candidates = (stats[:, 0] > 0) & (spans >= params.min_span_m - 1e-9)
     out = []
-    for group in frontier_groups(cells):
+    for group in _groups(labels, flat, candidates):
         opened = group[open_mask[group[:, 1], group[:, 0]]]
         if len(opened) and span_cells(opened) * grid.meters_per_cell >= params.min_span_m:
             out.append((group, opened))

@@ -34,7 +34,7 @@ from lcmtypes import lidar_t, occupancy_grid_t, odometry_t, pose_xyt_t, slam_sta
 from mbot import channels
 from mbot.cli import add_lcm_arguments, positive_float
 from mbot.geometry import Pose, wrap_angle
-from mbot.messages import (grid_from_msg, motor_command_to_msg, path_to_msg, pose_from_msg,
+from mbot.messages import (GridMessage, grid_from_msg, motor_command_to_msg, path_to_msg, pose_from_msg,
                            scan_from_msg, slam_status_from_msg)
 from mbot.robot import RobotParams
 from mbot.runtime import LiveRunner, Node, Subscription, Timer
@@ -169,7 +169,7 @@ class LocalizeDriveNode(Node):
                 Subscription(channels.ODOMETRY, odometry_t, self.on_odometry),
                 Subscription(channels.LIDAR, lidar_t, self.on_lidar),
                 Subscription(channels.SLAM_POSE, pose_xyt_t, self.on_slam_pose),
-                Subscription(channels.SLAM_MAP, occupancy_grid_t, self.on_map)]
+                Subscription(channels.SLAM_MAP, GridMessage, self.on_map)]
 
     def timers(self) -> Iterable[Timer]:
         return [Timer(1.0 / self.params.rate_hz, self.control)]

@@ -8,8 +8,8 @@ from collections.abc import Iterable
 from lcmtypes import controller_status_t, message_received_t, occupancy_grid_t, pose_xyt_t, slam_status_t
 from mbot import channels
 from explore.explorer import Drive, ExplorationParams, Explorer, Report, SendPath
-from mbot.messages import (exploration_status_to_msg, grid_from_msg, motor_command_to_msg, path_to_msg, pose_from_msg,
-                           slam_status_from_msg)
+from mbot.messages import (GridMessage, exploration_status_to_msg, grid_from_msg, motor_command_to_msg, path_to_msg,
+                           pose_from_msg, slam_status_from_msg)
 from mbot.runtime import Node, Subscription, Timer
 
 
@@ -25,7 +25,7 @@ class ExplorationNode(Node):
 
     def subscriptions(self) -> Iterable[Subscription]:
         return [Subscription(channels.SLAM_POSE, pose_xyt_t, self.on_pose),
-                Subscription(channels.SLAM_MAP, occupancy_grid_t, self.on_map),
+                Subscription(channels.SLAM_MAP, GridMessage, self.on_map),
                 Subscription(channels.MSG_CONFIRM, message_received_t, self.on_confirm),
                 Subscription(channels.CONTROLLER_STATUS, controller_status_t, self.on_controller_status),
                 Subscription(channels.SLAM_STATUS, slam_status_t, self.on_slam_status)]

@@ -13,7 +13,7 @@ from lcmtypes import controller_status_t, occupancy_grid_t, pose_xyt_t
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.messages import goal_to_msg, grid_from_msg, pose_from_msg
+from mbot.messages import GridMessage, goal_to_msg, grid_from_msg, pose_from_msg
 from mbot.runtime import Node, Subscription, Timer
 from planner.astar import AStarParams, path_costs
 from planner.distance import DistanceGrid
@@ -61,7 +61,7 @@ class PatrolNode(Node):
         self._done_us: int | None = None
 
     def subscriptions(self) -> Iterable[Subscription]:
-        return [Subscription(channels.SLAM_MAP, occupancy_grid_t, self.on_map),
+        return [Subscription(channels.SLAM_MAP, GridMessage, self.on_map),
                 Subscription(channels.SLAM_POSE, pose_xyt_t, self.on_pose),
                 Subscription(channels.CONTROLLER_STATUS, controller_status_t, self.on_status)]
 

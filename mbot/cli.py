@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import importlib.abc
+import importlib.machinery
+import importlib.util
 import logging
 import os
 import sys
@@ -161,10 +165,37 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+class _DeferredKernels(importlib.abc.MetaPathFinder):
+    """Loads kernel modules (a module named `*kernels`: numba kernels) lazily, at the first use of one of their
+    names: importing numba and its kernels takes longer than answering --help, which needs none of them."""
+
+    def find_spec(self, fullname, path, target=None):  # type: ignore[no-untyped-def]
+        if not fullname.rsplit(".", 1)[-1].endswith("kernels"):
+            return None
+        spec = importlib.machinery.PathFinder.find_spec(fullname, path, target)
+        if spec is not None and spec.loader is not None:
+            spec.loader = importlib.util.LazyLoader(spec.loader)
+        return spec
+
+
+@contextlib.contextmanager
+def _kernels_deferred(defer: bool):
+    """While importing a command's module for --help only: its kernel modules are not run."""
+    finder = _DeferredKernels()
+    if defer:
+        sys.meta_path.insert(0, finder)
+    try:
+        yield
+    finally:
+        if defer:
+            sys.meta_path.remove(finder)
+
+
 def _run_command(name: str, rest: list[str]) -> int:
     module_name, summary = COMMANDS[name]
     try:
-        module = importlib.import_module(module_name)
+        with _kernels_deferred("-h" in rest or "--help" in rest):
+            module = importlib.import_module(module_name)
     except ModuleNotFoundError as err:
         if err.name and module_name.startswith(err.name):
             print(f"mbot {name}: error: not available in this build", file=sys.stderr)

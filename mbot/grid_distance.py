@@ -14,7 +14,7 @@ import numpy as np
 
 from mbot import grid_kernels
 
-NO_OBSTACLE_SQ = grid_kernels.NO_OBSTACLE_SQ
+NO_OBSTACLE_SQ = np.inf  # what `nearest_obstacles` gives where there is no obstacle (grid_kernels.NO_OBSTACLE_SQ)
 
 
 def _checked(obstacle: np.ndarray) -> np.ndarray:

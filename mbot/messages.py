@@ -79,6 +79,39 @@ def _from_float32(value: float) -> float:
     return float(str(np.float32(value)))
 
 
+class GridMessage(occupancy_grid_t):
+    """occupancy_grid_t whose cells are an int8 numpy array: encoded and decoded as one block of bytes instead
+    of one Python int per cell (a 1500 m2 map has 600 000 cells). The bytes on the wire are the same, so
+    either class decodes what the other encodes. Subscribe to maps with this class."""
+
+    _HEADER = struct.Struct(">qfffiii")   # utime, origin_x, origin_y, meters_per_cell, width, height, num_cells
+
+    def _encode_one(self, buf) -> None:
+        buf.write(self._HEADER.pack(self.utime, self.origin_x, self.origin_y, self.meters_per_cell, self.width,
+                                    self.height, self.num_cells))
+        cells = np.asarray(self.cells[:self.num_cells], np.int8)
+        if cells.size != self.num_cells:
+            raise struct.error(f"num_cells={self.num_cells} but {cells.size} cells")
+        buf.write(cells.tobytes())
+
+    @staticmethod
+    def decode(data: bytes) -> GridMessage:
+        view = memoryview(data)
+        if bytes(view[:8]) != occupancy_grid_t._get_packed_fingerprint():
+            raise ValueError("Decode error")
+        msg = GridMessage()
+        head = GridMessage._HEADER
+        if len(view) < 8 + head.size:
+            raise struct.error(f"{len(view)} bytes are too few for an occupancy_grid_t")
+        (msg.utime, msg.origin_x, msg.origin_y, msg.meters_per_cell, msg.width, msg.height,
+         msg.num_cells) = head.unpack_from(view, 8)
+        start = 8 + head.size
+        if not 0 <= msg.num_cells <= len(view) - start:
+            raise struct.error(f"num_cells={msg.num_cells} but {len(view) - start} bytes of cells")
+        msg.cells = np.frombuffer(view, np.int8, msg.num_cells, start)
+        return msg
+
+
 def grid_from_msg(msg: occupancy_grid_t) -> OccupancyGrid:
     """The grid a message carries; raises MessageError on inconsistent sizes."""
     w, h, n = int(msg.width), int(msg.height), int(msg.num_cells)
@@ -90,7 +123,7 @@ def grid_from_msg(msg: occupancy_grid_t) -> OccupancyGrid:
     if not MIN_METERS_PER_CELL <= msg.meters_per_cell <= MAX_METERS_PER_CELL:
         raise MessageError(f"occupancy_grid_t meters_per_cell={msg.meters_per_cell:.3g} is not a positive cell size "
                            f"of {MIN_METERS_PER_CELL:g} to {MAX_METERS_PER_CELL:g} m")
-    cells = np.asarray(msg.cells, dtype=np.int8).reshape(h, w)
+    cells = np.array(msg.cells, dtype=np.int8).reshape(h, w)  # a copy: the grid owns its cells
     try:
         return OccupancyGrid(cells, _from_float32(msg.origin_x), _from_float32(msg.origin_y),
                              _from_float32(msg.meters_per_cell))
@@ -98,14 +131,14 @@ def grid_from_msg(msg: occupancy_grid_t) -> OccupancyGrid:
         raise MessageError(f"occupancy_grid_t: {err}") from None
 
 
-def grid_to_msg(grid: OccupancyGrid, utime: int) -> occupancy_grid_t:
-    msg = occupancy_grid_t()
+def grid_to_msg(grid: OccupancyGrid, utime: int) -> GridMessage:
+    msg = GridMessage()
     msg.utime = int(utime)
     msg.origin_x, msg.origin_y = float(grid.origin_x_m), float(grid.origin_y_m)
     msg.meters_per_cell = float(grid.meters_per_cell)
     msg.width, msg.height = grid.width, grid.height
     msg.num_cells = grid.width * grid.height
-    msg.cells = grid.cells.ravel().tolist()
+    msg.cells = grid.cells.ravel().copy()
     return msg
 
 

@@ -12,6 +12,13 @@ all. Cells outside the grid are not obstacles: a search never leaves the grid an
 
 A DistanceGrid is meant to be built once per map and shared by every query on that map; `planner.astar`
 keeps its per-parameter search arrays in the grid's cache (`derived`), so later queries reuse them.
+
+For a stream of maps of one geometry (SLAM's), a `DistanceTracker` computes the distances again only around
+the cells that changed; its distances are capped at `max_distance_m` (exact below), and equal
+`DistanceGrid.from_grid(grid, unknown_is_obstacle, max_distance_m)`.
+
+    tracker = DistanceTracker(unknown_is_obstacle=True, max_distance_m=1.0)
+    distances = tracker.grid_for(grid)                    # a DistanceGrid, for each new map in turn
 """
 
 from __future__ import annotations
@@ -19,10 +26,12 @@ from __future__ import annotations
 from collections.abc import Callable, Hashable
 from typing import Any
 
+import math
+
 import numpy as np
 
 from mbot.grid import OccupancyGrid
-from mbot.grid_distance import distance_transform
+from mbot.grid_distance import nearest_obstacles
 
 _CACHE_ENTRIES = 8  # derived arrays kept per grid (one set per distinct planning parameters)
 # A cell is safe for a robot of radius r when its obstacle distance exceeds r by more than this. Without
@@ -41,22 +50,33 @@ def obstacle_mask(cells: np.ndarray, unknown_is_obstacle: bool = True) -> np.nda
     return cells >= 0 if unknown_is_obstacle else cells > 0
 
 
-class DistanceGrid:
-    """Distances in metres from each cell of `grid` to its nearest obstacle, plus a cache for planners."""
+def capped_distances(squared_cells: np.ndarray, meters_per_cell: float, max_distance_m: float) -> np.ndarray:
+    """min(sqrt(squared_cells) * meters_per_cell, max_distance_m): metres from squared cell distances."""
+    return np.minimum(np.sqrt(squared_cells) * meters_per_cell, max_distance_m)
 
-    def __init__(self, grid: OccupancyGrid, distances_m: np.ndarray, unknown_is_obstacle: bool) -> None:
+
+class DistanceGrid:
+    """Distances in metres from each cell of `grid` to its nearest obstacle (at most `max_distance_m`), plus
+    a cache for planners."""
+
+    def __init__(self, grid: OccupancyGrid, distances_m: np.ndarray, unknown_is_obstacle: bool,
+                 max_distance_m: float = math.inf) -> None:
         if distances_m.shape != grid.cells.shape or distances_m.dtype != np.float64:
             raise ValueError(f"distances must be float64 of shape {grid.cells.shape}, "
                              f"got {distances_m.dtype} {distances_m.shape}")
         self.grid = grid
         self.distances_m = distances_m
         self.unknown_is_obstacle = unknown_is_obstacle
+        self.max_distance_m = max_distance_m
         self._cache: dict[Hashable, Any] = {}
 
     @classmethod
-    def from_grid(cls, grid: OccupancyGrid, unknown_is_obstacle: bool = True) -> DistanceGrid:
-        mask = obstacle_mask(grid.cells, unknown_is_obstacle)
-        return cls(grid, distance_transform(mask, grid.meters_per_cell), unknown_is_obstacle)
+    def from_grid(cls, grid: OccupancyGrid, unknown_is_obstacle: bool = True,
+                  max_distance_m: float = math.inf) -> DistanceGrid:
+        """Distances computed afresh; capped at `max_distance_m` (inf: exact everywhere)."""
+        squared, _, _ = nearest_obstacles(obstacle_mask(grid.cells, unknown_is_obstacle))
+        return cls(grid, capped_distances(squared, grid.meters_per_cell, max_distance_m), unknown_is_obstacle,
+                   max_distance_m)
 
     def distance_at(self, x_m: float, y_m: float) -> float:
         """Metres from the cell containing (x, y) to the nearest obstacle; 0.0 outside the grid."""
@@ -79,3 +99,99 @@ class DistanceGrid:
                 self._cache.pop(next(iter(self._cache)))
             self._cache[key] = build(self)
         return self._cache[key]
+
+
+class DistanceTracker:
+    """Distance grids for a stream of maps of one geometry, each updated from the last where the obstacles
+    changed. Distances are capped at `max_distance_m`, which keeps the update local: a change cannot move
+    a capped distance farther than that away, and every obstacle a recomputed cell can be that near lies
+    in a window `max_distance_m` wider still. The grid is cut in tiles of `tile_cells`; neighbouring tiles
+    with changes are grouped, and each group's box is computed afresh (exact Felzenszwalb-Huttenlocher on
+    the window). A new geometry, or windows over more than `max_window_share` of the grid, start afresh."""
+
+    def __init__(self, unknown_is_obstacle: bool = True, max_distance_m: float = 1.0, tile_cells: int = 32,
+                 max_window_share: float = 0.5) -> None:
+        if not (math.isfinite(max_distance_m) and max_distance_m > 0 and tile_cells >= 1
+                and 0 <= max_window_share <= 1):
+            raise ValueError(f"need a finite max_distance_m > 0, tile_cells >= 1 and a share in [0, 1], got "
+                             f"{max_distance_m}, {tile_cells}, {max_window_share}")
+        self.unknown_is_obstacle = unknown_is_obstacle
+        self.max_distance_m = max_distance_m
+        self.tile_cells = tile_cells
+        self.max_window_share = max_window_share
+        self._last: DistanceGrid | None = None
+        self._obstacle: np.ndarray | None = None
+        self.updates = 0      # grids made by updating the last one
+        self.fresh = 0        # grids computed afresh
+
+    def grid_for(self, grid: OccupancyGrid) -> DistanceGrid:
+        """The DistanceGrid of `grid` (equal to `DistanceGrid.from_grid` with this tracker's settings)."""
+        obstacle = obstacle_mask(grid.cells, self.unknown_is_obstacle)
+        last, reach = self._last, math.ceil(self.max_distance_m / grid.meters_per_cell)
+        boxes = None
+        if last is not None and last.grid.same_geometry(grid) and self._obstacle is not None:
+            boxes = self._changed_boxes(obstacle != self._obstacle, reach)
+            if sum((y1 - y0) * (x1 - x0) for y0, y1, x0, x1 in boxes) > self.max_window_share * obstacle.size:
+                boxes = None
+        if boxes is None or last is None:
+            result = DistanceGrid.from_grid(grid, self.unknown_is_obstacle, self.max_distance_m)
+            self.fresh += 1
+        else:
+            distances = last.distances_m.copy() if boxes else last.distances_m
+            for y0, y1, x0, x1 in boxes:
+                self._recompute(obstacle, distances, (y0, y1, x0, x1), reach, grid.meters_per_cell)
+            result = DistanceGrid(grid, distances, self.unknown_is_obstacle, self.max_distance_m)
+            self.updates += 1
+        self._last, self._obstacle = result, obstacle
+        return result
+
+    def _changed_boxes(self, changed: np.ndarray, reach: int) -> list[tuple[int, int, int, int]]:
+        """Boxes (row0, row1, col0, col1) of cells to compute again: each group of tiles with changes (tiles
+        within 2 * `reach` cells joined), its tiles' extent grown by `reach` cells, clipped to the grid."""
+        h, w = changed.shape
+        t = self.tile_cells
+        th, tw = -(-h // t), -(-w // t)
+        padded = np.zeros((th * t, tw * t), bool)
+        padded[:h, :w] = changed
+        dirty = padded.reshape(th, t, tw, t).any(axis=(1, 3))
+        join = -(-2 * reach // t)
+        boxes = []
+        for rows, cols in _tile_groups(dirty, join):
+            y0, y1 = rows.min() * t - reach, (rows.max() + 1) * t + reach
+            x0, x1 = cols.min() * t - reach, (cols.max() + 1) * t + reach
+            boxes.append((max(y0, 0), min(y1, h), max(x0, 0), min(x1, w)))
+        return boxes
+
+    def _recompute(self, obstacle: np.ndarray, distances: np.ndarray, box: tuple[int, int, int, int], reach: int,
+                   meters_per_cell: float) -> None:
+        """distances[box] afresh, from the obstacles of the box grown by `reach` cells (all that can be near)."""
+        h, w = obstacle.shape
+        y0, y1, x0, x1 = box
+        wy0, wy1, wx0, wx1 = max(y0 - reach, 0), min(y1 + reach, h), max(x0 - reach, 0), min(x1 + reach, w)
+        squared, _, _ = nearest_obstacles(np.ascontiguousarray(obstacle[wy0:wy1, wx0:wx1]))
+        inner = squared[y0 - wy0:y1 - wy0, x0 - wx0:x1 - wx0]
+        distances[y0:y1, x0:x1] = capped_distances(inner, meters_per_cell, self.max_distance_m)
+
+
+def _tile_groups(dirty: np.ndarray, join: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(rows, columns) of the dirty tiles of each group: dirty tiles at most `join` tiles apart (in x and in
+    y) are in one group. A flood fill over the (small) grid of tiles."""
+    seen = np.zeros(dirty.shape, bool)
+    groups = []
+    for start in zip(*np.nonzero(dirty)):
+        if seen[start]:
+            continue
+        seen[start] = True
+        stack, members = [start], []
+        while stack:
+            r, c = stack.pop()
+            members.append((r, c))
+            near = np.argwhere(dirty[max(r - join, 0):r + join + 1, max(c - join, 0):c + join + 1]
+                               & ~seen[max(r - join, 0):r + join + 1, max(c - join, 0):c + join + 1])
+            for dr, dc in near:
+                cell = (max(r - join, 0) + dr, max(c - join, 0) + dc)
+                seen[cell] = True
+                stack.append(cell)
+        rows, cols = np.array(members).T
+        groups.append((rows, cols))
+    return groups

@@ -23,7 +23,7 @@ from lcmtypes import occupancy_grid_t, planner_goal_t, pose_xyt_t, robot_path_t
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.messages import MessageError, goal_from_msg, grid_from_msg, path_to_msg, pose_from_msg
+from mbot.messages import GridMessage, MessageError, goal_from_msg, grid_from_msg, path_to_msg, pose_from_msg
 from mbot.runtime import Node, Subscription
 from planner.astar import AStarParams, PlanResult, is_path_safe, plan_path
 from planner.distance import DistanceGrid
@@ -75,7 +75,7 @@ class PlannerNode(Node):
         self._answered = False                 # the current goal has had an answer on CONTROLLER_PATH
 
     def subscriptions(self) -> Iterable[Subscription]:
-        return [Subscription(channels.SLAM_MAP, occupancy_grid_t, self.on_map),
+        return [Subscription(channels.SLAM_MAP, GridMessage, self.on_map),
                 Subscription(channels.SLAM_POSE, pose_xyt_t, self.on_pose),
                 # Goals are checked here, so that a NaN goal still gets its answer (a path of length 1).
                 Subscription(channels.PLANNER_GOAL, planner_goal_t, self.on_goal, check_finite=False)]

@@ -179,6 +179,18 @@ def test_shared_fraction_tells_the_same_frontier_on_a_newer_map():
     assert shared_fraction(-a, -a, 0.05) == 1.0                                # negative coordinates
 
 
+@pytest.mark.parametrize("seed", range(20))
+def test_shared_fraction_matches_a_cell_by_cell_reference(seed):
+    rng = np.random.default_rng(seed)
+    spread = (0.5, 1.0, 4.0)[seed % 3]                  # near, overlapping, and often apart
+    a = rng.uniform(-1, 1, (rng.integers(1, 30), 2)) * [spread, 1.0]
+    b = rng.uniform(-1, 1, (rng.integers(1, 30), 2)) * [1.0, spread] + rng.uniform(-0.3, 0.3, 2)
+    reach = int(seed % 3)
+    cell = lambda p: np.floor(p / 0.05).astype(int)  # noqa: E731
+    near = [any(np.abs(cell(p) - cell(q)).max() <= reach for q in b) for p in a]
+    assert shared_fraction(a, b, 0.05, reach) == pytest.approx(np.mean(near), abs=1e-12)
+
+
 def test_goal_search_radius_is_respected():
     cells = np.zeros((50, 50), np.int8)
     cells[:, 40:] = -1                                    # frontier: column 40
@@ -211,3 +223,23 @@ def test_viewer_points_are_the_counted_frontiers_cells():
     assert sorted(map(tuple, points.round(6).tolist())) == \
         sorted(zip((1.0 + (cols + 0.5) * 0.1).round(6).tolist(), (2.0 + (rows + 0.5) * 0.1).round(6).tolist()))
     assert frontier_points(OccupancyGrid(np.full((4, 4), -1, np.int8), 0.0, 0.0, 0.1)).shape == (0, 2)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_group_labels_and_open_bounds_match_the_reference(seed):
+    from explore import _kernels
+    rng = np.random.default_rng(seed)
+    cells = random_cells(rng, (30, 37))
+    mask = slow_mask(cells)
+    open_mask = mask & np.array([[slow_open(cells, c, r) for c in range(37)] for r in range(30)], bool)
+    labels = np.empty(cells.shape, np.int32)
+    count, flat, stats = _kernels.label_8_connected(mask, open_mask, labels)
+    groups = slow_groups(cells)
+    assert count == len(groups) and flat.tolist() == np.flatnonzero(mask).tolist()
+    for label, group in enumerate(groups):   # in order of their first cell
+        assert {(c, r) for c, r in group} == {(c, r) for r, c in zip(*np.nonzero(labels == label))}
+        opened = [(c, r) for c, r in group if open_mask[r, c]]
+        assert stats[label, 0] == len(opened)
+        if opened:
+            cols, rows = zip(*opened)
+            assert stats[label, 1:].tolist() == [min(cols), max(cols), min(rows), max(rows)]

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mbot.sim._kernels import motor_steady_speed
+from mbot.sim import _kernels
 
 
 @dataclass(frozen=True)
@@ -40,7 +40,7 @@ class MotorTruth:
 
     def steady_speed_mps(self, duty: float, gain: float = 1.0) -> float:
         """Steady-state rim speed for a duty cycle (clipped to [-1, 1]); zero inside the dead band."""
-        return motor_steady_speed(float(duty), self.slope_duty_per_mps, self.intercept_duty, float(gain))
+        return _kernels.motor_steady_speed(float(duty), self.slope_duty_per_mps, self.intercept_duty, float(gain))
 
 
 def draw_motors(params: MotorParams, rng: np.random.Generator) -> tuple[MotorTruth, MotorTruth]:
