@@ -11,6 +11,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/python -m mbot.tools.warm_cache  # numba compiles the mission's kernels once, here, not in the demo
 	touch $(STAMP)
 
 demo: $(STAMP)

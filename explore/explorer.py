@@ -48,7 +48,7 @@ from explore.targets import choose_target
 from mbot.geometry import Pose, wrap_angle
 from mbot.grid import OccupancyGrid
 from mbot.runtime.ratelimit import LogLimiter
-from planner.astar import AStarParams, PlanFailure, path_costs, plan_path
+from planner.astar import AStarParams, PlanFailure, path_costs, plan_path, reachable_cells
 from planner.distance import DistanceGrid, DistanceTracker
 
 log = logging.getLogger("mbot.explore")
@@ -212,7 +212,7 @@ class Explorer:
         self.maps = 0                          # maps received
         self.frontiers: list[Frontier] = []   # the frontiers found last (`_frontiers_key`: for which map and pose)
         self._frontiers_key: tuple | None = None
-        self._costs = np.zeros((0, 0))          # path cost from that pose to every cell of that map
+        self._reachable = np.zeros((0, 0), bool)  # cells a path reaches from that pose on that map
         self.goal: _Goal | None = None
         self._commands: list[Command] = []
         self._pose_rx_us: int | None = None
@@ -450,8 +450,8 @@ class Explorer:
         assert self.pose is not None and self.grid is not None
         key = (self.maps, self.pose.x, self.pose.y)
         if self._frontiers_key != key:
-            self._costs = path_costs(self.grid, self.pose, self.params.astar, self.distances())
-            self.frontiers = find_frontiers(self.grid, np.isfinite(self._costs), self.params.frontiers)
+            self._reachable = reachable_cells(self.grid, self.pose, self.params.astar, self.distances())
+            self.frontiers = find_frontiers(self.grid, self._reachable, self.params.frontiers)
             self._frontiers_key = key
         return self.frontiers
 
@@ -489,7 +489,7 @@ class Explorer:
         mpc = self.grid.meters_per_cell
         candidates = [f for f in self.frontiers if not f.blacklisted and not self.memory.is_blacklisted(f, mpc)]
         if not candidates:
-            if not np.isfinite(self._costs).any():
+            if not self._reachable.any():
                 self._recover("the robot stands where no path can start", now_us)
                 return
             log.info("no frontier left (%d without a reachable goal, %d places blacklisted): returning home",
@@ -498,7 +498,8 @@ class Explorer:
             self._plan_home(now_us)
             return
         start = self._start_pose(now_us)
-        choice = choose_target(candidates, self._costs, self.grid, self.distances(), start, self.params.astar,
+        costs = path_costs(self.grid, self.pose, self.params.astar, self.distances())  # one search, for the choice
+        choice = choose_target(candidates, costs, self.grid, self.distances(), start, self.params.astar,
                                self.params.size_weight)
         self.stats.plans += len(choice.failed) + (choice.target is not None)
         for frontier, result in choice.failed:

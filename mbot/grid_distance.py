@@ -50,5 +50,6 @@ def update_nearest_obstacles(new: np.ndarray, changed_rows: np.ndarray, changed_
         raise ValueError("the transform must be float64, int32, int32 arrays of the grid's shape")
     if changed_rows.shape != changed_cols.shape or changed_rows.ndim != 1:
         raise ValueError("changed rows and columns must be 1-D arrays of one length")
-    grid_kernels.update_feature_transform(new, np.asarray(changed_rows, np.int64), np.asarray(changed_cols, np.int64),
+    grid_kernels.update_feature_transform(new, np.ascontiguousarray(changed_rows, np.int64),
+                                          np.ascontiguousarray(changed_cols, np.int64),
                                           squared, near_col, near_row, float(radius_cells))

@@ -312,19 +312,45 @@ def path_costs(grid: OccupancyGrid, start: Pose, params: AStarParams = AStarPara
     gives the path to the chosen one (a goal in an unsafe cell is moved first: look its cost up at the
     cell it is moved to, or plan it)."""
     costs = np.full(grid.cells.shape, math.inf)
-    if _check_map(grid, start, params) is not None:
+    begin = _region_start(grid, start, params, distances)
+    if begin is None:
         return costs
+    distances, surface, start_p = begin
+    work = _workspace(distances)
+    _search(surface, work, params, grid, start_p, -1)
+    reached = (work.stamp == work.generation).reshape(grid.height + 2, surface.width_p)[1:-1, 1:-1]
+    costs[reached] = work.g.reshape(grid.height + 2, surface.width_p)[1:-1, 1:-1][reached]
+    return costs
+
+
+def _region_start(grid: OccupancyGrid, start: Pose, params: AStarParams, distances: DistanceGrid | None
+                  ) -> tuple[DistanceGrid, _Surface, int] | None:
+    """The distance grid, search surface and padded start cell (moved when unsafe) of a search over the
+    start's region; None when the start cannot be used."""
+    if _check_map(grid, start, params) is not None:
+        return None
     distances = _distance_grid(grid, params, distances)
     surface = _surface(distances, params)
     start_cell = _start_cell(surface, distances, start, params)
     if start_cell is None:
-        return costs
+        return None
     si, sj, _moved = start_cell
-    work = _workspace(distances)
-    _search(surface, work, params, grid, (sj + 1) * surface.width_p + si + 1, -1)
-    reached = (work.stamp == work.generation).reshape(grid.height + 2, surface.width_p)[1:-1, 1:-1]
-    costs[reached] = work.g.reshape(grid.height + 2, surface.width_p)[1:-1, 1:-1][reached]
-    return costs
+    return distances, surface, (sj + 1) * surface.width_p + si + 1
+
+
+def reachable_cells(grid: OccupancyGrid, start: Pose, params: AStarParams = AStarParams(),
+                    distances: DistanceGrid | None = None) -> np.ndarray:
+    """Where `path_costs` is finite, without the search: (height, width) bool, the safe cells of the region
+    of the start's cell (or of the safe cell an unsafe start is moved to); all False when the start cannot
+    be used. The regions are labelled once per distance grid and parameters, so this costs one comparison
+    over the grid."""
+    reachable = np.zeros(grid.cells.shape, bool)
+    begin = _region_start(grid, start, params, distances)
+    if begin is not None:
+        _distances, surface, start_p = begin
+        labels = surface.labels.reshape(grid.height + 2, surface.width_p)[1:-1, 1:-1]
+        np.equal(labels, surface.labels[start_p], out=reachable)
+    return reachable
 
 
 def _search(surface: _Surface, work: _Workspace, params: AStarParams, grid: OccupancyGrid, start_p: int,

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from planner.astar import AStarParams, PlanFailure, is_path_safe, path_costs, plan_path
+from planner.astar import AStarParams, PlanFailure, is_path_safe, path_costs, plan_path, reachable_cells
 from planner import _kernels
 from planner.distance import DistanceGrid
 
@@ -255,3 +255,18 @@ def test_path_costs_give_every_cell_the_cost_plan_path_finds():
     assert np.isinf(far_side[:, 31:]).all() and np.isfinite(far_side[20, 10])
     assert np.isinf(path_costs(grid, Pose(-1.0, 0.0, 0.0))).all()
     assert np.isinf(path_costs(grid, Pose(0.01, 0.01, 0.0))).all()   # unsafe, nothing safe near
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_reachable_cells_are_where_path_costs_are_finite(seed):
+    rng = np.random.default_rng(seed)
+    cells = np.where(rng.random((30, 26)) < (0.02, 0.06, 0.12)[seed % 3], WALL, FREE).astype(np.int8)
+    cells[rng.random(cells.shape) < 0.03] = 0   # some unknown cells
+    grid = OccupancyGrid(cells, -0.4, 0.2, 0.05)
+    distances = DistanceGrid.from_grid(grid)
+    for connectivity in (4, 8):
+        params = AStarParams(connectivity=connectivity)
+        for _ in range(6):   # starts anywhere: safe, unsafe (moved or not), outside the map
+            start = Pose(rng.uniform(-0.5, 1.0), rng.uniform(0.1, 1.8), 0.0)
+            assert np.array_equal(reachable_cells(grid, start, params, distances),
+                                  np.isfinite(path_costs(grid, start, params, distances)))
