@@ -17,7 +17,7 @@ from explore.states import TERMINAL, Command, Drive, ExplorerStats, Report, Stat
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
 from planner.astar import plan_path
-from planner.distance import DistanceGrid
+from planner.distance import DistanceGrid, DistanceTracker
 
 log = logging.getLogger("mbot.explore")
 
@@ -44,6 +44,7 @@ class Pursuit:
         self.grid: OccupancyGrid | None = None
         self.maps = 0                          # maps received
         self._distances: DistanceGrid | None = None
+        self._distance_tracker = DistanceTracker(params.astar.unknown_is_obstacle)  # updated map to map
         self._visited: Frontier | None = None  # reached; judged on the next map
 
     @property
@@ -57,7 +58,7 @@ class Pursuit:
     def distances(self) -> DistanceGrid:
         assert self.grid is not None
         if self._distances is None:
-            self._distances = DistanceGrid.from_grid(self.grid, self.params.astar.unknown_is_obstacle)
+            self._distances = self._distance_tracker.grid_for(self.grid)
         return self._distances
 
     # --- state changes

@@ -14,7 +14,7 @@ from explore.frontiers import Frontier, FrontierParams, find_frontiers
 from explore.targets import Choice, Scoring, choose_target
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from planner.astar import AStarParams, path_costs
+from planner.astar import AStarParams, path_costs, reachable_cells
 from planner.distance import DistanceGrid
 
 log = logging.getLogger("mbot.explore")
@@ -59,7 +59,7 @@ class TargetSelector:
         self.memory = FailureMemory(params.max_failures, params.same_frontier_cells, params.same_frontier_share,
                                     params.retry)
         self.frontiers: list[Frontier] = []
-        self.costs = np.zeros((0, 0))     # path cost from the surveyed pose to every cell of the surveyed map
+        self.reachable = np.zeros((0, 0), bool)   # cells a path reaches from the surveyed pose on the surveyed map
         self.retries = 0
         self._key: tuple | None = None
 
@@ -68,15 +68,15 @@ class TargetSelector:
         """The frontiers of `grid` (the `map_number`th map), with goals reachable from `pose`."""
         key = (map_number, pose.x, pose.y)
         if self._key != key:
-            self.costs = path_costs(grid, pose, astar, distances)
-            self.frontiers = find_frontiers(grid, np.isfinite(self.costs), self.params.frontiers)
+            self.reachable = reachable_cells(grid, pose, astar, distances)
+            self.frontiers = find_frontiers(grid, self.reachable, self.params.frontiers)
             self._key = key
         return self.frontiers
 
     @property
     def stranded(self) -> bool:
         """The surveyed pose reaches no cell at all (it stands where no path can start)."""
-        return not np.isfinite(self.costs).any()
+        return not self.reachable.any()
 
     def alive(self, frontier: Frontier, cell_m: float) -> bool:
         """Whether `frontier` (found on an earlier map) is still a frontier of the surveyed one."""
@@ -94,7 +94,8 @@ class TargetSelector:
     def choose(self, candidates: list[Frontier], grid: OccupancyGrid, distances: DistanceGrid, start: Pose,
                astar: AStarParams) -> Choice:
         """The best candidate that plans (see `explore.targets`); those that did not plan failed."""
-        choice = choose_target(candidates, self.costs, grid, distances, start, astar, self.params.scoring)
+        costs = path_costs(grid, start, astar, distances)   # the one search, only when a target is chosen
+        choice = choose_target(candidates, costs, grid, distances, start, astar, self.params.scoring)
         for frontier, result in choice.failed:
             self.fail(frontier, f"no path: {result.reason}", grid, start)
         return choice
