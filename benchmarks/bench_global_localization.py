@@ -10,7 +10,10 @@ start succeeds when SLAM reports localized within 30 s of simulated time and its
 moves the particles to a random wrong pose after 10 s, and succeeds when the same holds 30 s later; false
 alarms are kidnappings detected in the 10 s before. The symmetric hall ("surfaces": a plain rectangle) is
 run too but kept out of the totals: no method can tell its two halves apart, and the row shows what the
-filter does there.
+filter does there. "KLD" rows adapt the particle count (the default), "fixed" rows keep 1000 while
+tracking and `global_particles` while global; "augmented MCL" recovers from a kidnapping by injecting random
+particles (alpha_slow, alpha_fast) instead of the detector's re-spread. `--only "TEXT|TEXT"` runs the rows
+whose name holds one of the TEXTs.
 """
 
 from __future__ import annotations
@@ -22,7 +25,8 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 from explore.localization_trial import TrialParams, TrialResult, run_trial
-from slam.global_localization import GlobalLocalizationParams
+from slam.global_localization import AUGMENTED, GlobalLocalizationParams
+from slam.particle_filter import ParticleFilterParams
 
 WORLDS = ("boxes", "maze", "loop", "convex")
 SYMMETRIC = "surfaces"
@@ -37,14 +41,24 @@ SEED = GlobalLocalizationParams(
     roughen_xy_m=0.0, roughen_theta_rad=0.0, sigma_hit_m=0.05, max_distance_m=0.3, spread_outlier_share=0.0)
 
 STACK = GlobalLocalizationParams()
+KLD = ParticleFilterParams()
+FIXED = ParticleFilterParams(num_particles=1000)
 CONFIGS = {
-    "this stack": STACK,
-    "this stack, seed's estimate (best 20 %)": replace(STACK, estimator="best_fraction"),
-    "this stack, no 0.5 m travel before localized": replace(STACK, min_travel_m=0.0),
-    "this stack, updates every 2 cm / 0.02 rad while global": replace(STACK, min_motion_m=0.02,
-                                                                        min_rotation_rad=0.02),
-    "this stack, no candidate scoring (plain uniform spread)": replace(STACK, candidates_per_particle=1),
-    "seed procedure": SEED,
+    "this stack (KLD count)": (STACK, KLD),
+    "this stack, fixed count": (STACK, FIXED),
+    "this stack, seed's estimate (best 20 %)": (replace(STACK, estimator="best_fraction"), KLD),
+    "this stack, no 0.5 m travel before localized": (replace(STACK, min_travel_m=0.0), KLD),
+    "this stack, updates every 2 cm / 0.02 rad while global": (replace(STACK, min_motion_m=0.02,
+                                                                         min_rotation_rad=0.02), KLD),
+    "this stack, no candidate scoring (plain uniform spread)": (replace(STACK, candidates_per_particle=1), KLD),
+    "seed procedure": (SEED, FIXED),
+}
+KIDNAP_CONFIGS = {
+    "this stack (KLD count, detector)": (STACK, KLD),
+    "this stack, fixed count, detector": (STACK, FIXED),
+    "augmented MCL (KLD count)": (replace(STACK, recovery=AUGMENTED), KLD),
+    "augmented MCL, fixed count": (replace(STACK, recovery=AUGMENTED), FIXED),
+    "no recovery (the seed)": (replace(STACK, recover_kidnapping=False), KLD),
 }
 KIDNAP_AT_S = 10.0
 
@@ -68,24 +82,28 @@ def summarize(name: str, results: list[TrialResult]) -> str:
     err_mrad = [1000 * r.error_rad for r in ok]
     detect = [r.detected_after_s for r in results if r.detected_after_s is not None]
     wall = sum(r.wall_s for r in results) / max(1, n)
+    tracking = [count for r in results for _, count, localized in r.counts if localized]
     return (f"| {name} | {n} | {len(ok)} ({100 * len(ok) / max(1, n):.0f} %) | {wrong} | {lost} | {_fmt(times)} | "
             f"{_fmt(right)} | {_fmt(detect, 2)} | {_fmt(err_cm, 1)} | {_fmt(err_mrad, 0)} | "
-            f"{sum(r.collisions for r in results)} | {sum(r.false_alarms for r in results)} | {wall:.1f} |")
+            f"{sum(r.collisions for r in results)} | {sum(r.false_alarms for r in results)} | "
+            f"{statistics.mean(tracking) if tracking else 0:.0f} | {wall:.1f} |")
 
 
 HEADER = ("| trials | n | success | localized wrongly | not localized | localized after s (median / p90 / max) | "
           "estimate right after s | lost noticed after s | final error cm | final error mrad | collisions | "
-          "false alarms | wall s per trial |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "false alarms | mean particles while localized | wall s per trial |\n"
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 
 
-def run_set(kinds: Sequence[str], count: int, localization: GlobalLocalizationParams,
+def run_set(kinds: Sequence[str], count: int, config: tuple[GlobalLocalizationParams, ParticleFilterParams],
             kidnap_at_s: float | None, first_seed: int) -> list[TrialResult]:
+    localization, particle_filter = config
     results = []
     for kind in kinds:
         for k in range(count):
             seed = first_seed + k
             result = run_trial(TrialParams(world=kind, world_seed=seed, seed=seed, kidnap_at_s=kidnap_at_s,
-                                           localization=localization))
+                                           localization=localization, filter=particle_filter))
             results.append(result)
             verdict = "ok" if result.success else ("WRONG" if result.wrongly_localized else "not localized")
             print(f"  {kind:8s} seed {seed:3d}: {verdict:13s} error {result.error_m:.3f} m {result.error_rad:.3f} rad"
@@ -99,20 +117,27 @@ def main() -> None:
     parser.add_argument("--starts", type=int, default=10, help="unknown starts per world kind (default 10)")
     parser.add_argument("--kidnaps", type=int, default=5, help="kidnappings per world kind (default 5)")
     parser.add_argument("--first-seed", type=int, default=100, help="seed of the first world (default 100)")
+    parser.add_argument("--only", default="", metavar="TEXT|TEXT",
+                        help="run only the rows whose name holds one of these texts")
     args = parser.parse_args()
+    wanted = args.only.split("|")
 
     rows = []
-    for name, localization in CONFIGS.items():
+    for name, config in CONFIGS.items():
+        if not any(text in f"unknown start, {name}" for text in wanted):
+            continue
         print(f"global localization, {name}", flush=True)
-        results = run_set(WORLDS, args.starts, localization, None, args.first_seed)
+        results = run_set(WORLDS, args.starts, config, None, args.first_seed)
         rows.append(summarize(f"unknown start, {name}", results))
-        if name == "this stack":
+        if name == "this stack (KLD count)":
             print(f"symmetric hall, {name}", flush=True)
-            hall = run_set((SYMMETRIC,), max(1, args.starts // 2), localization, None, args.first_seed)
+            hall = run_set((SYMMETRIC,), max(1, args.starts // 2), config, None, args.first_seed)
             rows.append(summarize(f"unknown start in the symmetric hall (not counted), {name}", hall))
-    for name, localization in (("this stack", STACK), ("no recovery (the seed)", replace(STACK, recover_kidnapping=False))):
+    for name, config in KIDNAP_CONFIGS.items():
+        if not any(text in f"kidnapped, {name}" for text in wanted):
+            continue
         print(f"kidnapping, {name}", flush=True)
-        results = run_set(WORLDS, args.kidnaps, localization, KIDNAP_AT_S, args.first_seed + 1000)
+        results = run_set(WORLDS, args.kidnaps, config, KIDNAP_AT_S, args.first_seed + 1000)
         rows.append(summarize(f"kidnapped after {KIDNAP_AT_S:.0f} s of tracking, {name}", results))
     print()
     print(HEADER)

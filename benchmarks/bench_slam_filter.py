@@ -1,14 +1,19 @@
 """Seed Table XII on this machine: time per particle-filter update (resample + action + sensor + pose estimate)
 for 100 .. 10000 particles on a real ~310-beam scan of the obstacle log, beside the seed's Raspberry Pi 4
-figures; and the map update time per scan.
+figures; the map update time per scan; and in situ, the time per filter update and per scan while
+`mbot slam --log` replays the log, with a fixed and with the adaptive (KLD) particle count.
 
-    .venv/bin/python benchmarks/bench_slam_filter.py [--log logs/obstacle_slam_10mx10m_5cm.log]
+    nice .venv/bin/python benchmarks/bench_slam_filter.py [--log logs/obstacle_slam_10mx10m_5cm.log] [--quick]
+
+Each figure is the best and the median of its repeats (wall clock), and the load average of the machine is
+printed before and after: the machine is shared, and the medians suffer most from other jobs.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import time
 
 import numpy as np
@@ -21,8 +26,9 @@ from slam.beams import prepare_beams, reference_time_us
 from slam.mapping import Mapper
 from slam.node import SlamNode, SlamNodeParams
 from slam.particle_filter import ParticleFilter, ParticleFilterParams
+from slam.replay import replay
 from slam.sensor_model import LikelihoodField, SensorModelParams, make_sensor_model
-from slam.slam import MAPPING_ONLY, SlamParams
+from slam.slam import MAPPING_ONLY, Slam, SlamParams
 
 # seed Table XII (microseconds, C++ on a Raspberry Pi 4); 5000 and 10000 from the seed's own fit, eq. 26
 SEED_US = {100: 24583, 300: 40287, 500: 66212, 1000: 132647}
@@ -45,20 +51,61 @@ class Capture(SlamNode):
         super()._handle(scan, source_pose)
 
 
-def best_and_median_us(fn, repeats: int, setup=lambda: None) -> tuple[float, float]:
-    """Best and median time of `fn()` in microseconds; `setup()` runs untimed before each call."""
+def best_and_median_us(fn, repeats: int, setup=lambda: None) -> tuple[float, float, float]:
+    """Best and median wall time of `fn()` and the median of the CPU time its thread used, in microseconds
+    (other jobs' share of the cores shows in the wall time only); `setup()` runs untimed before each call."""
     setup()
     fn()  # warm (compiled, caches filled)
-    times = []
+    times, cpu = [], []
     for _ in range(repeats):
         setup()
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         fn()
         times.append(time.perf_counter() - start)
-    return min(times) * 1e6, float(np.median(times)) * 1e6
+        cpu.append(time.thread_time() - start_cpu)
+    return min(times) * 1e6, float(np.median(times)) * 1e6, float(np.median(cpu)) * 1e6
 
 
-def filter_update_us(mapper: Mapper, beams, truth: Pose, n: int, sensor: SensorModelParams) -> tuple[float, float]:
+def in_situ(log: str, particle_filter: ParticleFilterParams) -> dict:
+    """Replay `log` through full SLAM as `mbot slam --log` does, timing every filter update and every scan."""
+    updates: list[float] = []
+    cpu: list[float] = []
+    scans: list[float] = []
+    counts: list[int] = []
+    original_update, original_scan = ParticleFilter.update, Slam.update
+
+    def timed_update(self, *args):
+        start, start_cpu = time.perf_counter(), time.thread_time()
+        pose = original_update(self, *args)
+        updates.append(time.perf_counter() - start)
+        cpu.append(time.thread_time() - start_cpu)
+        counts.append(self.poses.shape[0])
+        return pose
+
+    def timed_scan(self, *args):
+        start = time.perf_counter()
+        pose = original_scan(self, *args)
+        scans.append(time.perf_counter() - start)
+        return pose
+
+    ParticleFilter.update, Slam.update = timed_update, timed_scan
+    try:
+        run = replay(log, SlamNode(SlamNodeParams(slam=SlamParams(filter=particle_filter), record_trajectory=True)))
+    finally:
+        ParticleFilter.update, Slam.update = original_update, original_scan
+    errors = run.errors()
+    return dict(update=(min(updates) * 1e6, float(np.median(updates)) * 1e6, float(np.median(cpu)) * 1e6),
+                scan=(min(scans) * 1e6, float(np.median(scans)) * 1e6), updates=len(updates),
+                mean_count=float(np.mean(counts)), counts=(min(counts), max(counts)),
+                rms=errors.rms if errors else (np.nan,) * 3, speedup=run.speedup)
+
+
+def load() -> str:
+    return "load average " + " ".join(f"{v:.1f}" for v in os.getloadavg())
+
+
+def filter_update_us(mapper: Mapper, beams, truth: Pose, n: int, sensor: SensorModelParams
+                     ) -> tuple[float, float, float]:
     pf = ParticleFilter(ParticleFilterParams(num_particles=n), ActionModel(), make_sensor_model(sensor),
                         np.random.default_rng(0))
     pf.initialize_gaussian(truth, Pose(0.0, 0.0, 0.0))
@@ -77,7 +124,9 @@ def filter_update_us(mapper: Mapper, beams, truth: Pose, n: int, sensor: SensorM
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--log", default="logs/obstacle_slam_10mx10m_5cm.log")
+    parser.add_argument("--quick", action="store_true", help="only the default model at 1000 and 10000, and in situ")
     args = parser.parse_args()
+    print(f"{os.cpu_count()} cores, {load()}")
 
     capture = Capture()
     feed_log(args.log, [capture])
@@ -91,17 +140,35 @@ def main() -> None:
     variants = [("likelihood field, 120 beams (default)", field),
                 ("likelihood field, all beams", dataclasses.replace(field, max_beams=10_000)),
                 ("simplified, 120 beams", dataclasses.replace(field, model="simplified"))]
-    print("\nTime per filter update (resample + action + sensor + pose estimate), best of repeats, microseconds")
+    if args.quick:
+        variants = variants[:1]
+    print("\nTime per filter update (resample + action + sensor + pose estimate), best (median; median CPU time) "
+          "of repeats, microseconds")
     header = "| particles | seed (Pi 4, C++) | " + " | ".join(name for name, _ in variants) + " |"
     print(header)
     print("|" + "---|" * (header.count("|") - 1))
-    for n in COUNTS:
+    for n in (1000, 10000) if args.quick else COUNTS:
         seed = f"{SEED_US[n]}" if n in SEED_US else f"{SEED_FIT[n]:.0f} (eq. 26 fit)"
         cells = []
         for _, sensor in variants:
-            best, median = filter_update_us(mapper, beams, truth, n, sensor)
-            cells.append(f"{best:.0f} (median {median:.0f})")
+            best, median, cpu = filter_update_us(mapper, beams, truth, n, sensor)
+            cells.append(f"{best:.0f} ({median:.0f}; CPU {cpu:.0f})")
         print(f"| {n} | {seed} | " + " | ".join(cells) + " |")
+
+    print(f"({load()})")
+    print(f"\nIn situ, full SLAM replaying {args.log} (best / median microseconds over the replay)")
+    print("| particle count | filter updates | per filter update (CPU median) | per scan (map, filter, beams) | mean count "
+          "(min-max) | RMS x / y (m), theta (rad) | replay speed |")
+    print("|---|---|---|---|---|---|---|")
+    for name, particle_filter in (("fixed 1000", ParticleFilterParams(num_particles=1000)),
+                                  ("adaptive (KLD, default)", ParticleFilterParams())):
+        r = in_situ(args.log, particle_filter)
+        print(f"| {name} | {r['updates']} | {r['update'][0]:.0f} / {r['update'][1]:.0f} ({r['update'][2]:.0f}) | "
+              f"{r['scan'][0]:.0f} / {r['scan'][1]:.0f} | {r['mean_count']:.0f} ({r['counts'][0]}-{r['counts'][1]}) | "
+              f"{r['rms'][0]:.4f} / {r['rms'][1]:.4f}, {r['rms'][2]:.4f} | {r['speedup']:.0f}x |", flush=True)
+    print(f"({load()})")
+    if args.quick:
+        return
 
     print("\nMap update per scan, microseconds (best / median over the log's scans)")
     fresh = Mapper(mapper.params)

@@ -33,6 +33,7 @@ from mbot.sim.worlds import make_world
 from explore.localize import LocalizeDriveNode, LocalizeDriveParams
 from slam.global_localization import GlobalLocalizationParams
 from slam.node import SlamNode, SlamNodeParams
+from slam.particle_filter import ParticleFilterParams
 from slam.slam import LOCALIZATION_ONLY, SlamParams
 
 
@@ -54,6 +55,7 @@ class TrialParams:
     max_error_m: float = 0.05
     max_error_rad: float = 0.05
     localization: GlobalLocalizationParams = GlobalLocalizationParams()
+    filter: ParticleFilterParams = ParticleFilterParams()
     drive: LocalizeDriveParams = LocalizeDriveParams()
     snapshot_times_s: tuple[float, ...] = ()  # keep the particles at these times (since the start or kidnapping)
 
@@ -88,6 +90,7 @@ class TrialResult:
     wall_s: float = 0.0
     errors: list[tuple[float, float, float]] = field(default_factory=list)  # (t s, m, rad) per SLAM_POSE
     snapshots: list[Snapshot] = field(default_factory=list)
+    counts: list[tuple[float, int, bool]] = field(default_factory=list)  # (t s since the start, particles, localized)
     world: World | None = None
 
     @property
@@ -114,6 +117,7 @@ class _Observer(Node):
         self.localized: bool | None = None
         self.localized_since_us: int | None = None
         self.lost_at_us: list[int] = []     # when SLAM went from localized to not
+        self.counts: list[tuple[int, int, bool]] = []   # per SLAM_STATUS: utime, particles, localized
         self.errors: list[tuple[int, float, float]] = []
         self.due_s = sorted(snapshot_times_s)
         self.snapshots: list[Snapshot] = []
@@ -141,6 +145,7 @@ class _Observer(Node):
         if not status.localized and self.localized:
             self.lost_at_us.append(status.utime)
         self.localized = status.localized
+        self.counts.append((status.utime, status.num_particles, status.localized))
 
     def on_pose(self, msg: pose_xyt_t) -> None:
         pose = pose_from_msg(msg)
@@ -183,7 +188,8 @@ def run_trial(params: TrialParams) -> TrialResult:
     start = random_start(world, home, rng)
     kidnap = params.kidnap_at_s is not None
     localization = replace(params.localization, unknown_start=not kidnap)
-    slam = SlamNode(SlamNodeParams(slam=SlamParams(mode=LOCALIZATION_ONLY, global_localization=localization),
+    slam = SlamNode(SlamNodeParams(slam=SlamParams(mode=LOCALIZATION_ONLY, filter=params.filter,
+                                                             global_localization=localization),
                                    start_pose=start if kidnap else None, particles_published=0,
                                    seed=params.seed),
                     grid=surveyed_map(world))
@@ -227,6 +233,7 @@ def run_trial(params: TrialParams) -> TrialResult:
         elif wrong_at[-1] < result.errors[-1][0]:
             result.estimate_right_after_s = next(t for t, _, _ in result.errors if t > wrong_at[-1])
     result.legs = driver.legs_chosen
+    result.counts = [((u - begin_us) / 1e6, n, localized) for u, n, localized in observer.counts]
     result.snapshots = observer.snapshots
     result.wall_s = time.perf_counter() - wall0
     return result

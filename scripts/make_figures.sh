@@ -23,4 +23,5 @@ cp "$out/drive_square_slam/slam_vs_true.png" "$out/fig14_slam_vs_odometry.png"
 "$bin/mbot" mission --out "$out/mission" -q
 cp "$out/mission/mission.png" "$out/exploration_mission.png"
 "$bin/python" scripts/plot_global_localization.py "$out/global_localization.png"
+"$bin/python" scripts/plot_particle_count.py "$out/particle_count.png"
 echo "figures in $out"

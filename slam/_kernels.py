@@ -328,6 +328,25 @@ def update_nearest_obstacles(new, changed_rows, changed_cols, squared, near_col,
 
 
 @njit(cache=True)
+def update_obstacle_mask(cells, above, mask, rows, cols):
+    """Bring the bool grid `mask` (in place) to cells > above, in one pass; the first len(rows) cells that
+    flip (in row-major order) go to rows and cols. Returns how many flipped, which may exceed len(rows)."""
+    height, width = cells.shape
+    capacity = rows.shape[0]
+    count = 0
+    for j in range(height):
+        for i in range(width):
+            now = cells[j, i] > above
+            if now != mask[j, i]:
+                if count < capacity:
+                    rows[count] = j
+                    cols[count] = i
+                count += 1
+                mask[j, i] = now
+    return count
+
+
+@njit(cache=True)
 def surface_points(obstacle, hit_offsets, hit_counts, merge_radius_cells, out):
     """out[j, i] = the obstacle point of occupied cell (i, j), in grid cell units: the count-weighted mean
     return position over the occupied cells of its 3 x 3 block whose own mean lies within

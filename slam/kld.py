@@ -12,8 +12,10 @@ from slam import _kernels
 
 @dataclass(frozen=True)
 class KldParams:
-    """The adaptive particle count. Defaults as AMCL's: `pf_err` 0.01, `pf_z` 0.99 and its histogram's bins of
-    0.5 m x 0.5 m x 10 degrees (its pf_kdtree); the counts are this stack's.
+    """The adaptive particle count. Defaults as AMCL's: `pf_err` 0.01, `pf_z` 0.99, its histogram's bins of
+    0.5 m x 0.5 m x 10 degrees (its pf_kdtree) and nav2's counts, 500 to 2000 (with at least 500 the final
+    error of global localization stays as with the fixed 1000: at 150, one of 40 held-out starts ended 5.1 cm
+    off, docs/BENCHMARKS.md).
 
     `pf_z` is used as AMCL uses it, as the upper standard normal quantile itself (AMCL's 0.99 stands for a
     1 - delta of about 0.84, not 0.99).
@@ -23,8 +25,8 @@ class KldParams:
     pf_z: float = 0.99                # the standard normal quantile of the bound
     bin_xy_m: float = 0.5
     bin_theta_rad: float = math.radians(10.0)
-    min_particles: int = 150
-    max_particles: int = 1000
+    min_particles: int = 500
+    max_particles: int = 2000
 
     def __post_init__(self) -> None:
         if not (self.pf_err > 0 and self.pf_z > 0 and self.bin_xy_m > 0 and self.bin_theta_rad > 0):

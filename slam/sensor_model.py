@@ -103,13 +103,21 @@ class LikelihoodField:
         if self._key == (world_map.version, id(grid)) and self._points is not None:
             return self._points
         reach_cells = self.params.max_distance_m / grid.meters_per_cell + 1.5
-        obstacle = grid.cells > self.params.occupied_above_log_odds
+        above = self.params.occupied_above_log_odds
         geometry = (id(grid), grid.cells.shape, grid.origin_x_m, grid.origin_y_m)
-        changed = None if self._geometry != geometry or self._obstacle is None else np.nonzero(obstacle != self._obstacle)
-        if self._transform is None or changed is None or changed[0].size > self._INCREMENTAL_CELLS:
+        obstacle = self._obstacle
+        if self._transform is None or obstacle is None or self._geometry != geometry:
+            obstacle = grid.cells > above
             self._transform = _kernels.nearest_obstacle_transform(obstacle)
-        else:
-            _kernels.update_nearest_obstacles(obstacle, changed[0], changed[1], *self._transform, reach_cells)
+        else:  # the mask is brought up to date in place, and the transform around the cells that flipped
+            rows = np.empty(self._INCREMENTAL_CELLS, np.int64)
+            cols = np.empty(self._INCREMENTAL_CELLS, np.int64)
+            flipped = _kernels.update_obstacle_mask(grid.cells, above, obstacle, rows, cols)
+            if flipped > self._INCREMENTAL_CELLS:
+                self._transform = _kernels.nearest_obstacle_transform(obstacle)
+            elif flipped:
+                _kernels.update_nearest_obstacles(obstacle, rows[:flipped], cols[:flipped], *self._transform,
+                                                  reach_cells)
         self._obstacle, self._geometry = obstacle, geometry
         surface = np.empty(grid.cells.shape + (2,), np.float32)
         _kernels.surface_points(obstacle, world_map.hit_offsets, world_map.hit_counts, self.params.merge_radius_cells,

@@ -361,3 +361,18 @@ def test_score_nearest_points_edges_off_grid_non_finite_and_empty():
     empty = np.empty(4)
     K.score_nearest_points(poses, np.empty((0, 2)), points, 0.0, 0.0, 0.05, table, 10.0, -7.5, 3.0, empty)
     assert empty.tolist() == [0.0] * 4
+
+
+@pytest.mark.parametrize("capacity", [0, 3, 1000])
+def test_update_obstacle_mask_matches_numpy_and_lists_the_flips_in_order(capacity):
+    rng = np.random.default_rng(capacity)
+    cells = rng.integers(-128, 128, (13, 17)).astype(np.int8)
+    mask = rng.random((13, 17)) < 0.5
+    before = mask.copy()
+    rows, cols = np.empty(capacity, np.int64), np.empty(capacity, np.int64)
+    count = K.update_obstacle_mask(cells, 5, mask, rows, cols)
+    np.testing.assert_array_equal(mask, cells > 5)
+    flips = np.nonzero(before != (cells > 5))
+    assert count == flips[0].size
+    kept = min(capacity, count)
+    assert rows[:kept].tolist() == flips[0][:kept].tolist() and cols[:kept].tolist() == flips[1][:kept].tolist()
