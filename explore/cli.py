@@ -11,6 +11,7 @@ from explore.frontiers import FrontierParams
 from explore.node import ExplorationNode
 from mbot.cli import add_lcm_arguments, non_negative_float, positive_float, positive_int
 from mbot.runtime import LiveRunner
+from mbot.staleness import StalenessParams
 from planner.cli import add_astar_arguments, astar_params_from_args
 
 DEFAULTS = ExplorationParams()
@@ -28,6 +29,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"failures before a frontier is blacklisted (default {DEFAULTS.max_failures})")
     parser.add_argument("--progress-timeout", type=positive_float, default=DEFAULTS.progress_timeout_s, metavar="S",
                         help=f"no progress this long starts a recovery (default {DEFAULTS.progress_timeout_s:.0f} s)")
+    parser.add_argument("--pose-timeout", type=positive_float, metavar="S",
+                        help="stop the robot when SLAM_POSE is older (default: "
+                             f"{StalenessParams.periods:g} typical intervals it comes at "
+                             f"or {StalenessParams.gap_margin:g} of the longest, "
+                             f"{DEFAULTS.pose_timeout_s:g} s at least)")
     parser.add_argument("--team-number", type=int, default=DEFAULTS.team_number,
                         help="team_number in EXPLORATION_STATUS (default 0)")
 
@@ -41,5 +47,7 @@ def params_from_args(args: argparse.Namespace) -> ExplorationParams:
 
 
 def run(args: argparse.Namespace) -> int:
-    LiveRunner([ExplorationNode(params_from_args(args))], args.lcm_url, args.channel_prefix).run()
+    params = params_from_args(args)
+    pose_timeout = StalenessParams(limit_s=args.pose_timeout, floor_s=params.pose_timeout_s)
+    LiveRunner([ExplorationNode(params, pose_timeout)], args.lcm_url, args.channel_prefix).run()
     return 0

@@ -4,6 +4,7 @@ MBOT_MOTOR_COMMAND (recovery manoeuvres only) and EXPLORATION_STATUS out. The lo
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import replace
 
 from lcmtypes import controller_status_t, message_received_t, occupancy_grid_t, pose_xyt_t, slam_status_t
 from mbot import channels
@@ -11,17 +12,25 @@ from explore.explorer import Drive, ExplorationParams, Explorer, Report, SendPat
 from mbot.messages import (exploration_status_to_msg, grid_from_msg, motor_command_to_msg, path_to_msg, pose_from_msg,
                            slam_status_from_msg)
 from mbot.runtime import Node, Subscription, Timer
+from mbot.staleness import Staleness, StalenessParams
 
 
 class ExplorationNode(Node):
-    """Runs an `Explorer`; publishes its status on every change and every `status_period_s`."""
+    """Runs an `Explorer`; publishes its status on every change and every `status_period_s`.
+
+    `pose_timeout`: how old SLAM_POSE may be before the explorer stops the robot; by default a few of the
+    intervals it comes at (a pose a scan: a 1-2 Hz lidar is not stale between scans), at least the explorer's
+    own `pose_timeout_s`.
+    """
 
     name = "explore"
 
-    def __init__(self, params: ExplorationParams = ExplorationParams()) -> None:
+    def __init__(self, params: ExplorationParams = ExplorationParams(),
+                 pose_timeout: StalenessParams | None = None) -> None:
         super().__init__()
         self.params = params
         self.explorer = Explorer(params)
+        self.pose_staleness = Staleness(pose_timeout or StalenessParams(floor_s=params.pose_timeout_s))
 
     def subscriptions(self) -> Iterable[Subscription]:
         return [Subscription(channels.SLAM_POSE, pose_xyt_t, self.on_pose),
@@ -37,6 +46,10 @@ class ExplorationNode(Node):
         self.publish_status()
 
     def on_pose(self, msg: pose_xyt_t) -> None:
+        self.pose_staleness.heard(self.now_us())
+        limit_s = self.pose_staleness.limit_s
+        if limit_s != self.explorer.params.pose_timeout_s:   # the explorer judges by its params
+            self.explorer.params = replace(self.explorer.params, pose_timeout_s=limit_s)
         self.explorer.on_pose(pose_from_msg(msg), self.now_us())
         self._flush()
 

@@ -288,7 +288,8 @@ class SlamNode(Node):
         elif self.sync.stats.scans_received:
             # scans come and none could be processed: say so (the viewer shows why) rather than stay silent
             mode = GLOBAL if self.params.slam.mode == LOCALIZATION_ONLY else MAPPING
-            self.publish(channels.SLAM_STATUS, slam_status_to_msg(self._counted(SlamStatus(self.now_us(), mode, False))))
+            status = self._counted(SlamStatus(self.now_us(), mode, False))
+            self.publish(channels.SLAM_STATUS, slam_status_to_msg(status))
 
     def _counted(self, status: SlamStatus) -> SlamStatus:
         sync = self.sync.stats

@@ -196,7 +196,8 @@ class Slam:
         if previous is None and sweep_start is not None:   # the first scan: a robot may be turning already
             previous, previous_us = sweep_start, sweep_start.utime
         beams = prepare_beams(scan, previous, odometry, previous_us, p.mapping.min_range_m,
-                              p.mapping.max_range_m, round(p.max_scan_interval_s * 1e6), p.mapping.max_range_tolerance_m)
+                              p.mapping.max_range_m, round(p.max_scan_interval_s * 1e6),
+                              p.mapping.max_range_tolerance_m)
         self.stats.beams.add(beams.counts)
         if len(beams) == 0:
             self.stats.scans_without_beams += 1

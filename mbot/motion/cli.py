@@ -11,6 +11,7 @@ from mbot.motion.follower import MODES, MotionParams
 from mbot.motion.node import MotionNode, MotionNodeParams
 from mbot.motion.smooth import PoseFeedbackGains
 from mbot.runtime import LiveRunner
+from mbot.staleness import StalenessParams
 from mbot.timesync import TimesyncNode
 
 
@@ -24,6 +25,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--k-alpha", type=float, help="bearing gain")
     parser.add_argument("--k-beta", type=float, help="goal-heading gain (negative)")
     parser.add_argument("--rate-hz", type=positive_float, default=25.0, help="command rate (>= 20, default 25)")
+    parser.add_argument("--pose-timeout", type=positive_float, default=MotionNodeParams.pose_timeout_s, metavar="S",
+                        help=f"stop when odometry is older (default {MotionNodeParams.pose_timeout_s:g} s)")
+    parser.add_argument("--slam-timeout", type=positive_float, metavar="S",
+                        help="stop when SLAM_POSE, once heard, is older (default: "
+                             f"{MotionNodeParams.slam_timeout.periods:g} typical intervals it comes at "
+                             f"or {StalenessParams.gap_margin:g} of the longest, "
+                             f"{MotionNodeParams.slam_timeout.floor_s:g} s at least)")
     parser.add_argument("--no-slam", action="store_true", help="ignore SLAM_POSE; steer by odometry only")
     parser.add_argument("--no-timesync", action="store_true", help="do not publish MBOT_TIMESYNC")
     add_lcm_arguments(parser)
@@ -38,7 +46,9 @@ def params_from_args(args: argparse.Namespace) -> MotionNodeParams:
     follower = replace(follower, gains=gains)
     if args.max_speed is not None:
         follower = replace(follower, max_speed_mps=args.max_speed)
-    return MotionNodeParams(rate_hz=args.rate_hz, use_slam=not args.no_slam, follower=follower)
+    return MotionNodeParams(rate_hz=args.rate_hz, use_slam=not args.no_slam, follower=follower,
+                            pose_timeout_s=args.pose_timeout,
+                            slam_timeout=replace(MotionNodeParams.slam_timeout, limit_s=args.slam_timeout))
 
 
 def run(args: argparse.Namespace) -> int:

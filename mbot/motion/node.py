@@ -12,13 +12,17 @@ from mbot.messages import MessageError, motor_command_to_msg, path_from_msg, pos
 from mbot.motion.follower import MotionParams, PathFollower, Phase
 from mbot.motion.pose_source import MapPoseEstimate
 from mbot.runtime import Node, Subscription, Timer
+from mbot.staleness import Staleness, StalenessParams
 
 
 @dataclass(frozen=True)
 class MotionNodeParams:
-    """`pose_timeout_s`: odometry older than this stops the robot until it is fresh again; `slam_timeout_s`:
+    """`pose_timeout_s`: odometry older than this stops the robot until it is fresh again; `slam_timeout`:
     likewise SLAM_POSE, once it has been heard (SLAM, or the lidar it maps from, has stopped: the robot would
-    drive on by odometry, blind to what is in its way); `odometry_stuck_s`: odometry unchanged, bit for bit,
+    drive on by odometry, blind to what is in its way), by default a few of the intervals SLAM_POSE comes at
+    (a pose a scan: a 1-2 Hz lidar is not stale between scans) and 1 s at least; `pose_history_s`: the
+    odometry kept to carry a SLAM pose from its time to now (scans may come seconds late);
+    `odometry_stuck_s`: odometry unchanged, bit for bit,
     this long while the robot is told to move (frozen odometry or stalled wheels; the MBot's odometry changes
     within 60 ms of a start) stops it until the odometry changes; `stop_hold_s`:
     after stopping, zero commands go out this long, then the controller falls silent (so teleop can drive);
@@ -27,7 +31,8 @@ class MotionNodeParams:
 
     rate_hz: float = 25.0
     pose_timeout_s: float = 0.5
-    slam_timeout_s: float = 1.0
+    slam_timeout: StalenessParams = StalenessParams(floor_s=1.0)
+    pose_history_s: float = 15.0
     odometry_stuck_s: float = 0.3
     stop_hold_s: float = 0.5
     status_period_s: float = 0.5
@@ -48,13 +53,13 @@ class MotionNode(Node):
             raise ValueError(f"motion control must run at 20 Hz or more, got {params.rate_hz}")
         self.params = params
         self.follower = PathFollower(params.follower)
-        self.estimate = MapPoseEstimate()
+        self.estimate = MapPoseEstimate(params.pose_history_s)
+        self.slam_staleness = Staleness(params.slam_timeout)
         self.state = controller_status_t.STATE_IDLE
         self.detail = "no path"
         self.path_utime = 0
         self.paths_received = 0
         self._odometry_rx_us: int | None = None
-        self._slam_rx_us: int | None = None
         self._odometry_last: tuple[float, float, float] | None = None
         self._odometry_changed_us = 0
         self._moving_since_us: int | None = None   # since when the commands sent have not been zero
@@ -83,7 +88,7 @@ class MotionNode(Node):
 
     def on_slam_pose(self, msg: pose_xyt_t) -> None:
         self.estimate.add_slam(pose_from_msg(msg))
-        self._slam_rx_us = self.now_us()
+        self.slam_staleness.heard(self.now_us())
 
     def on_path(self, msg: robot_path_t) -> None:
         ack = message_received_t()
@@ -148,7 +153,7 @@ class MotionNode(Node):
         if (self.estimate.current() is None or self._odometry_rx_us is None
                 or now - self._odometry_rx_us > p.pose_timeout_s * 1e6):
             return "pose input stale"
-        if self._slam_rx_us is not None and now - self._slam_rx_us > p.slam_timeout_s * 1e6:
+        if self.slam_staleness.stale(now):
             return "SLAM pose stale"
         moving_us = 0 if self._moving_since_us is None else now - max(self._moving_since_us, self._odometry_changed_us)
         unchanged_heard = self._odometry_rx_us > self._odometry_changed_us   # odometry came, the same as before

@@ -1,0 +1,94 @@
+"""Test-side helper: the course-simulator stand-in and our stack's processes on one real LCM URL."""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from conftest import REPO, subprocess_env, tool
+from lcmtypes import exploration_status_t, pose_xyt_t, slam_status_t
+from livebus import Listener
+from mbot import channels
+from mbot.sim.course_client import read_truth
+
+STACK = (("slam", ("slam", "--max-range-m", "8")), ("planner", ("planner",)), ("motion", ("motion",)),
+         ("explore", ("explore",)))
+
+
+class CourseStack:
+    """Starts the processes (each its own OS process, output to a file in `folder`), stops them in reverse."""
+
+    def __init__(self, url: str, folder: Path) -> None:
+        self.url, self.folder = url, folder
+        self.procs: list[tuple[str, subprocess.Popen]] = []
+        self.listener = Listener(url, "SLAM_POSE|SLAM_STATUS|EXPLORATION_STATUS")
+
+    def start(self, name: str, argv: list[str]) -> subprocess.Popen:
+        log = open(self.folder / f"{name}.txt", "w")
+        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=subprocess_env(), cwd=REPO)
+        self.procs.append((name, proc))
+        return proc
+
+    def start_mbot(self, name: str, args: tuple[str, ...]) -> subprocess.Popen:
+        return self.start(name, [sys.executable, "-m", "mbot.cli", *args, "--lcm-url", self.url])
+
+    def start_client(self, *options: str) -> subprocess.Popen:
+        return self.start("client", [sys.executable, "-m", "mbot.sim.course_client", "--lcm-url", self.url,
+                                     "--truth", str(self.folder / "truth.txt"), *options])
+
+    def start_logger(self, path: Path) -> subprocess.Popen:
+        return self.start("logger", [tool("lcm-logger"), "--lcm-url", self.url, "-c", "LIDAR|ODOMETRY", "-f",
+                                     str(path)])
+
+    def stop(self, name: str) -> int:
+        """Stop one process: SIGTERM, but SIGINT for the logger (it writes what it holds only then)."""
+        proc = dict(self.procs)[name]
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT if name == "logger" else signal.SIGTERM)
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        return proc.returncode
+
+    def stop_all(self) -> None:
+        for name, _proc in reversed(self.procs):
+            self.stop(name)
+
+    def output(self, name: str) -> str:
+        return (self.folder / f"{name}.txt").read_text()
+
+    # what the stack said
+
+    def states(self) -> list[int]:
+        return [exploration_status_t.decode(d).state for d in self.listener.on(channels.EXPLORATION_STATUS)]
+
+    def finished(self) -> bool:
+        states = self.states()
+        return bool(states) and states[-1] in (exploration_status_t.STATE_COMPLETED_EXPLORATION,
+                                               exploration_status_t.STATE_FAILED_EXPLORATION)
+
+    def last_status(self) -> slam_status_t:
+        return slam_status_t.decode(self.listener.on(channels.SLAM_STATUS)[-1])
+
+    def slam_errors(self) -> tuple[float, float, int]:
+        """RMS position (m) and heading (rad) error of every SLAM_POSE against the client's truth, and the count."""
+        truth = read_truth(self.folder / "truth.txt")
+        poses = [pose_xyt_t.decode(d) for d in self.listener.on(channels.SLAM_POSE)]
+        t = np.array([p.utime for p in poses], float)
+        inside = (t >= truth[0, 0]) & (t <= truth[-1, 0])
+        t = t[inside]
+        x = np.array([p.x for p in poses])[inside]
+        y = np.array([p.y for p in poses])[inside]
+        theta = np.array([p.theta for p in poses])[inside]
+        tx, ty = np.interp(t, truth[:, 0], truth[:, 1]), np.interp(t, truth[:, 0], truth[:, 2])
+        ttheta = np.interp(t, truth[:, 0], np.unwrap(truth[:, 3]))
+        dtheta = np.remainder(theta - ttheta + math.pi, 2 * math.pi) - math.pi
+        return (float(np.sqrt(np.mean((x - tx) ** 2 + (y - ty) ** 2))), float(np.sqrt(np.mean(dtheta ** 2))),
+                int(t.size))

@@ -1,0 +1,118 @@
+"""Our stack behind a client that behaves like the course's pygame simulator, every quirk included, over real
+LCM with real processes: utime 0, perf_counter beam times newest first, unwrapped angles, 8.0 m no-returns,
+scans seconds late and at 1-5 Hz, no TRUE_POSE, no motor watchdog."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from conftest import REPO, subprocess_env
+from course_stack import STACK, CourseStack
+from lcmtypes import exploration_status_t, lidar_t, odometry_t
+from livebus import Listener
+from mbot import channels
+from mbot.mapfile import read_map
+from mbot.messages import motor_command_to_msg
+from mbot.sim.course_client import with_slits
+from mbot.sim.worlds import make_world
+
+
+@pytest.fixture
+def stack(lcm_url, tmp_path):
+    rig = CourseStack(lcm_url, tmp_path)
+    yield rig
+    rig.stop_all()
+
+
+def test_the_client_sends_what_the_course_simulator_sends(lcm_url, tmp_path):
+    listener = Listener(lcm_url, "LIDAR|ODOMETRY|TRUE_POSE")
+    proc = subprocess.Popen([sys.executable, "-m", "mbot.sim.course_client", "--lcm-url", lcm_url, "--duration", "6"],
+                            env=subprocess_env(), cwd=REPO, stdout=subprocess.DEVNULL)
+    try:
+        listener.spin_until(lambda: len(listener.on(channels.LIDAR)) >= 12, 30)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+    scans = [lidar_t.decode(d) for d in listener.on(channels.LIDAR)]
+    odometry_us = [odometry_t.decode(d).utime for d in listener.on(channels.ODOMETRY)]
+    assert len(scans) >= 12 and not listener.on(channels.TRUE_POSE)
+    for scan in scans:
+        times = np.array(scan.times)
+        assert scan.utime == 0 and set(scan.intensities) == {0.0}
+        assert np.all(np.diff(times) < 0) and 90_000 <= times[0] - times[-1] <= 100_000   # newest first
+        assert odometry_us[0] - 1_000_000 < times[-1] < odometry_us[-1]                     # the odometry's clock
+    thetas = np.concatenate([s.thetas for s in scans])
+    ranges = np.concatenate([s.ranges for s in scans])
+    assert thetas.max() > 2 * np.pi and len({round(s.thetas[-1], 3) for s in scans}) == len(scans)
+    assert np.any(ranges == np.float32(8.0)) and ranges.max() == np.float32(8.0)
+
+
+def test_slam_planner_motion_and_explore_explore_a_world_and_a_replay_gives_the_same_map(stack, tmp_path):
+    for name, args in STACK:
+        stack.start_mbot(name, (*args, "--autosave", str(tmp_path / "live")) if name == "slam" else args)
+    stack.start_logger(tmp_path / "run.log")
+    time.sleep(3.0)   # the stack is up before the robot: SLAM sees every scan
+    stack.start_client("--world", "boxes", "--seed", "2")
+    assert stack.listener.spin_until(stack.finished, 400), stack.output("explore")[-2000:]
+    assert stack.states()[-1] == exploration_status_t.STATE_COMPLETED_EXPLORATION
+    stack.stop("client")
+    stack.listener.spin(3.0)              # the last late scans arrive and are processed
+    status = stack.last_status()
+    rms_m, rms_rad, poses = stack.slam_errors()
+    assert status.scans_processed == poses > 100 and status.scans_dropped == 0 and status.main_drop_reason == ""
+    assert rms_m <= 0.02 and rms_rad <= 0.02
+    stack.stop("slam")
+    stack.stop("logger")
+    assert f"{poses} scans, {poses} processed, 0 dropped" in stack.output("slam")
+    live = read_map(tmp_path / "live.map")
+    # no phantom walls from the 8.0 m no-returns through the slits: every occupied cell is near a real wall
+    world, start = make_world("boxes", 2)
+    assert live.occupied().sum() > 100 and _cells_off_walls(live, with_slits(world, 2), start) == []
+
+    replay = subprocess.run([sys.executable, "-m", "mbot.cli", "slam", "--log", str(tmp_path / "run.log"),
+                             "--max-range-m", "8", "--out", str(tmp_path / "replay"), "--no-progress"],
+                            env=subprocess_env(), cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert replay.returncode == 0, replay.stderr
+    assert f"{poses} scans, {poses} processed, 0 dropped" in replay.stdout
+    replayed = read_map(tmp_path / "replay" / "slam.map")
+    assert replayed.cells.shape == live.cells.shape and np.array_equal(replayed.cells, live.cells)
+
+
+def _cells_off_walls(grid, world, start) -> list[tuple[float, float, int]]:
+    """(x, y, log-odds) in the world of the occupied map cells more than 20 cm from every wall of the world (a phantom wall of no-returns would lie
+    up to 8 m out); the map's frame is the robot's start pose (its odometry's), so the cells are moved into
+    the world's frame first."""
+    rows, cols = np.nonzero(grid.occupied())
+    mx = grid.origin_x_m + (cols + 0.5) * grid.meters_per_cell
+    my = grid.origin_y_m + (rows + 0.5) * grid.meters_per_cell
+    c, s = np.cos(start.theta), np.sin(start.theta)
+    wx, wy = start.x + c * mx - s * my, start.y + s * mx + c * my
+    near = world.swept(world.walls.astype(bool), 0.2)
+    i = np.floor((wx - world.origin_x_m) / world.meters_per_cell).astype(int)
+    j = np.floor((wy - world.origin_y_m) / world.meters_per_cell).astype(int)
+    inside = (i >= 0) & (i < world.width) & (j >= 0) & (j < world.height)
+    off = ~inside
+    off[inside] = ~near[j[inside], i[inside]]
+    return list(zip(wx[off].round(2), wy[off].round(2), grid.cells[rows[off], cols[off]]))
+
+
+def test_slam_at_1_hz_with_scans_3_s_late_places_every_scan(stack):
+    stack.start_mbot("slam", ("slam", "--max-range-m", "8"))
+    time.sleep(3.0)
+    stack.start_client("--world", "boxes", "--seed", "2", "--scan-hz", "1", "--late", "3")
+    drive = stack.listener
+    for v, w, seconds in ((0.0, 0.5, 4.0), (0.2, 0.0, 4.0), (0.0, -0.6, 3.0), (0.15, 0.2, 4.0), (0.0, 0.0, 5.0)):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            drive.publish(channels.MBOT_MOTOR_COMMAND, motor_command_to_msg(v, w, 0))
+            drive.spin(0.1)
+    stack.stop("client")
+    status = stack.last_status()
+    rms_m, rms_rad, poses = stack.slam_errors()
+    assert poses >= 15 and status.scans_processed == poses and status.scans_dropped == 0
+    assert rms_m <= 0.02 and rms_rad <= 0.02
