@@ -109,6 +109,30 @@ def grid_to_msg(grid: OccupancyGrid, utime: int) -> occupancy_grid_t:
     return msg
 
 
+class Encoded:
+    """A message already encoded to bytes, publishable like any LCM message (`publish` calls `encode()`)."""
+
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+
+    def encode(self) -> bytes:
+        return self.data
+
+
+def grid_encoded(grid: OccupancyGrid, utime: int) -> Encoded:
+    """The bytes of `grid_to_msg(grid, utime).encode()`, built with numpy: a million cells in a millisecond
+    (the generated encoder packs them one Python int at a time, a tenth of a second)."""
+    header = struct.pack(">qfffiii", int(utime), float(grid.origin_x_m), float(grid.origin_y_m),
+                         float(grid.meters_per_cell), grid.width, grid.height, grid.width * grid.height)
+    return Encoded(occupancy_grid_t._get_packed_fingerprint() + header
+                   + np.ascontiguousarray(grid.cells, np.int8).tobytes())
+
+
+def restamped(encoded: Encoded, utime: int) -> Encoded:
+    """An encoded message whose first field is `int64 utime`, with that field set to `utime`."""
+    return Encoded(encoded.data[:8] + struct.pack(">q", int(utime)) + encoded.data[16:])
+
+
 def path_from_msg(msg: robot_path_t) -> list[Pose]:
     if int(msg.path_length) != len(msg.path):
         raise MessageError(f"robot_path_t path_length={msg.path_length} disagrees with {len(msg.path)} poses")
@@ -151,16 +175,6 @@ def particles_to_msg(poses: np.ndarray, weights: np.ndarray, utime: int,
         msg.particles.append(p)
     msg.num_particles = len(msg.particles)
     return msg
-
-
-class Encoded:
-    """A message already encoded to bytes, publishable like any LCM message (`publish` calls `encode()`)."""
-
-    def __init__(self, data: bytes) -> None:
-        self.data = data
-
-    def encode(self) -> bytes:
-        return self.data
 
 
 # particle_t on the wire: pose_xyt_t pose, pose_xyt_t parent_pose, double weight (nested: no fingerprints)

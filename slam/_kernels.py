@@ -20,13 +20,16 @@ def _wrap(theta):
 
 
 @njit(cache=True)
-def _add_saturating(cells, i, j, delta):
-    value = np.int32(cells[j, i]) + delta
-    if value > 127:
-        value = 127
-    elif value < -128:
-        value = -128
-    cells[j, i] = value
+def _add_clamped(cells, i, j, delta, lowest, highest):
+    """cells[j, i] += delta, kept within [lowest, highest] (and int8); a value already beyond the bound on the
+    side it moves to (read from a file, or the bounds changed) stays where it is."""
+    old = np.int32(cells[j, i])
+    value = old + delta
+    if delta > 0 and value > highest:
+        value = max(old, highest)
+    elif delta < 0 and value < lowest:
+        value = min(old, lowest)
+    cells[j, i] = min(127, max(-128, value))
 
 
 @njit(cache=True)
@@ -41,17 +44,20 @@ def _floor_cell(coord_cells):
 
 @njit(cache=True)
 def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_per_cell, starts_xy, ends_xy, hits,
-               hit_odds, miss_odds, max_hit_count):
+               hit_odds, miss_odds, max_hit_count, guard_cells, lowest, highest):
     """Log-odds update of `cells` (int8, [row, col]) for each beam from starts_xy[k] to ends_xy[k] (metres).
 
-    Every cell a Bresenham line passes loses `miss_odds`; the end cell gains `hit_odds` when hits[k],
-    else it loses `miss_odds` too (free up to there, no obstacle seen). Values saturate at the int8 bounds;
-    cells outside the grid are skipped. A hit also moves the end cell's mean return position
-    (hit_offsets[row, col] = x, y within the cell, 0..1) towards this return: a running mean over the last
-    `max_hit_count` or so (hit_counts counts up to it). Returns the number of beams ending outside the grid.
+    Every cell a Bresenham line passes loses `miss_odds`, except, on a beam with a return (hits[k]), the
+    cells whose centre lies within `guard_cells` of the end cell's (the face it hit and the cells beside it
+    along a grazing beam). The end cell gains `hit_odds` when hits[k], else it loses `miss_odds` too (free up
+    to there, no obstacle seen). Values stay within [lowest, highest] (and the int8 bounds); cells outside the
+    grid are skipped. A hit also moves the end cell's mean return position (hit_offsets[row, col] = x, y
+    within the cell, 0..1) towards this return: a running mean over the last `max_hit_count` or so
+    (hit_counts counts up to it). Returns the number of beams ending outside the grid.
     """
     height, width = cells.shape
     inv = 1.0 / meters_per_cell
+    guard_sq = guard_cells * guard_cells
     outside = 0
     for k in range(starts_xy.shape[0]):
         x = _floor_cell((starts_xy[k, 0] - origin_x_m) * inv)
@@ -65,9 +71,11 @@ def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_pe
         sx = 1 if x < x1 else -1
         sy = 1 if y < y1 else -1
         err = dx + dy
+        guarded = hits[k] and guard_sq > 0.0
         while x != x1 or y != y1:
             if 0 <= x < width and 0 <= y < height:
-                _add_saturating(cells, x, y, -miss_odds)
+                if not (guarded and float(x - x1) ** 2 + float(y - y1) ** 2 <= guard_sq):
+                    _add_clamped(cells, x, y, -miss_odds, lowest, highest)
             e2 = 2 * err
             if e2 >= dy:
                 err += dy
@@ -78,13 +86,13 @@ def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_pe
         if not (0 <= x1 < width and 0 <= y1 < height):
             outside += 1
         elif hits[k]:
-            _add_saturating(cells, x1, y1, hit_odds)
+            _add_clamped(cells, x1, y1, hit_odds, lowest, highest)
             n = min(np.int32(hit_counts[y1, x1]) + 1, max_hit_count)
             hit_counts[y1, x1] = n
             hit_offsets[y1, x1, 0] += (fx - x1 - hit_offsets[y1, x1, 0]) / n
             hit_offsets[y1, x1, 1] += (fy - y1 - hit_offsets[y1, x1, 1]) / n
         else:
-            _add_saturating(cells, x1, y1, -miss_odds)
+            _add_clamped(cells, x1, y1, -miss_odds, lowest, highest)
     return outside
 
 

@@ -18,7 +18,7 @@ from slam import autosave
 from slam.node import POSE_SOURCES, SlamNode, SlamNodeParams
 from slam.free_space import FreeSpace
 from slam.global_localization import GlobalLocalizationParams
-from slam.mapping import MappingParams
+from slam.mapping import MAP_RULES, MappingParams
 from slam.particle_filter import ParticleFilterParams
 from slam.replay import replay, write_outputs
 from slam.sensor_model import MODELS, SensorModelParams
@@ -59,6 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"(default {MappingParams.width_m:g} {MappingParams.height_m:g})")
     parser.add_argument("--cell-size", type=positive_float, default=MappingParams.meters_per_cell, metavar="M",
                         help=f"map cell size in metres (default {MappingParams.meters_per_cell})")
+    parser.add_argument("--map-rule", choices=MAP_RULES, default=MappingParams.rule,
+                        help="how scans become log-odds: the inverse sensor model with a guard before each return "
+                             f"and a clamp, or the seed's +3/-1 (default {MappingParams.rule})")
     parser.add_argument("--start-pose", nargs=3, type=finite_float, metavar=("X", "Y", "THETA"),
                         help="map-frame pose of the first scan (default: TRUE_POSE then if heard, else 0 0 0)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the particle filter (default 0)")
@@ -90,7 +93,7 @@ def node_from_args(args: argparse.Namespace) -> SlamNode:
     slam_params = SlamParams(
         mode=mode,
         mapping=dataclasses.replace(MappingParams(), width_m=args.map_size[0], height_m=args.map_size[1],
-                                    meters_per_cell=args.cell_size),
+                                    meters_per_cell=args.cell_size, rule=args.map_rule),
         sensor=dataclasses.replace(SensorModelParams(), model=args.sensor_model, max_beams=args.beams),
         filter=dataclasses.replace(ParticleFilterParams(), num_particles=args.particles),
         global_localization=GlobalLocalizationParams(unknown_start=args.global_start,

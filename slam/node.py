@@ -14,8 +14,8 @@ from lcmtypes import lidar_t, odometry_t, pose_xyt_t
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.messages import (MessageError, checked_utime, grid_to_msg, particles_encoded, pose_from_msg, pose_to_msg,
-                           scan_from_msg, slam_status_to_msg)
+from mbot.messages import (Encoded, MessageError, checked_utime, grid_encoded, particles_encoded, pose_from_msg,
+                           pose_to_msg, restamped, scan_from_msg, slam_status_to_msg)
 from mbot.runtime import Node, Subscription, Timer
 from mbot.scan import LidarScan
 from mbot.slam_status import SlamStatus
@@ -107,6 +107,7 @@ class SlamNode(Node):
         self._first_source: Pose | None = None
         self._published_updates = 0
         self._status: SlamStatus | None = None   # the last status published
+        self._map_encoded: tuple[tuple, Encoded] | None = None  # (map version, its SLAM_MAP bytes)
         self._warned: set[str] = set()
         self._heard_us: dict[str, int] = {}    # the inputs watched for silence: when each was last heard
         self._silent: set[str] = set()
@@ -290,8 +291,12 @@ class SlamNode(Node):
     # output
 
     def publish_map(self) -> None:
+        """SLAM_MAP; encoded again only when the map has changed since the last one (a big map is megabytes)."""
         if self.slam is not None and self.slam.grid is not None:
-            self.publish(channels.SLAM_MAP, grid_to_msg(self.slam.grid, self.now_us()))
+            key = (self.slam.mapper.version, id(self.slam.grid))
+            if self._map_encoded is None or self._map_encoded[0] != key:
+                self._map_encoded = (key, grid_encoded(self.slam.grid, self.now_us()))
+            self.publish(channels.SLAM_MAP, restamped(self._map_encoded[1], self.now_us()))
 
     def _publish_status(self, pose: Pose) -> None:
         assert self.slam is not None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -74,45 +75,94 @@ class LikelihoodField:
 
     Obstacle points are the occupied cells' mean return positions (cell centres on a map read from a file),
     so the field keeps sub-cell detail; per map change an exact feature transform finds, for every cell,
-    the nearest one (updated around the cells that changed when only a few did), and each beam then scores
-    its own exact distance to it.
+    the nearest one (updated only around the cells that changed), and each beam then scores its own exact
+    distance to it.
     """
 
     _PER_CELL_SQ = 64         # resolution of the score table: 1/64 cell^2 of squared distance
-    _INCREMENTAL_CELLS = 200  # up to this many changed obstacle cells, update the transform around them
 
     def __init__(self, params: SensorModelParams = SensorModelParams()) -> None:
         self.params = params
-        self._points: np.ndarray | None = None
-        self._key: tuple | None = None
+        self._key: tuple | None = None                # (map version, grid id) the arrays below belong to
         self._obstacle: np.ndarray | None = None      # the obstacle mask the transform belongs to
-        self._geometry: tuple | None = None
         self._transform: tuple | None = None          # (squared distance, column, row) of the nearest obstacle
+        self._surface: np.ndarray | None = None       # (h, w, 2) obstacle point of each obstacle cell
+        self._points: np.ndarray | None = None        # (h, w, 2) the nearest obstacle point of each cell
         self._table: np.ndarray | None = None
         self._table_cell_m: float | None = None
 
     def nearest_points(self, world_map: Mapper) -> np.ndarray:
-        """(h, w, 2) float32: per cell, the nearest obstacle point in cell units (NaN beyond max distance)."""
+        """(h, w, 2) float32: per cell, the nearest obstacle point in cell units (NaN beyond max distance).
+
+        Refreshed where the map changed since the last call (`Mapper.changed_since`): the changed window,
+        grown by the reach of the field; from scratch on a new or grown grid.
+        """
         grid = world_map.grid
         assert grid is not None
-        if self._key == (world_map.version, id(grid)) and self._points is not None:
+        key = (world_map.version, id(grid))
+        if self._key == key and self._points is not None:
             return self._points
-        reach_cells = self.params.max_distance_m / grid.meters_per_cell + 1.5
-        obstacle = grid.cells > self.params.occupied_above_log_odds
-        geometry = (id(grid), grid.cells.shape, grid.origin_x_m, grid.origin_y_m)
-        changed = None if self._geometry != geometry or self._obstacle is None else np.nonzero(obstacle != self._obstacle)
-        if self._transform is None or changed is None or changed[0].size > self._INCREMENTAL_CELLS:
-            self._transform = _kernels.nearest_obstacle_transform(obstacle)
-        else:
-            _kernels.update_nearest_obstacles(obstacle, changed[0], changed[1], *self._transform, reach_cells)
-        self._obstacle, self._geometry = obstacle, geometry
-        surface = np.empty(grid.cells.shape + (2,), np.float32)
-        _kernels.surface_points(obstacle, world_map.hit_offsets, world_map.hit_counts, self.params.merge_radius_cells,
-                                surface)
-        points = np.empty(grid.cells.shape + (2,), np.float32)
-        _kernels.nearest_point_table(*self._transform, surface, reach_cells ** 2, points)
-        self._points, self._key = points, (world_map.version, id(grid))
+        window = None
+        if self._key is not None and self._key[1] == id(grid) and self._points is not None \
+                and self._points.shape[:2] == grid.cells.shape:
+            window = world_map.changed_since(self._key[0])
+        if window is None or not self._refresh(world_map, window):
+            self._rebuild(world_map)
+        self._key = key
+        assert self._points is not None
         return self._points
+
+    def _reach_cells(self, meters_per_cell: float) -> float:
+        return self.params.max_distance_m / meters_per_cell + 1.5
+
+    def _rebuild(self, world_map: Mapper) -> None:
+        """Every array from scratch."""
+        grid = world_map.grid
+        assert grid is not None
+        self._obstacle = grid.cells > self.params.occupied_above_log_odds
+        self._transform = _kernels.nearest_obstacle_transform(self._obstacle)
+        self._surface = np.zeros(grid.cells.shape + (2,), np.float32)
+        _kernels.surface_points(self._obstacle, world_map.hit_offsets, world_map.hit_counts,
+                                self.params.merge_radius_cells, self._surface)
+        self._points = np.empty(grid.cells.shape + (2,), np.float32)
+        _kernels.nearest_point_table(*self._transform, self._surface, self._reach_cells(grid.meters_per_cell) ** 2,
+                                     self._points)
+
+    def _refresh(self, world_map: Mapper, window: tuple[int, int, int, int]) -> bool:
+        """Bring the arrays up to date for changes inside `window`; False when rebuilding is cheaper."""
+        grid = world_map.grid
+        assert grid is not None and self._obstacle is not None and self._transform is not None
+        assert self._surface is not None and self._points is not None
+        r0, r1, c0, c1 = window
+        if r1 <= r0 or c1 <= c0:
+            return True
+        reach = self._reach_cells(grid.meters_per_cell)
+        changed_window = np.s_[r0:r1, c0:c1]
+        obstacle = grid.cells[changed_window] > self.params.occupied_above_log_odds
+        rows, cols = np.nonzero(obstacle != self._obstacle[changed_window])
+        # each flipped cell updates the transform over a (2 reach + 1)^2 window: beyond the grid's size, redo it
+        if rows.size * (2 * math.ceil(reach) + 1) ** 2 > grid.cells.size:
+            return False
+        self._obstacle[changed_window] = obstacle
+        if rows.size:
+            _kernels.update_nearest_obstacles(self._obstacle, rows + r0, cols + c0, *self._transform, reach)
+        # obstacle points of the changed cells' 3 x 3 blocks, computed on a block one cell wider (each point
+        # sees its own 3 x 3 block), in the block's cell units, then the grid's
+        s0, s1, t0, t1 = _grown(window, 1, grid.cells.shape)
+        b0, b1, d0, d1 = _grown(window, 2, grid.cells.shape)
+        block = np.s_[b0:b1, d0:d1]
+        points = np.zeros((b1 - b0, d1 - d0, 2), np.float32)
+        _kernels.surface_points(self._obstacle[block], world_map.hit_offsets[block], world_map.hit_counts[block],
+                                self.params.merge_radius_cells, points)
+        inner = np.s_[s0 - b0:s1 - b0, t0 - d0:t1 - d0]
+        self._surface[s0:s1, t0:t1] = points[inner] + np.array([d0, b0], np.float32)
+        # every cell whose nearest obstacle, or that obstacle's point, may have changed
+        u0, u1, v0, v1 = _grown(window, math.ceil(reach) + 1, grid.cells.shape)
+        near = np.s_[u0:u1, v0:v1]
+        squared, near_col, near_row = self._transform
+        _kernels.nearest_point_table(squared[near], near_col[near], near_row[near], self._surface, reach ** 2,
+                                     self._points[near])
+        return True
 
     def score_table(self, meters_per_cell: float) -> np.ndarray:
         """Log-likelihood of a beam end at squared distance k / 64 cells^2 from an obstacle point."""
@@ -142,6 +192,12 @@ class LikelihoodField:
                                       self.score_table(grid.meters_per_cell), float(self._PER_CELL_SQ),
                                       self.far_log_likelihood(), scores)
         return scores * self.params.log_weight_per_score_field
+
+
+def _grown(window: tuple[int, int, int, int], cells: int, shape: tuple[int, ...]) -> tuple[int, int, int, int]:
+    """`window` (row0, row1, col0, col1, ends excluded) grown by `cells` on every side, within `shape`."""
+    r0, r1, c0, c1 = window
+    return max(0, r0 - cells), min(shape[0], r1 + cells), max(0, c0 - cells), min(shape[1], c1 + cells)
 
 
 class SimplifiedLikelihoodField:

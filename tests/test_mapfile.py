@@ -9,7 +9,7 @@ import pytest
 from mbot.grid import OccupancyGrid
 from mbot.mapfile import MapFileError, read_map, write_map
 from mbot.mapimage import save_png
-from mbot.messages import MessageError, grid_from_msg, grid_to_msg
+from mbot.messages import MessageError, grid_encoded, grid_from_msg, grid_to_msg, restamped
 
 SAMPLES = ["convex.map", "empty.map", "filled.map", "wide.map"]
 
@@ -112,6 +112,12 @@ def test_message_round_trip():
     assert np.array_equal(back.cells, grid.cells)
     assert back.origin_x_m == pytest.approx(grid.origin_x_m, abs=1e-6) and back.meters_per_cell == pytest.approx(0.05)
     assert msg.num_cells == grid.width * grid.height and msg.utime == 42
+
+
+def test_fast_encoding_gives_the_generated_encoders_bytes():
+    grid = _random_grid(seed=4, width=301, height=17)
+    assert grid_encoded(grid, 7).encode() == grid_to_msg(grid, 7).encode()
+    assert restamped(grid_encoded(grid, 7), 2**40 + 5).encode() == grid_to_msg(grid, 2**40 + 5).encode()
 
 
 def test_message_with_inconsistent_sizes_is_refused():

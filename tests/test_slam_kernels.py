@@ -29,27 +29,38 @@ def bresenham(x0, y0, x1, y1):
             err, y0 = err + dx, y0 + sy
 
 
-def trace_rays_reference(cells, offsets, counts, ox, oy, mpc, starts, ends, hits, hit_odds, miss_odds, window):
+def trace_rays_reference(cells, offsets, counts, ox, oy, mpc, starts, ends, hits, hit_odds, miss_odds, window,
+                         guard_cells=0.0, lowest=-128, highest=127):
     cells, offsets, counts = cells.astype(int), offsets.astype(float), counts.astype(int)
     h, w = cells.shape
     outside = 0
+
+    def add(i, j, delta):  # within the clamp, but never pulled back to it from beyond
+        value = cells[j, i] + delta
+        if delta > 0 and value > highest:
+            value = max(cells[j, i], highest)
+        if delta < 0 and value < lowest:
+            value = min(cells[j, i], lowest)
+        cells[j, i] = value
+
     for (sx, sy), (ex, ey), hit in zip(starts, ends, hits):
         c0 = (math.floor((sx - ox) / mpc), math.floor((sy - oy) / mpc))
         fx, fy = (ex - ox) / mpc, (ey - oy) / mpc
         c1 = (math.floor(fx), math.floor(fy))
         line = bresenham(*c0, *c1)
         for i, j in line[:-1]:
-            if 0 <= i < w and 0 <= j < h:
-                cells[j, i] = max(-128, cells[j, i] - miss_odds)
+            guarded = hit and (i - c1[0]) ** 2 + (j - c1[1]) ** 2 <= guard_cells ** 2
+            if 0 <= i < w and 0 <= j < h and not guarded:
+                add(i, j, -miss_odds)
         i, j = c1
         if not (0 <= i < w and 0 <= j < h):
             outside += 1
         elif hit:
-            cells[j, i] = min(127, cells[j, i] + hit_odds)
+            add(i, j, hit_odds)
             counts[j, i] = min(counts[j, i] + 1, window)
             offsets[j, i] += (np.array([fx - i, fy - j]) - offsets[j, i]) / counts[j, i]
         else:
-            cells[j, i] = max(-128, cells[j, i] - miss_odds)
+            add(i, j, -miss_odds)
     return cells, offsets, counts, outside
 
 
@@ -106,8 +117,8 @@ def brute_squared_distance(obstacle):
 
 # --- mapping ----------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("seed", range(6))
-def test_trace_rays_matches_reference(seed):
+@pytest.mark.parametrize("seed, rule", [(seed, rule) for seed in range(6) for rule in ("seed", "guarded")])
+def test_trace_rays_matches_reference(seed, rule):
     rng = np.random.default_rng(seed)
     h, w, mpc, ox, oy = int(rng.integers(3, 30)), int(rng.integers(3, 30)), 0.05, -0.4, -0.3
     cells = rng.integers(-128, 128, (h, w)).astype(np.int8)
@@ -119,8 +130,10 @@ def test_trace_rays_matches_reference(seed):
     starts = np.column_stack((rng.uniform(ox - 0.2, ox + w * mpc + 0.2, n), rng.uniform(oy - 0.2, oy + h * mpc + 0.2, n)))
     ends = starts + rng.normal(0, 0.5, (n, 2))
     hits = rng.random(n) < 0.7
-    expected = trace_rays_reference(cells, offsets, counts, ox, oy, mpc, starts, ends, hits, 3, 1, 4)
-    outside = K.trace_rays(cells, offsets, counts, ox, oy, mpc, starts, ends, hits, 3, 1, 4)
+    # the seed's +3/-1 with the int8 bounds, or +7/-3 with a guard of 2.5 cells and a clamp inside the bounds
+    args = (3, 1, 4, 0.0, -128, 127) if rule == "seed" else (7, 3, 4, 2.5, -40, 100)
+    expected = trace_rays_reference(cells, offsets, counts, ox, oy, mpc, starts, ends, hits, *args)
+    outside = K.trace_rays(cells, offsets, counts, ox, oy, mpc, starts, ends, hits, *args)
     np.testing.assert_array_equal(cells, expected[0])
     np.testing.assert_allclose(offsets, expected[1], atol=1e-5)
     np.testing.assert_array_equal(counts, expected[2])
@@ -132,12 +145,28 @@ def test_trace_rays_marks_free_cells_and_the_hit():
     offsets = np.full((1, 10, 2), 0.5, np.float32)
     counts = np.zeros((1, 10), np.uint8)
     K.trace_rays(cells, offsets, counts, 0.0, 0.0, 1.0, np.array([[0.5, 0.5]]), np.array([[7.25, 0.5]]),
-                 np.array([True]), 3, 1, 50)
+                 np.array([True]), 3, 1, 50, 0.0, -128, 127)
     assert cells[0].tolist() == [-1] * 7 + [3, 0, 0]
     assert offsets[0, 7].tolist() == pytest.approx([0.25, 0.5])
     K.trace_rays(cells, offsets, counts, 0.0, 0.0, 1.0, np.array([[0.5, 0.5]]), np.array([[7.75, 0.5]]),
-                 np.array([False]), 3, 1, 50)
+                 np.array([False]), 3, 1, 50, 0.0, -128, 127)
     assert cells[0].tolist() == [-2] * 7 + [2, 0, 0]  # no return: the end cell is cleared too
+
+
+def test_trace_rays_guard_and_clamp():
+    cells = np.zeros((1, 10), np.int8)
+    offsets = np.full((1, 10, 2), 0.5, np.float32)
+    counts = np.zeros((1, 10), np.uint8)
+    start, end = np.array([[0.5, 0.5]]), np.array([[7.25, 0.5]])
+    for _ in range(20):
+        K.trace_rays(cells, offsets, counts, 0.0, 0.0, 1.0, start, end, np.array([True]), 7, 3, 50, 2.0, -40, 100)
+    # the two cells before the return are never cleared; the clamp holds both ways
+    assert cells[0].tolist() == [-40] * 5 + [0, 0, 100, 0, 0]
+    K.trace_rays(cells, offsets, counts, 0.0, 0.0, 1.0, start, end, np.array([False]), 7, 3, 50, 2.0, -40, 100)
+    assert cells[0].tolist() == [-40] * 5 + [-3, -3, 97, 0, 0]  # without a return, no guard
+    cells[0, 0] = -128  # beyond the clamp (a map read from a file): not pulled back, never lower
+    K.trace_rays(cells, offsets, counts, 0.0, 0.0, 1.0, start, end, np.array([True]), 7, 3, 50, 2.0, -40, 100)
+    assert cells[0, 0] == -128
 
 
 # --- sensor models ----------------------------------------------------------------------------------------

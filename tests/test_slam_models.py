@@ -136,7 +136,7 @@ def test_a_scan_marks_walls_occupied_and_the_room_free():
 
 
 def test_hit_and_miss_odds_are_parameters_and_saturate():
-    mapper = Mapper(MappingParams(hit_odds=100, miss_odds=70, width_m=6, height_m=6))
+    mapper = Mapper(MappingParams(rule="seed", hit_odds=100, miss_odds=70, width_m=6, height_m=6))
     pose = Pose(0.0, 0.0, 0.0)
     beams = prepare_beams(room_scan(pose), None, pose, None, 0.15, 12.0)
     for _ in range(3):
