@@ -116,17 +116,21 @@ def main() -> None:
     field_model = LikelihoodField()
     field_model.nearest_points(mapper)
 
-    def refresh(change: bool):
-        if change:  # one obstacle cell flips each time, as after a typical scan
-            cells = mapper.grid.cells
-            j, i = np.argwhere(cells > 0)[len(cells) % 7]
-            cells[j, i] = -cells[j, i]
-        mapper.version += 1
+    def refresh_after_a_scan() -> float:
+        """Seconds to refresh the field after the mapper took one more scan (in the window it changed)."""
+        mapper.update(beams, truth)
+        start = time.perf_counter()
+        field_model.nearest_points(mapper)
+        return time.perf_counter() - start
+
+    def rebuild() -> None:
+        field_model._key = None  # forgets what it was built for: from scratch
         field_model.nearest_points(mapper)
 
-    incremental = best_and_median_us(lambda: refresh(True), 100)
-    full = best_and_median_us(lambda: (setattr(field_model, "_transform", None), refresh(False)), 50)
-    print(f"  likelihood field refresh, incremental:  {incremental[0]:.0f} / {incremental[1]:.0f}")
+    after_scans = [refresh_after_a_scan() for _ in range(100)]
+    incremental = (min(after_scans) * 1e6, float(np.median(after_scans)) * 1e6)
+    full = best_and_median_us(rebuild, 50)
+    print(f"  likelihood field refresh after a scan: {incremental[0]:.0f} / {incremental[1]:.0f}")
     print(f"  likelihood field refresh, from scratch: {full[0]:.0f} / {full[1]:.0f}")
 
 

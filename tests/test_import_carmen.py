@@ -7,6 +7,7 @@ import math
 import subprocess
 from pathlib import Path
 
+import lcm
 import numpy as np
 import pytest
 
@@ -111,6 +112,16 @@ def test_a_small_log_becomes_lidar_odometry_and_true_pose(tmp_path, capsys):
         np.testing.assert_allclose(ranges[returns], expected, atol=2e-3)
     # beam 0 points to the robot's right: clockwise +90 degrees, less the 0.25 m offset's parallax
     assert 1.3 < scans[0][1].thetas[0] <= math.pi / 2 and -math.pi / 2 < scans[0][1].thetas[-1] < -1.3
+
+
+def test_a_max_range_param_makes_farther_readings_no_returns(tmp_path):
+    out = tmp_path / "short.log"
+    src = write_carmen(tmp_path / "short.carmen", duration_s=2.0, extra=["PARAM robot_front_laser_max 2.0 nohost 0"])
+    assert convert(src, out) == 0
+    for _u, channel, msg in events(out):
+        if channel == "LIDAR":
+            ranges = np.array(msg.ranges)
+            assert ranges.max() < 2.0 + 0.25 and np.count_nonzero(ranges == 0) > len(range(0, BEAMS, 37))
 
 
 def test_rear_laser_scans_look_backward(tmp_path):
@@ -239,3 +250,35 @@ def test_the_real_datasets(tmp_path, capsys, name, scans, odom_lines, path_m):
     assert 0.85 * path_m < length < 1.15 * path_m
     speeds = [math.hypot(b.x - a.x, b.y - a.y) / ((v - u) / 1e6) for (u, a), (v, b) in zip(odom, odom[1:])]
     assert sum(s > 3.0 for s in speeds) <= 2  # no bursts that the SLAM would take for odometry jumps
+
+
+def test_slam_on_events_1us_apart_with_metres_of_odometry_finishes(tmp_path, capsys):
+    # what a converter that kept 10 s stamps would write: runs of events 1 us apart, the odometry moving
+    # metres between them (here the small log's drive at 10x scale)
+    spread = tmp_path / "spread.log"
+    assert convert(write_carmen(tmp_path / "drive.carmen", duration_s=40.0), spread) == 0
+    bunched = tmp_path / "bunched.log"
+    writer = lcm.EventLog(str(bunched), "w", overwrite=True)
+    last = 0
+    for event in LogReader(spread):
+        data = event.data
+        if event.channel in ("ODOMETRY", "TRUE_POSE"):
+            msg = (odometry_t if event.channel == "ODOMETRY" else pose_xyt_t).decode(data)
+            msg.x, msg.y = 10 * msg.x, 10 * msg.y
+            data = msg.encode()
+        last = max(10_000_000 * (event.utime // 10_000_000), last + 1)
+        if event.channel == "LIDAR":
+            scan = lidar_t.decode(data)
+            scan.utime, scan.times = last, [last] * scan.num_ranges
+            data = scan.encode()
+        elif event.channel in ("ODOMETRY", "TRUE_POSE"):
+            msg.utime = last
+            data = msg.encode()
+        writer.write_event(last, event.channel, data)
+    writer.close()
+    capsys.readouterr()
+    for mode in ([], ["--mapping-only"]):
+        assert main(["slam", "--log", str(bunched), *mode, "--particles", "100", "--out", str(tmp_path / "slam"),
+                     "--no-progress", "-q"]) == 0
+        said = capsys.readouterr().out
+        assert " scans, " in said and "41 scans" in said

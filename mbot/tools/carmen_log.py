@@ -240,7 +240,7 @@ def laser_scan(laser: CarmenLaser, utime: int, offset_m: float, params: CarmenPa
     ranges = np.hypot(ex, ey)
     directions = np.where(r > 0, np.arctan2(ey, ex), heading)
     ranges = np.where((r >= limit) | (r == 0), 0.0, ranges)
-    thetas = -np.vectorize(wrap_angle)(directions)
+    thetas = -(np.remainder(directions + math.pi, 2 * math.pi) - math.pi)   # wrapped, then clockwise
     return LidarScan(int(utime), ranges.astype(np.float32), thetas.astype(np.float32),
                      np.full(n, int(utime), np.int64), np.zeros(n, np.float32))
 
