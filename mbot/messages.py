@@ -137,6 +137,16 @@ def grid_to_msg(grid: OccupancyGrid, utime: int) -> GridMessage:
     return msg
 
 
+class Encoded:
+    """A message already encoded to bytes, publishable like any LCM message (`publish` calls `encode()`)."""
+
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+
+    def encode(self) -> bytes:
+        return self.data
+
+
 def path_from_msg(msg: robot_path_t) -> list[Pose]:
     if int(msg.path_length) != len(msg.path):
         raise MessageError(f"robot_path_t path_length={msg.path_length} disagrees with {len(msg.path)} poses")
@@ -179,16 +189,6 @@ def particles_to_msg(poses: np.ndarray, weights: np.ndarray, utime: int,
         msg.particles.append(p)
     msg.num_particles = len(msg.particles)
     return msg
-
-
-class Encoded:
-    """A message already encoded to bytes, publishable like any LCM message (`publish` calls `encode()`)."""
-
-    def __init__(self, data: bytes) -> None:
-        self.data = data
-
-    def encode(self) -> bytes:
-        return self.data
 
 
 # particle_t on the wire: pose_xyt_t pose, pose_xyt_t parent_pose, double weight (nested: no fingerprints)
