@@ -117,3 +117,12 @@ def prepare_beams(scan: LidarScan, previous_pose: Pose | None, current_pose: Pos
     heading = lag * ptheta + beam_theta
     ends = starts + r[:, None] * np.column_stack((np.cos(heading), np.sin(heading)))
     return Beams(starts, ends, ~beyond[usable], r, counts)
+
+
+def beams_at_rest(scan: LidarScan, min_range_m: float, max_range_m: float,
+                  max_range_tolerance_m: float = 0.0) -> Beams:
+    """The scan's usable beams in the robot frame, as if the robot stood still through the scan (to judge a
+    scan against a map, not to map it)."""
+    return prepare_beams(scan, None, Pose(0.0, 0.0, 0.0), None, min_range_m, max_range_m,
+                         max_range_tolerance_m=max_range_tolerance_m)
+

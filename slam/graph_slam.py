@@ -20,7 +20,7 @@ from mbot.grid import OccupancyGrid
 from mbot.scan import LidarScan
 from mbot.slam_status import MAPPING, SlamStatus
 from slam import scan_matcher
-from slam.beams import Beams, BeamCounts, prepare_beams, reference_time_us
+from slam.beams import Beams, BeamCounts, beams_at_rest, prepare_beams, reference_time_us
 from slam.mapping import Mapper
 from slam.pose_graph import PoseGraph, PoseGraphParams
 from slam.scan_matcher import MatcherParams
@@ -132,8 +132,8 @@ class GraphSlam:
         if self.pose is None or self._odometry is None or not self.active:
             return False
         submap = self.active[0]
-        points = self._points(prepare_beams(scan, None, Pose(0.0, 0.0, 0.0), None, self.params.mapping.min_range_m,
-                                            self.params.mapping.max_range_m))
+        points = self._points(beams_at_rest(scan, self.params.mapping.min_range_m,
+                                            self.params.mapping.max_range_m, self.params.mapping.max_range_tolerance_m))
         if points is None:
             return False
         anchor = self.graph.poses[submap.anchor_node]
@@ -142,16 +142,20 @@ class GraphSlam:
             anchor, compose(self.pose, relative_pose(self._odometry, pose))))) for pose in (odometry, alternative))
         return moved > stay
 
-    def update(self, scan: LidarScan, odometry: Pose) -> Pose:
-        """Take one scan and the odometry pose at its reference time; return the map-frame pose then."""
+    def update(self, scan: LidarScan, odometry: Pose, sweep_start: Pose | None = None) -> Pose:
+        """Take one scan and the odometry pose at its reference time; return the map-frame pose then.
+        `sweep_start` (the odometry at the scan's oldest beam) gives the first scan its moving-scan correction."""
         t_ref = reference_time_us(scan)
         self.stats.scans += 1
         if not odometry.is_finite():
             self.stats.scans_with_bad_pose += 1
             return _at(self.pose or self.start_pose, t_ref)
         m = self.params.mapping
-        beams = prepare_beams(scan, self._odometry, odometry, self._time_us, m.min_range_m, m.max_range_m,
-                              round(self.params.max_scan_interval_s * 1e6))
+        previous, previous_us = self._odometry, self._time_us
+        if previous is None and sweep_start is not None:   # the first scan: a robot may be turning already
+            previous, previous_us = sweep_start, sweep_start.utime
+        beams = prepare_beams(scan, previous, odometry, previous_us, m.min_range_m, m.max_range_m,
+                              round(self.params.max_scan_interval_s * 1e6), m.max_range_tolerance_m)
         self.stats.beams.add(beams.counts)
         if len(beams) == 0:
             self.stats.scans_without_beams += 1

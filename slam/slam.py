@@ -19,7 +19,7 @@ from mbot.grid import OccupancyGrid
 from mbot.scan import LidarScan
 from mbot.slam_status import MAPPING, SlamStatus
 from slam.action_model import ActionModel, ActionModelParams
-from slam.beams import BeamCounts, prepare_beams, reference_time_us
+from slam.beams import BeamCounts, beams_at_rest, prepare_beams, reference_time_us
 from slam.fixed_map_field import FixedMapField
 from slam.graph_slam import GraphSlam, GraphSlamParams
 from slam.global_localization import GlobalLocalizationParams, RelocalizingFilter, global_sensor_params
@@ -131,8 +131,7 @@ class Slam:
         p = self.params
         if p.mode not in (FULL, LOCALIZATION_ONLY) or self.grid is None:
             return None
-        beams = prepare_beams(scan, None, Pose(0.0, 0.0, 0.0), None, p.mapping.min_range_m, p.mapping.max_range_m,
-                              max_range_tolerance_m=p.mapping.max_range_tolerance_m)
+        beams = beams_at_rest(scan, p.mapping.min_range_m, p.mapping.max_range_m, p.mapping.max_range_tolerance_m)
         if not beams.hits.any():
             return None
         n = poses.shape[0]
@@ -148,8 +147,7 @@ class Slam:
         grid, p = self.grid, self.params.mapping
         if grid is None:
             return None
-        beams = prepare_beams(scan, None, Pose(0.0, 0.0, 0.0), None, p.min_range_m, p.max_range_m,
-                              max_range_tolerance_m=p.max_range_tolerance_m)
+        beams = beams_at_rest(scan, p.min_range_m, p.max_range_m, p.max_range_tolerance_m)
         starts, ends = beams.transformed(pose)
         starts, ends = starts[beams.hits], ends[beams.hits]
         if ends.shape[0] == 0:
