@@ -16,13 +16,16 @@ def _wrap(theta):
 
 
 @njit(cache=True)
-def _add_saturating(cells, i, j, delta):
-    value = np.int32(cells[j, i]) + delta
-    if value > 127:
-        value = 127
-    elif value < -128:
-        value = -128
-    cells[j, i] = value
+def _add_clamped(cells, i, j, delta, lowest, highest):
+    """cells[j, i] += delta, kept within [lowest, highest] (and int8); a value already beyond the bound on the
+    side it moves to (read from a file, or the bounds changed) stays where it is."""
+    old = np.int32(cells[j, i])
+    value = old + delta
+    if delta > 0 and value > highest:
+        value = max(old, highest)
+    elif delta < 0 and value < lowest:
+        value = min(old, lowest)
+    cells[j, i] = min(127, max(-128, value))
 
 
 @njit(cache=True)
@@ -37,17 +40,20 @@ def _floor_cell(coord_cells):
 
 @njit(cache=True)
 def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_per_cell, starts_xy, ends_xy, hits,
-               hit_odds, miss_odds, max_hit_count):
+               hit_odds, miss_odds, max_hit_count, guard_cells, lowest, highest):
     """Log-odds update of `cells` (int8, [row, col]) for each beam from starts_xy[k] to ends_xy[k] (metres).
 
-    Every cell a Bresenham line passes loses `miss_odds`; the end cell gains `hit_odds` when hits[k],
-    else it loses `miss_odds` too (free up to there, no obstacle seen). Values saturate at the int8 bounds;
-    cells outside the grid are skipped. A hit also moves the end cell's mean return position
-    (hit_offsets[row, col] = x, y within the cell, 0..1) towards this return: a running mean over the last
-    `max_hit_count` or so (hit_counts counts up to it). Returns the number of beams ending outside the grid.
+    Every cell a Bresenham line passes loses `miss_odds`, except, on a beam with a return (hits[k]), the
+    cells whose centre lies within `guard_cells` of the end cell's (the face it hit and the cells beside it
+    along a grazing beam). The end cell gains `hit_odds` when hits[k], else it loses `miss_odds` too (free up
+    to there, no obstacle seen). Values stay within [lowest, highest] (and the int8 bounds); cells outside the
+    grid are skipped. A hit also moves the end cell's mean return position (hit_offsets[row, col] = x, y
+    within the cell, 0..1) towards this return: a running mean over the last `max_hit_count` or so
+    (hit_counts counts up to it). Returns the number of beams ending outside the grid.
     """
     height, width = cells.shape
     inv = 1.0 / meters_per_cell
+    guard_sq = guard_cells * guard_cells
     outside = 0
     for k in range(starts_xy.shape[0]):
         x = _floor_cell((starts_xy[k, 0] - origin_x_m) * inv)
@@ -61,9 +67,11 @@ def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_pe
         sx = 1 if x < x1 else -1
         sy = 1 if y < y1 else -1
         err = dx + dy
+        guarded = hits[k] and guard_sq > 0.0
         while x != x1 or y != y1:
             if 0 <= x < width and 0 <= y < height:
-                _add_saturating(cells, x, y, -miss_odds)
+                if not (guarded and float(x - x1) ** 2 + float(y - y1) ** 2 <= guard_sq):
+                    _add_clamped(cells, x, y, -miss_odds, lowest, highest)
             e2 = 2 * err
             if e2 >= dy:
                 err += dy
@@ -74,13 +82,13 @@ def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_pe
         if not (0 <= x1 < width and 0 <= y1 < height):
             outside += 1
         elif hits[k]:
-            _add_saturating(cells, x1, y1, hit_odds)
+            _add_clamped(cells, x1, y1, hit_odds, lowest, highest)
             n = min(np.int32(hit_counts[y1, x1]) + 1, max_hit_count)
             hit_counts[y1, x1] = n
             hit_offsets[y1, x1, 0] += (fx - x1 - hit_offsets[y1, x1, 0]) / n
             hit_offsets[y1, x1, 1] += (fy - y1 - hit_offsets[y1, x1, 1]) / n
         else:
-            _add_saturating(cells, x1, y1, -miss_odds)
+            _add_clamped(cells, x1, y1, -miss_odds, lowest, highest)
     return outside
 
 
@@ -286,20 +294,54 @@ def normalize_log_weights(log_weights, out):
 
 @njit(cache=True)
 def low_variance_resample(weights, u0, out_indices):
-    """Low-variance (systematic) resampling: out_indices[m] = the particle holding cumulative weight (u0 + m)/n.
+    """Low-variance (systematic) resampling of len(out_indices) particles (any count, more or fewer than the
+    weights'): out_indices[m] = the particle holding cumulative weight (u0 + m) / len(out_indices).
 
     weights sum to 1; u0 in [0, 1). The index never leaves 0..n-1, even when rounding leaves the cumulative
     sum a hair below 1.
     """
     n = weights.shape[0]
+    count = out_indices.shape[0]
     cumulative = weights[0]
     i = 0
-    for m in range(n):
-        u = (u0 + m) / n
+    for m in range(count):
+        u = (u0 + m) / count
         while u > cumulative and i < n - 1:
             i += 1
             cumulative += weights[i]
         out_indices[m] = i
+
+
+@njit(cache=True, inline="always")
+def _pose_bin(x, y, theta, bin_xy, bin_theta):
+    """One integer naming the histogram bin of a pose (x, y in bins of bin_xy, theta in bins of bin_theta;
+    positions beyond 2^20 bins, 500 km at 0.5 m, share the outermost bins)."""
+    span = 1 << 20
+    i = min(max(_floor_cell(x / bin_xy), -span), span - 1) + span
+    j = min(max(_floor_cell(y / bin_xy), -span), span - 1) + span
+    k = min(max(_floor_cell(_wrap(theta) / bin_theta), -64), 63) + 64
+    return (i << 28) | (j << 7) | k
+
+
+@njit(cache=True)
+def kld_sample_count(poses, weights, bin_xy, bin_theta, limits, rng):
+    """KLD sampling's particle count (Fox 2003): draw particles by weight (with replacement, uniforms from
+    `rng`), one at a time, until their count reaches limits[k] for the k distinct pose bins drawn so far, or
+    len(limits) - 1. limits[k] is the count needed for k bins (non-decreasing, at least 1)."""
+    n = weights.shape[0]
+    largest = limits.shape[0] - 1
+    cumulative = np.cumsum(weights)
+    total = cumulative[n - 1]
+    seen = {_pose_bin(poses[0, 0], poses[0, 1], poses[0, 2], bin_xy, bin_theta)}
+    seen.clear()
+    drawn = 0
+    while drawn < largest:
+        i = min(np.searchsorted(cumulative, rng.random() * total, side="right"), n - 1)
+        seen.add(_pose_bin(poses[i, 0], poses[i, 1], poses[i, 2], bin_xy, bin_theta))
+        drawn += 1
+        if drawn >= limits[len(seen)]:
+            break
+    return drawn
 
 
 @njit(cache=True)

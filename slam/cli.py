@@ -17,8 +17,9 @@ from mbot.runtime import LiveRunner
 from slam import autosave
 from slam.node import POSE_SOURCES, SlamNode, SlamNodeParams
 from slam.free_space import FreeSpace
-from slam.global_localization import GlobalLocalizationParams
-from slam.mapping import MappingParams
+from slam.global_localization import RECOVERIES, GlobalLocalizationParams
+from slam.kld import KldParams
+from slam.mapping import MAP_RULES, MappingParams
 from slam.particle_filter import ParticleFilterParams
 from mbot.staleness import StalenessParams
 from slam.replay import replay, write_outputs
@@ -53,7 +54,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="full SLAM with the particle filter (pf) or on submaps and a GTSAM pose graph (graph) "
                              f"(default {SlamParams.method})")
     parser.add_argument("--particles", type=positive_int, default=ParticleFilterParams.num_particles,
-                        help=f"particle count (default {ParticleFilterParams.num_particles})")
+                        help="a fixed particle count (default: adaptive, by KLD sampling between --min-particles "
+                             "and --max-particles)")
+    parser.add_argument("--min-particles", type=positive_int, default=KldParams.min_particles, metavar="N",
+                        help=f"the adaptive count's smallest (default {KldParams.min_particles})")
+    parser.add_argument("--max-particles", type=positive_int, default=KldParams.max_particles, metavar="N",
+                        help=f"the adaptive count's largest (default {KldParams.max_particles})")
+    parser.add_argument("--recovery", choices=RECOVERIES, default=GlobalLocalizationParams.recovery,
+                        help="with --map: how a kidnapping is recovered from: the fit-collapse detector that "
+                             "re-spreads the particles, or augmented MCL's random particles "
+                             f"(default {GlobalLocalizationParams.recovery})")
     parser.add_argument("--sensor-model", choices=MODELS, default=SensorModelParams.model,
                         help=f"how scans are scored (default {SensorModelParams.model})")
     parser.add_argument("--beams", type=positive_int, default=SensorModelParams.max_beams,
@@ -64,6 +74,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"(default {MappingParams.width_m:g} {MappingParams.height_m:g})")
     parser.add_argument("--cell-size", type=positive_float, default=MappingParams.meters_per_cell, metavar="M",
                         help=f"map cell size in metres (default {MappingParams.meters_per_cell})")
+    parser.add_argument("--map-rule", choices=MAP_RULES, default=MappingParams.rule,
+                        help="how scans become log-odds: the inverse sensor model with a guard before each return "
+                             f"and a clamp, or the seed's +3/-1 (default {MappingParams.rule})")
     parser.add_argument("--start-pose", nargs=3, type=finite_float, metavar=("X", "Y", "THETA"),
                         help="map-frame pose of the first scan (default: TRUE_POSE then if heard, else 0 0 0)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the particle filter (default 0)")
@@ -77,7 +90,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"(default {ScanSyncParams.max_lateness_s:g})")
     parser.add_argument("--input-timeout", type=positive_float, metavar="S",
                         help="report LIDAR or the pose source silent after S seconds (default: "
-                             f"{StalenessParams.periods:g} of the longer intervals they arrive at, "
+                             f"{StalenessParams.periods:g} typical intervals they arrive at "
+                             f"or {StalenessParams.gap_margin:g} of the longest, "
                              f"{SlamNodeParams.input_timeout.floor_s:g} s at least)")
     parser.add_argument("--map-period", type=positive_float, default=SlamNodeParams.map_period_s, metavar="S",
                         help=f"publish SLAM_MAP every S seconds (default {SlamNodeParams.map_period_s:g})")
@@ -107,15 +121,20 @@ def node_from_args(args: argparse.Namespace) -> SlamNode:
                         f"({MappingParams.min_range_m:g} m)")
     if args.global_start and args.start_pose:
         raise UserError("--global starts anywhere on the map: it takes no --start-pose")
+    if args.min_particles > args.max_particles:
+        raise UserError(f"--min-particles {args.min_particles} exceeds --max-particles {args.max_particles}")
     slam_params = SlamParams(
         mode=mode,
         method=args.method,
         mapping=dataclasses.replace(MappingParams(), width_m=args.map_size[0], height_m=args.map_size[1],
-                                    meters_per_cell=args.cell_size, max_range_m=args.max_range_m),
+                                    meters_per_cell=args.cell_size, max_range_m=args.max_range_m,
+                                    rule=args.map_rule),
         sensor=dataclasses.replace(SensorModelParams(), model=args.sensor_model, max_beams=args.beams),
-        filter=dataclasses.replace(ParticleFilterParams(), num_particles=args.particles),
+        filter=dataclasses.replace(ParticleFilterParams(), num_particles=args.particles,
+                                   kld=dataclasses.replace(KldParams(), min_particles=args.min_particles,
+                                                           max_particles=args.max_particles)),
         global_localization=GlobalLocalizationParams(unknown_start=args.global_start,
-                                                     recover_kidnapping=not args.no_recovery,
+                                                     recover_kidnapping=not args.no_recovery, recovery=args.recovery,
                                                      global_particles=args.global_particles))
     grid = load_map(args.map) if args.map else None
     if grid is not None and args.global_start:

@@ -283,12 +283,14 @@ class SlamNode(Node):
     # output
 
     def publish_map(self) -> None:
+        """SLAM_MAP; encoded again only when the map has changed since the last one (a big map is megabytes)."""
         if self.slam is not None and self.slam.grid is not None:
             self.publish(channels.SLAM_MAP, grid_to_msg(self.slam.grid, self.now_us()))
         elif self.sync.stats.scans_received:
             # scans come and none could be processed: say so (the viewer shows why) rather than stay silent
             mode = GLOBAL if self.params.slam.mode == LOCALIZATION_ONLY else MAPPING
-            self.publish(channels.SLAM_STATUS, slam_status_to_msg(self._counted(SlamStatus(self.now_us(), mode, False))))
+            status = self._counted(SlamStatus(self.now_us(), mode, False))
+            self.publish(channels.SLAM_STATUS, slam_status_to_msg(status))
 
     def _counted(self, status: SlamStatus) -> SlamStatus:
         sync = self.sync.stats
