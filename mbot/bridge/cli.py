@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from mbot.cli import add_lcm_arguments, positive_float, positive_int
+from mbot.cli import add_lcm_arguments, positive_float
 from mbot.errors import UserError
 from mbot.firmware.calibration import PICO_WIRING, RobotCalibration
+from mbot.firmware.serial_link import add_baud_argument
 from mbot.runtime import LiveRunner
 
 PICO_SLOTS = range(0, 3)
@@ -18,7 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", default="/dev/ttyACM0",
                         help="the board's serial port (default /dev/ttyACM0; see docs/HARDWARE.md for a udev "
                              "rule giving it a fixed name, or the pty `mbot sim --board pico` prints)")
-    parser.add_argument("--baud", type=positive_int, default=115200, help="serial baud rate (default 115200)")
+    add_baud_argument(parser)
     parser.add_argument("--drive", choices=DRIVE_MODES, default=defaults.drive,
                         help="how motor commands reach the board: body (robot velocity; the board's wheel "
                              "control), wheels (each wheel's rad/s) or pwm (duty from the calibration's motor "

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import argparse
 
-from mbot.cli import add_lcm_arguments, positive_float, positive_int
+from mbot.cli import add_lcm_arguments, positive_float
 from mbot.errors import UserError
 from mbot.firmware.calibration import RobotCalibration
 from mbot.firmware.controllers import CONTROLLER_NAMES, make_controller
 from mbot.firmware.node import FirmwareNode, FirmwareParams
 from mbot.firmware.odometry import OdometryParams
+from mbot.firmware.serial_link import add_baud_argument
 from mbot.runtime import LiveRunner
 
 
@@ -21,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="sim: a simulated robot in this process; serial: a board on --port; beaglebone: "
                              "this BeagleBone Blue's motors, encoders and IMU through rcpy (default: serial "
                              "with --port, else sim)")
-    parser.add_argument("--baud", type=positive_int, default=115200, help="serial baud rate (default 115200)")
+    add_baud_argument(parser)
     parser.add_argument("--controller", choices=CONTROLLER_NAMES, default="ff-pid",
                         help="wheel controller (default ff-pid: feed-forward plus PID with low-pass filters)")
     parser.add_argument("--calibration", help="calibration file from `mbot calibrate` (default: the nominal "

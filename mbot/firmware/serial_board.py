@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from mbot.firmware.serial_link import SerialLink
+from mbot.firmware.serial_link import BOARD_BAUD, SerialLink
 from mbot.firmware.serial_protocol import READING, FrameDecoder, decode_reading, encode_duty
 from mbot.hardware import BoardReading
 
@@ -18,7 +18,7 @@ class SerialBoard:
     step: the board streams, and a line left undrained fills with old samples while new ones are lost.
     """
 
-    def __init__(self, port: str, baudrate: int = 115200, answer_timeout_s: float = 0.2,
+    def __init__(self, port: str, baudrate: int = BOARD_BAUD, answer_timeout_s: float = 0.2,
                  reopen_period_s: float = 1.0, clock: Callable[[], float] = time.monotonic) -> None:
         self.answer_timeout_s = answer_timeout_s
         self._clock = clock

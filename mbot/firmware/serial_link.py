@@ -2,15 +2,25 @@
 
 from __future__ import annotations
 
+import argparse
 import logging
 import time
 from collections.abc import Callable
 
 import serial
 
+from mbot.cli import positive_int
 from mbot.errors import UserError
 
 log = logging.getLogger("mbot.serial")
+
+BOARD_BAUD = 115200   # the board links' rate: our serial protocol and the MBot control board's USB link alike
+
+
+def add_baud_argument(parser: argparse.ArgumentParser) -> None:
+    """`--baud` of every command that talks to a board."""
+    parser.add_argument("--baud", type=positive_int, default=BOARD_BAUD,
+                        help=f"serial baud rate (default {BOARD_BAUD})")
 
 
 class SerialLink:
@@ -18,7 +28,7 @@ class SerialLink:
     `reopen_period_s` (the USB cable came out, the board rebooted), reads meanwhile giving nothing and
     writes being dropped. Opening fails with a one-line `UserError` only the first time."""
 
-    def __init__(self, port: str, baudrate: int = 115200, reopen_period_s: float = 1.0,
+    def __init__(self, port: str, baudrate: int = BOARD_BAUD, reopen_period_s: float = 1.0,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.port_name = port
         self.baudrate = baudrate

@@ -10,9 +10,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from mbot.cli import output_file, positive_int
+from mbot.cli import output_file
 from mbot.errors import UserError
 from mbot.firmware.calibration import BoardWiring, MotorCalibration, OdometryCalibration, RobotCalibration
+from mbot.firmware.serial_link import add_baud_argument
 from mbot.hardware import Board
 from mbot.runtime import Node
 from mbot.geometry import Pose
@@ -162,7 +163,7 @@ def report(cal: Calibration) -> str:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", help="serial port of a board (e.g. the pty `mbot sim` prints); "
                                        "default: sweep a simulated robot in-process")
-    parser.add_argument("--baud", type=positive_int, default=115200, help="serial baud rate (default 115200)")
+    add_baud_argument(parser)
     parser.add_argument("--board", choices=("beaglebone",),
                         help="beaglebone: this BeagleBone Blue's own motors and encoders (rcpy), no --port")
     parser.add_argument("--wiring-from", metavar="FILE", help="calibration file whose wiring section (channels, "

@@ -12,11 +12,12 @@ from pathlib import Path
 import numpy as np
 
 from mbot import channels
-from mbot.cli import output_file, positive_int
+from mbot.cli import output_file
 from mbot.firmware.calibration import MotorCalibration, RobotCalibration
 from mbot.firmware.controllers import CONTROLLER_NAMES, make_controller
 from mbot.firmware.controllers.base import wheel_speeds
 from mbot.firmware.node import FirmwareNode, FirmwareParams
+from mbot.firmware.serial_link import add_baud_argument
 from mbot.hardware import Board
 from mbot.messages import motor_command_to_msg
 from mbot.robot import RobotParams
@@ -237,7 +238,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--calibration", help="calibration file (default: the simulated robot's true lines, "
                                               "or the nominal ones with --port)")
     parser.add_argument("--port", help="serial port of a board; default: the simulated robot in-process")
-    parser.add_argument("--baud", type=positive_int, default=115200)
+    add_baud_argument(parser)
     parser.add_argument("--seed", type=int, default=0, help="simulated robot (default 0)")
     parser.add_argument("--png", type=output_file(".png"), help="save the plot to this PNG")
 
