@@ -10,7 +10,7 @@ from pathlib import Path
 from lcmtypes import controller_status_t
 from mbot import channels
 from mbot.firmware.calibration import MotorCalibration, OdometryCalibration, RobotCalibration, WheelCalibration
-from mbot.firmware.controllers import make_controller
+from mbot.firmware.controllers import DEFAULT_CONTROLLER, make_controller
 from mbot.firmware.node import FirmwareNode, FirmwareParams
 from mbot.geometry import Pose
 from mbot.messages import path_to_msg
@@ -37,7 +37,7 @@ class HeadlessParams:
     controller out (drive with MBOT_MOTOR_COMMAND); `lidar` None leaves the lidar out."""
 
     seed: int = 0
-    controller: str = "ff-pid"
+    controller: str = DEFAULT_CONTROLLER
     calibration: RobotCalibration | None = None
     firmware: FirmwareParams = field(default_factory=FirmwareParams)
     motion: MotionNodeParams | None = field(default_factory=MotionNodeParams)

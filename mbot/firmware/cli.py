@@ -8,7 +8,7 @@ import argparse
 from mbot.cli import add_lcm_arguments, positive_float
 from mbot.errors import UserError
 from mbot.firmware.calibration import RobotCalibration
-from mbot.firmware.controllers import CONTROLLER_NAMES, make_controller
+from mbot.firmware.controllers import CONTROLLER_NAMES, DEFAULT_CONTROLLER, make_controller
 from mbot.firmware.node import FirmwareNode, FirmwareParams
 from mbot.firmware.odometry import OdometryParams
 from mbot.firmware.serial_link import add_baud_argument
@@ -23,13 +23,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "this BeagleBone Blue's motors, encoders and IMU through rcpy (default: serial "
                              "with --port, else sim)")
     add_baud_argument(parser)
-    parser.add_argument("--controller", choices=CONTROLLER_NAMES, default="ff-pid",
-                        help="wheel controller (default ff-pid: feed-forward plus PID with low-pass filters)")
+    parser.add_argument("--controller", choices=CONTROLLER_NAMES, default=DEFAULT_CONTROLLER,
+                        help=f"wheel controller (default {DEFAULT_CONTROLLER}: feed-forward plus PID with low-pass filters)")
     parser.add_argument("--calibration", help="calibration file from `mbot calibrate` (default: the nominal "
                                               "duty = 0.95 v + 0.05 and nominal odometry geometry)")
-    parser.add_argument("--rate-hz", type=positive_float, default=50.0, help="loop rate, 50 to 100 Hz (default 50)")
-    parser.add_argument("--gyro-threshold", type=positive_float, default=0.003,
-                        help="gyrodometry threshold in rad per step (eq 10; default 0.003)")
+    parser.add_argument("--rate-hz", type=positive_float, default=FirmwareParams.rate_hz,
+                        help=f"loop rate, 50 to 100 Hz (default {FirmwareParams.rate_hz:g})")
+    parser.add_argument("--gyro-threshold", type=positive_float, default=OdometryParams.gyro_threshold_rad,
+                        help=f"gyrodometry threshold in rad per step (eq 10; default {OdometryParams.gyro_threshold_rad:g})")
     parser.add_argument("--no-gyro", action="store_true", help="plain wheel odometry, no gyrodometry")
     parser.add_argument("--seed", type=int, default=0, help="simulated robot's seed when there is no --port")
     add_lcm_arguments(parser)

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from mbot.bridge import protocol as p
 from mbot.firmware.board_server import BytePort
 from mbot.firmware.calibration import PICO_WIRING, BoardWiring, MotorCalibration
-from mbot.firmware.controllers import make_controller
+from mbot.firmware.controllers import DEFAULT_CONTROLLER, make_controller
 from mbot.firmware.controllers.base import robot_velocity
 from mbot.geometry import wrap_angle
 from mbot.hardware import safe_duty
@@ -57,7 +57,7 @@ class PicoBoardNode(Node):
         self.robot = robot
         self.port = port
         self.params = params
-        self.controller = make_controller("ff-pid", motors, params.robot)
+        self.controller = make_controller(DEFAULT_CONTROLLER, motors, params.robot)
         self.stats = PicoBoardStats()
         self._garbage = bytearray()
         self._drop_bytes = 0

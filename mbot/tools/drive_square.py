@@ -15,6 +15,7 @@ from lcmtypes import controller_status_t, mbot_motor_command_t, odometry_t, pose
 from mbot import channels
 from mbot.cli import output_file, positive_float, positive_int
 from mbot.firmware.calibration import RobotCalibration
+from mbot.firmware.controllers import DEFAULT_CONTROLLER
 from mbot.geometry import Pose, compose, inverse
 from mbot.messages import path_to_msg, pose_from_msg
 from mbot.motion.follower import MODES, MotionParams
@@ -160,7 +161,7 @@ def evaluate(run: SquareRun) -> SquareResult:
     return SquareResult(trace, odo, truth, track)
 
 
-def drive_simulated(side_m: float, loops: int, params: MotionParams, seed: int = 0, controller: str = "ff-pid",
+def drive_simulated(side_m: float, loops: int, params: MotionParams, seed: int = 0, controller: str = DEFAULT_CONTROLLER,
                     calibration: RobotCalibration | None = None) -> SquareResult:
     """The square in a convex room, on the simulated clock; `calibration` as in `HeadlessParams`."""
     from mbot.headless import HeadlessParams, HeadlessRobot

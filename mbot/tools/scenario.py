@@ -14,7 +14,7 @@ import numpy as np
 
 from mbot.cli import output_file, positive_float, positive_int
 from mbot.errors import UserError
-from mbot.firmware.controllers import CONTROLLER_NAMES
+from mbot.firmware.controllers import CONTROLLER_NAMES, DEFAULT_CONTROLLER
 from mbot.geometry import Pose
 from mbot.headless import HeadlessParams, HeadlessRobot
 from mbot.mapfile import write_map
@@ -155,7 +155,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--waypoints", type=parse_waypoints, help="x,y;x,y;... in the odometry frame")
     parser.add_argument("--duration", type=positive_float, default=120.0,
                         help="simulated seconds at most (stationary: exactly; default 120)")
-    parser.add_argument("--controller", choices=CONTROLLER_NAMES, default="ff-pid", help="wheel controller")
+    parser.add_argument("--controller", choices=CONTROLLER_NAMES, default=DEFAULT_CONTROLLER, help="wheel controller")
     parser.add_argument("--mode", choices=MODES, default="smooth", help="motion controller mode")
     parser.add_argument("--preset", choices=("slow", "fast"), default="slow", help="seed Table X column")
     parser.add_argument("--no-lidar", action="store_true", help="leave the lidar out (faster)")

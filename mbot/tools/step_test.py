@@ -14,7 +14,7 @@ import numpy as np
 from mbot import channels
 from mbot.cli import output_file
 from mbot.firmware.calibration import MotorCalibration, RobotCalibration
-from mbot.firmware.controllers import CONTROLLER_NAMES, make_controller
+from mbot.firmware.controllers import CONTROLLER_NAMES, DEFAULT_CONTROLLER, make_controller
 from mbot.firmware.controllers.base import wheel_speeds
 from mbot.firmware.node import FirmwareNode, FirmwareParams
 from mbot.firmware.serial_link import add_baud_argument
@@ -231,7 +231,7 @@ def plot(trace: StepTrace, sequence: str, controller: str, path: str | Path) -> 
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--controller", choices=CONTROLLER_NAMES, default="ff-pid", help="controller to test")
+    parser.add_argument("--controller", choices=CONTROLLER_NAMES, default=DEFAULT_CONTROLLER, help="controller to test")
     parser.add_argument("--sequence", choices=sorted(SEQUENCES), default="wheel",
                         help="wheel: 0.5 m/s step (Figs 6-7); forward: 0.25/0.5/1 m/s (Fig 8); "
                              "turn: pi/8, pi/2, pi rad/s (Fig 9)")

@@ -11,6 +11,7 @@ from mbot.firmware.controllers.wheel_pid import WheelPidController, WheelPidPara
 from mbot.robot import RobotParams
 
 CONTROLLER_NAMES = ("feedforward", "pid", "ff-pid", "robot-frame")
+DEFAULT_CONTROLLER = "ff-pid"   # the seed's best: feed-forward plus PID with low-pass filters
 
 
 def make_controller(name: str, calibration: MotorCalibration, robot: RobotParams = RobotParams()) -> WheelController:
