@@ -9,6 +9,7 @@ itself at the predicted pose and pin the filter to odometry.)
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass, field, replace
 
@@ -27,22 +28,38 @@ from slam.mapping import Mapper, MappingParams
 from slam.particle_filter import ParticleFilter, ParticleFilterParams
 from slam.sensor_model import SensorModelParams, make_sensor_model
 
-FULL = "full"                      # map and localize
-MAPPING_ONLY = "mapping_only"      # map from poses given as truth (no filter)
-LOCALIZATION_ONLY = "localization_only"  # localize on a fixed map
-ACTION_ONLY = "action_only"        # dead reckoning through the action model; the map follows it
-MODES = (FULL, MAPPING_ONLY, LOCALIZATION_ONLY, ACTION_ONLY)
-PF = "pf"                          # full SLAM with the particle filter (seed II.B)
-GRAPH = "graph"                    # full SLAM on submaps and a pose graph (slam.graph_slam)
-METHODS = (PF, GRAPH)
+class Mode(str, enum.Enum):
+    """What SLAM does; the values are the names used in files and messages."""
+
+    __str__ = str.__str__     # prints as its value
+
+    FULL = "full"                              # map and localize
+    MAPPING_ONLY = "mapping_only"              # map from poses given as truth (no filter)
+    LOCALIZATION_ONLY = "localization_only"    # localize on a fixed map
+    ACTION_ONLY = "action_only"                # dead reckoning through the action model; the map follows it
+
+
+class Method(str, enum.Enum):
+    """How full SLAM is done."""
+
+    __str__ = str.__str__
+
+    PF = "pf"                          # the particle filter (seed II.B)
+    GRAPH = "graph"                    # submaps and a pose graph (slam.graph_slam)
+
+
+FULL, MAPPING_ONLY, LOCALIZATION_ONLY, ACTION_ONLY = Mode
+MODES = tuple(mode.value for mode in Mode)
+PF, GRAPH = Method
+METHODS = tuple(method.value for method in Method)
 
 
 @dataclass(frozen=True)
 class SlamParams:
     """Every SLAM setting: the mode and one parameter set per component."""
 
-    mode: str = FULL
-    method: str = PF                   # how full SLAM is done; the other modes always use the particle filter's parts
+    mode: Mode = FULL
+    method: Method = PF                   # how full SLAM is done; the other modes always use the particle filter's parts
     mapping: MappingParams = MappingParams()
     action: ActionModelParams = ActionModelParams()
     sensor: SensorModelParams = SensorModelParams()
@@ -62,6 +79,9 @@ class SlamParams:
             raise ValueError(f"SLAM mode must be one of {', '.join(MODES)}, got '{self.mode}'")
         if self.method not in METHODS:
             raise ValueError(f"SLAM method must be one of {', '.join(METHODS)}, got '{self.method}'")
+        # a name given as a string is kept as its enum member
+        object.__setattr__(self, "mode", Mode(self.mode))
+        object.__setattr__(self, "method", Method(self.method))
 
 
 @dataclass
