@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -14,6 +15,15 @@ from mbot.motion.handover import Handover
 from mbot.motion.pose_source import MapPoseEstimate
 from mbot.runtime import Node, Subscription, Timer
 from mbot.staleness import Staleness, StalenessParams
+
+
+class ControllerState(enum.IntEnum):
+    """The controller's state, as CONTROLLER_STATUS carries it."""
+
+    IDLE = controller_status_t.STATE_IDLE              # no path
+    FOLLOWING = controller_status_t.STATE_FOLLOWING    # driving or turning along a path
+    REACHED = controller_status_t.STATE_REACHED        # the path's goal pose was reached
+    STOPPED = controller_status_t.STATE_STOPPED        # stopped on a fault (see the detail)
 
 
 @dataclass(frozen=True)
@@ -57,7 +67,7 @@ class MotionNode(Node):
         self.follower = PathFollower(params.follower)
         self.estimate = MapPoseEstimate(params.pose_history_s)
         self.slam_staleness = Staleness(params.slam_timeout)
-        self.state = controller_status_t.STATE_IDLE
+        self.state = ControllerState.IDLE
         self.detail = "no path"
         self.path_utime = 0
         self.paths_received = 0
@@ -114,10 +124,10 @@ class MotionNode(Node):
             raise MessageError(f"robot_path_t is {length_m:.3g} m long, more than {self.params.max_path_length_m} m")
         if len(path) < 2:
             self._halt("empty path" if not path else "path has one pose (no path found)",
-                       controller_status_t.STATE_IDLE)
+                       ControllerState.IDLE)
             return
         self.follower.set_path(path)
-        self._set_state(controller_status_t.STATE_FOLLOWING, f"following {len(path)} poses")
+        self._set_state(ControllerState.FOLLOWING, f"following {len(path)} poses")
 
     def control(self) -> None:
         now = self.now_us()
@@ -130,20 +140,20 @@ class MotionNode(Node):
             if stale != self._stale:
                 self.log.warning("%s: robot stopped", stale)
             self._stale = stale
-            self._set_state(controller_status_t.STATE_STOPPED, stale)
+            self._set_state(ControllerState.STOPPED, stale)
             self.follower.stand_still()
             self._send(0.0, 0.0)
             return
         if self._stale:
             self._stale = None
             self.log.info("pose input fresh again: resuming the path")
-            self._set_state(controller_status_t.STATE_FOLLOWING, "resumed")
+            self._set_state(ControllerState.FOLLOWING, "resumed")
         v, w = self.follower.update(pose, 1.0 / self.params.rate_hz)
         if not (math.isfinite(v) and math.isfinite(w)):
             self._halt("controller produced a non-finite command")
             return
         if self.follower.phase is Phase.REACHED:
-            self._set_state(controller_status_t.STATE_REACHED, "goal reached")
+            self._set_state(ControllerState.REACHED, "goal reached")
             self._stopped_us = now
         else:
             self._stopped_us = None
@@ -166,13 +176,13 @@ class MotionNode(Node):
         msg = controller_status_t()
         msg.utime = self.now_us()
         msg.path_utime = self.path_utime
-        msg.state = self.state
+        msg.state = int(self.state)
         msg.leg = self.follower.leg_index if self.follower.legs else 0
         msg.remaining_m = self.follower.remaining_m()
         msg.detail = self.detail
         self.publish(channels.CONTROLLER_STATUS, msg)
 
-    def _halt(self, reason: str, state: int = controller_status_t.STATE_STOPPED) -> None:
+    def _halt(self, reason: str, state: ControllerState = ControllerState.STOPPED) -> None:
         self.follower.clear()
         self._stopped_us = self.now_us()
         self._send(0.0, 0.0)
@@ -185,7 +195,7 @@ class MotionNode(Node):
         if now - self._stopped_us <= self.params.stop_hold_s * 1e6:
             self._send(0.0, 0.0)
 
-    def _set_state(self, state: int, detail: str) -> None:
+    def _set_state(self, state: ControllerState, detail: str) -> None:
         if state != self.state or detail != self.detail:
             self.state, self.detail = state, detail
             self.publish_status()
