@@ -22,13 +22,15 @@ from planner.distance import DistanceGrid
 @dataclass(frozen=True)
 class PatrolParams:
     """`min_leg_m`: goals at least this far from the robot; `clearance_m`: and this far from obstacles;
-    `goal_timeout_s`: a goal not reached by then is given up for the next one; `pause_s`: the wait between."""
+    `goal_timeout_s`: a goal not reached by then is given up for the next one; `no_path_s`: so is one whose
+    controller has stood idle this long (the planner found no path); `pause_s`: the wait between."""
 
     astar: AStarParams = AStarParams(robot_radius_m=0.14)
     min_leg_m: float = 1.0
     clearance_m: float = 0.2
     reached_m: float = 0.15
     goal_timeout_s: float = 60.0
+    no_path_s: float = 2.0
     pause_s: float = 1.0
     check_period_s: float = 0.5
     seed: int = 0
@@ -87,8 +89,9 @@ class PatrolNode(Node):
         if self.goal is not None:
             there = self._pose.distance_to(self.goal) <= p.reached_m
             late = now - self._goal_us > p.goal_timeout_s * 1e6
-            no_path = self._idle_since_us is not None and now - self._idle_since_us > 2e6 \
-                and now - self._goal_us > 2e6
+            no_path_us = p.no_path_s * 1e6
+            no_path = self._idle_since_us is not None and now - self._idle_since_us > no_path_us \
+                and now - self._goal_us > no_path_us
             if not (there or late or no_path):
                 return
             self.stats.reached += there
