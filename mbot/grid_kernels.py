@@ -22,63 +22,64 @@ def feature_transform(obstacle):
     Returns (squared distance in cells^2 as float64, column, row of that obstacle as int32), all (h, w);
     where the grid holds no obstacle at all the squared distance is inf and column and row are -1. Among
     equally near obstacles the one of the lowest row, then the lowest column, is named.
-    Felzenszwalb-Huttenlocher: a 1-D pass along each row (two sweeps), then the lower envelope of
-    parabolas along each column, on a transposed copy so that the envelope reads memory in order. The
-    envelope compares intersections by cross-multiplying, so there is no division and values stay exact
-    integers.
+    Felzenszwalb-Huttenlocher: a 1-D pass down the columns (two sweeps over the rows, reading memory in
+    order), then the lower envelope of parabolas along each row, in place. The envelope compares
+    intersections by cross-multiplying, so there is no division and values stay exact integers.
     """
     h, w = obstacle.shape
-    across = np.empty((w, h), np.float64)      # across[i, j]: cells along row j to the nearest obstacle
-    across_col = np.empty((w, h), np.int32)    # the column of that obstacle (the left one of two)
-    for j in range(h):
-        last = -1
-        for i in range(w):
-            if obstacle[j, i]:
-                last = i
-            across[i, j] = np.inf if last < 0 else float(i - last)
-            across_col[i, j] = last
-        last = -1
-        for i in range(w - 1, -1, -1):
-            if obstacle[j, i]:
-                last = i
-            if last >= 0 and float(last - i) < across[i, j]:
-                across[i, j] = float(last - i)
-                across_col[i, j] = last
     squared = np.empty((h, w), np.float64)
     near_col = np.empty((h, w), np.int32)
     near_row = np.empty((h, w), np.int32)
-    sites = np.empty(h, np.float64)      # apex (row) of each parabola in the envelope
-    heights = np.empty(h, np.float64)    # its squared row distance
-    keys = np.empty(h, np.float64)       # height + apex^2
-    site_cols = np.empty(h, np.int32)    # the column of the obstacle it stands for
-    for i in range(w):
-        line = across[i]
+    for y in range(h):
+        for x in range(w):
+            if obstacle[y, x]:
+                squared[y, x] = 0.0
+                near_row[y, x] = y
+            elif y == 0:
+                squared[y, x] = np.inf
+                near_row[y, x] = -1
+            else:  # cells along the column, for now
+                squared[y, x] = squared[y - 1, x] + 1.0
+                near_row[y, x] = near_row[y - 1, x]
+    for y in range(h - 2, -1, -1):
+        for x in range(w):
+            below = squared[y + 1, x] + 1.0
+            if below < squared[y, x]:
+                squared[y, x] = below
+                near_row[y, x] = near_row[y + 1, x]
+    sites = np.empty(w, np.float64)      # apex (column) of each parabola in the envelope
+    heights = np.empty(w, np.float64)    # its squared column distance
+    keys = np.empty(w, np.float64)       # height + apex^2
+    site_rows = np.empty(w, np.int32)    # the row of the obstacle it stands for
+    for y in range(h):
+        row = squared[y]
+        rows = near_row[y]
+        cols = near_col[y]
         k = -1
-        for q in range(h):
-            d = line[q]
+        for q in range(w):
+            d = row[q]
             if d == np.inf:
-                continue  # no obstacle in this row: not a parabola
+                continue  # no obstacle in this column: not a parabola
             qf = float(q)
             fq = d * d
             key = fq + qf * qf
-            # Drop the top parabola while the new one overtakes it no later than it overtook the one below.
+            # Drop the top parabola while the new one overtakes it before it overtook the one below: its
+            # stretch of the envelope is empty. A stretch of a single point stays: there the parabolas tie,
+            # and the tie may go to it.
             while k >= 1 and ((key - keys[k]) * (sites[k] - sites[k - 1])
-                              <= (keys[k] - keys[k - 1]) * (qf - sites[k])):
+                              < (keys[k] - keys[k - 1]) * (qf - sites[k])):
                 k -= 1
             k += 1
             sites[k] = qf
             heights[k] = fq
             keys[k] = key
-            site_cols[k] = across_col[i, q]
-        if k < 0:  # the grid has no obstacle at all
-            for j in range(h):
-                squared[j, i] = np.inf
-                near_col[j, i] = -1
-                near_row[j, i] = -1
+            site_rows[k] = rows[q]
+        if k < 0:
+            cols[:] = -1  # the row is all inf already, its rows -1
             continue
         last = k
         k = 0
-        for q in range(h):
+        for q in range(w):
             qf = float(q)
             dq = qf - sites[k]
             value = dq * dq + heights[k]
@@ -86,12 +87,21 @@ def feature_transform(obstacle):
                 dn = qf - sites[k + 1]
                 following = dn * dn + heights[k + 1]
                 if following >= value:
-                    break  # a tie keeps the lower row
+                    break  # not better: a tie is decided below
                 k += 1
                 value = following
-            squared[q, i] = value
-            near_row[q, i] = int(sites[k])
-            near_col[q, i] = site_cols[k]
+            best = k
+            j = k + 1
+            while j <= last:  # parabolas tied here: the lowest row, then column, wins
+                dn = qf - sites[j]
+                if dn * dn + heights[j] != value:
+                    break
+                if site_rows[j] < site_rows[best]:
+                    best = j
+                j += 1
+            row[q] = value
+            cols[q] = int(sites[best])
+            rows[q] = site_rows[best]
     return squared, near_col, near_row
 
 
