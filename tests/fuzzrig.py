@@ -30,7 +30,7 @@ from mbot.headless import true_calibration
 from mbot.messages import (goal_to_msg, grid_to_msg, motor_command_to_msg, particles_to_msg, path_from_msg,
                            path_to_msg, pose_to_msg, scan_to_msg, timestamp_to_msg)
 from mbot.runtime import Node, SimRunner
-from mbot.runtime.ratelimit import LOG_INTERVAL_US
+from mbot.ratelimit import LOG_INTERVAL_US
 from mbot.runtime.validate import first_nonfinite_field
 from mbot.scan import LidarScan
 from mbot.sim.board import SimBoard
@@ -381,7 +381,7 @@ class MotionRig(Rig):
     def retained(self) -> dict[str, tuple[int, int]]:
         node, p = self.node, self.node.params
         most_points = round(p.max_path_length_m / p.follower.interval_m) + self.largest(channels.CONTROLLER_PATH)
-        return {"odometry history": (len(node.estimate._odometry), self.per_second(20, node.estimate.history_us / 1e6)),
+        return {"odometry history": (len(node.estimate._odometry), self.per_second(20, node.estimate._odometry.params.horizon_s)),
                 "path points": (sum(len(leg.xy) for leg in node.follower.legs), most_points)}
 
 

@@ -2,20 +2,21 @@
 
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
 
 import lcm
+import numpy as np
 import pytest
 
 from boxworld import Drive, room, write_log
-from conftest import subprocess_env, tool
+from conftest import subprocess_env
 from lcmtypes import occupancy_grid_t, pose_xyt_t
 from livebus import Listener
 from mbot.cli import main
 from mbot.geometry import Pose
 from mbot.mapfile import read_map
+from mbot.maps import load_map
 
 ROOM = room(4.0, 3.0, x0=-1.0, y0=-1.0) + [(1.5, 0.5, 1.8, 0.8)]
 DRIVE = Drive(Pose(0.0, 0.0, 0.0), [(0.3, 0.0, 2.0), (0.0, 1.2, 1.3), (0.3, 0.0, 2.0)])
@@ -39,6 +40,8 @@ def test_log_replay_writes_map_trajectory_errors_and_plots(drive_log, tmp_path, 
     assert "RMS error in x" in out and "x real time" in out
     grid = read_map(tmp_path / "slam.map")
     assert grid.occupied().sum() > 100
+    ros = load_map(tmp_path / "slam.yaml")  # the ROS map_saver pair beside it: each cell's class kept
+    assert ros.same_geometry(grid) and np.array_equal(np.sign(ros.cells), np.sign(grid.cells))
     lines = (tmp_path / "slam_trajectory.tum").read_text().splitlines()
     assert len(lines) == SCANS and all(len(line.split()) == 8 for line in lines)
     rms = [float(line.split()[-2]) for line in (tmp_path / "slam_rms.txt").read_text().splitlines()[:3]]
@@ -61,6 +64,8 @@ def test_every_mode_runs_on_a_log(drive_log, tmp_path, capsys):
     assert "RMS error in x      0.0000 m" in capsys.readouterr().out
     assert slam("--log", drive_log, "--out", tmp_path / "l", "--map", tmp_path / "m" / "slam.map") == 0
     assert read_map(tmp_path / "l" / "slam.map") == read_map(tmp_path / "m" / "slam.map")
+    assert slam("--log", drive_log, "--out", tmp_path / "y", "--map", tmp_path / "m" / "slam.yaml") == 0
+    assert read_map(tmp_path / "y" / "slam.map") == load_map(tmp_path / "m" / "slam.yaml")
     assert slam("--log", drive_log, "--out", tmp_path / "a", "--action-only") == 0
     assert slam("--log", drive_log, "--out", tmp_path / "s", "--sensor-model", "simplified",
                 "--map-size", "3", "2", "--cell-size", "0.1") == 0
@@ -92,25 +97,11 @@ def test_bad_arguments_are_one_line_errors(args, words):
     assert len(lines) == 1 and words in lines[0], result.stderr
 
 
-def test_live_behind_lcm_logplayer(drive_log, lcm_url):
+def test_live_behind_lcm_logplayer(drive_log, lcm_url, children):
     listener = Listener(lcm_url, "SLAM_.*")
-    proc = subprocess.Popen([sys.executable, "-m", "mbot.cli", "slam", "--lcm-url", lcm_url, "--particles", "200",
-                             "-v"], stderr=subprocess.PIPE, text=True, env=subprocess_env())
-    try:
-        for line in proc.stderr:  # the runner logs this once it listens
-            if "live on" in line:
-                break
-        player = subprocess.Popen([tool("lcm-logplayer"), f"--lcm-url={lcm_url}", "--speed=2", str(drive_log)])
-        try:
-            listener.spin_until(lambda: player.poll() is not None and len(listener.on("SLAM_POSE")) >= SCANS - 3, 60)
-        finally:
-            player.kill()
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=30) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    children.slam_behind_logplayer(
+        listener, lcm_url, drive_log, 2, ["--particles", "200"],
+        lambda player: player.poll() is not None and len(listener.on("SLAM_POSE")) >= SCANS - 3, 60)
     poses = [pose_xyt_t.decode(d) for d in listener.on("SLAM_POSE")]
     assert len(poses) >= SCANS - 3  # one per scan (the last may wait for odometry; a loaded machine may lose one)
     assert listener.on("SLAM_MAP") and occupancy_grid_t.decode(listener.on("SLAM_MAP")[-1]).width > 0
