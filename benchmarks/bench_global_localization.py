@@ -46,11 +46,13 @@ FIXED = ParticleFilterParams(num_particles=1000)
 CONFIGS = {
     "this stack (KLD count)": (STACK, KLD),
     "this stack, fixed count": (STACK, FIXED),
-    "this stack, seed's estimate (best 20 %)": (replace(STACK, estimator="best_fraction"), KLD),
-    "this stack, no 0.5 m travel before localized": (replace(STACK, min_travel_m=0.0), KLD),
-    "this stack, updates every 2 cm / 0.02 rad while global": (replace(STACK, min_motion_m=0.02,
-                                                                         min_rotation_rad=0.02), KLD),
-    "this stack, no candidate scoring (plain uniform spread)": (replace(STACK, candidates_per_particle=1), KLD),
+    # the ablations keep the fixed count they were first measured with (docs/BENCHMARKS.md)
+    "this stack, fixed count, seed's estimate (best 20 %)": (replace(STACK, estimator="best_fraction"), FIXED),
+    "this stack, fixed count, no 0.5 m travel before localized": (replace(STACK, min_travel_m=0.0), FIXED),
+    "this stack, fixed count, updates every 2 cm / 0.02 rad while global": (replace(STACK, min_motion_m=0.02,
+                                                                                      min_rotation_rad=0.02), FIXED),
+    "this stack, fixed count, no candidate scoring (plain uniform spread)": (replace(STACK, candidates_per_particle=1),
+                                                                            FIXED),
     "seed procedure": (SEED, FIXED),
 }
 KIDNAP_CONFIGS = {

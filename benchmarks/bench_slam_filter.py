@@ -43,12 +43,12 @@ class Capture(SlamNode):
         super().__init__(SlamNodeParams(slam=SlamParams(mode=MAPPING_ONLY), pose_source=channels.TRUE_POSE))
         self.scans: list = []
 
-    def _handle(self, scan, source_pose):
+    def _handle(self, placed, source_pose):
         if self.slam is not None:
-            s = self.slam
+            s, scan = self.slam, placed.scan
             beams = prepare_beams(scan, s.last_odometry, source_pose, s._time_us, 0.15, 12.0)
             self.scans.append((scan, beams, source_pose))
-        super()._handle(scan, source_pose)
+        super()._handle(placed, source_pose)
 
 
 def best_and_median_us(fn, repeats: int, setup=lambda: None) -> tuple[float, float, float]:
@@ -74,17 +74,17 @@ def in_situ(log: str, particle_filter: ParticleFilterParams) -> dict:
     counts: list[int] = []
     original_update, original_scan = ParticleFilter.update, Slam.update
 
-    def timed_update(self, *args):
+    def timed_update(self, *args, **kwargs):
         start, start_cpu = time.perf_counter(), time.thread_time()
-        pose = original_update(self, *args)
+        pose = original_update(self, *args, **kwargs)
         updates.append(time.perf_counter() - start)
         cpu.append(time.thread_time() - start_cpu)
         counts.append(self.poses.shape[0])
         return pose
 
-    def timed_scan(self, *args):
+    def timed_scan(self, *args, **kwargs):
         start = time.perf_counter()
-        pose = original_scan(self, *args)
+        pose = original_scan(self, *args, **kwargs)
         scans.append(time.perf_counter() - start)
         return pose
 
