@@ -32,6 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout", type=positive_float, default=30.0, metavar="S",
                         help="with --snapshot and no --duration: give up waiting for a map after S s (default 30)")
     parser.add_argument("--fps", type=positive_float, default=10.0, help="window frames per second (default 10)")
+    parser.add_argument("--max-range-m", type=positive_float, default=RenderParams.max_range_m, metavar="M",
+                        help="the lidar's maximum range: beams reading it are no-returns, drawn as no ray "
+                             f"(default {RenderParams.max_range_m:g}, the RPLidar A1's; the course simulator's is 8)")
     parser.add_argument("--save-dir", default=".", help="where the save key writes the map (default .)")
     add_lcm_arguments(parser)
 
@@ -73,7 +76,7 @@ def _snapshot(runner: LiveRunner, node: ViewerNode, args: argparse.Namespace) ->
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    params = RenderParams()
+    params = RenderParams(max_range_m=args.max_range_m)
     figure = Figure(figsize=params.figure_size_in, dpi=params.dpi)
     FigureCanvasAgg(figure)
     viewer = Viewer(figure, node, args.save_dir, params)
@@ -108,7 +111,7 @@ def _window(runner: LiveRunner, node: ViewerNode, args: argparse.Namespace) -> i
     import matplotlib.pyplot as plt
 
     _release_default_keys(matplotlib.rcParams)
-    params = RenderParams()
+    params = RenderParams(max_range_m=args.max_range_m)
     # Without a display matplotlib picks a non-interactive canvas, or, when a GUI backend was asked for and the
     # display cannot be reached, either falls back to one or refuses (ImportError), depending on what is loaded.
     try:

@@ -15,7 +15,8 @@ from mbot import channels
 from mbot.geometry import Pose, wrap_angle
 from mbot.mapimage import grey_levels
 from mbot.robot import RobotParams
-from mbot.scan import LidarScan
+from mbot.scan import RPLIDAR_MAX_RANGE_M, LidarScan
+from mbot.slam_status import SlamStatus
 
 # Pose channel -> (layer name, legend label, colour)
 POSE_SOURCES = {
@@ -42,14 +43,17 @@ class RenderParams:
     outside_map_colour: str = "#9aa5b1"  # blue-grey, so that nothing off the map looks like free space
     status_period_s: float = 0.5        # the status line is rewritten at most this often (text is slow to draw)
     status_band: float = 0.055          # height of the status line's band at the bottom, figure fraction
+    max_range_m: float = RPLIDAR_MAX_RANGE_M   # a beam reading this (a no-return) is drawn as no ray
 
 
-def ray_polyline(pose: Pose, scan: LidarScan) -> tuple[np.ndarray, np.ndarray]:
-    """x and y (m) of one polyline drawing every valid beam from `pose` to its end, NaN between beams.
+def ray_polyline(pose: Pose, scan: LidarScan,
+                 max_range_m: float = RPLIDAR_MAX_RANGE_M) -> tuple[np.ndarray, np.ndarray]:
+    """x and y (m) of one polyline drawing every beam that hit something from `pose` to its end, NaN between
+    beams (no-returns, read as 0 or as `max_range_m`, are not drawn).
 
     The world direction of beam i is pose.theta - thetas[i] (the RPLidar's angles grow clockwise).
     """
-    valid = scan.valid_mask()
+    valid = scan.returns_mask(max_range_m=max_range_m)
     ranges = scan.ranges_m[valid].astype(np.float64)
     angles = pose.theta - scan.thetas_rad[valid].astype(np.float64)
     xs = np.full(3 * ranges.size, np.nan)
@@ -66,9 +70,7 @@ def status_lines(state: ViewerState, now_us: int, note: str = "") -> str:
     pose = state.ray_pose()
     pose_text = "pose: -" if pose is None else (f"pose x={pose.x:+.2f} y={pose.y:+.2f} "
                                                  f"θ={math.degrees(wrap_angle(pose.theta)):+.0f}°")
-    slam = state.slam_status
-    slam_text = "" if slam is None else (f"SLAM {slam.mode}" + ("" if slam.localized else
-                                         f" NOT LOCALIZED (spread {slam.position_spread_m:.2f} m)"))
+    slam_text = _slam_text(state.slam_status)
     head = " | ".join(part for part in (state_text, slam_text, pose_text, note) if part)
     cells = []
     for channel in STATUS_CHANNELS:
@@ -81,6 +83,18 @@ def status_lines(state: ViewerState, now_us: int, note: str = "") -> str:
             cells.append(f"{channel} {state.activity.rate_hz(channel, now_us):.1f}Hz {age:.1f}s")
     half = (len(cells) + 1) // 2
     return "\n".join((head, "  ".join(cells[:half]), "  ".join(cells[half:])))
+
+
+def _slam_text(slam: SlamStatus | None) -> str:
+    """SLAM's state and what became of the scans: a stack that maps nothing shows at a glance."""
+    if slam is None:
+        return ""
+    reason = slam.main_drop_reason.replace("_", " ")
+    counts = f"{slam.scans_processed} scans used, {slam.scans_dropped} dropped" + (f" ({reason})" if reason else "")
+    if slam.scans_processed == 0:
+        return f"SLAM USES NO SCAN: {counts}"
+    lost = "" if slam.localized else f" NOT LOCALIZED (spread {slam.position_spread_m:.2f} m)"
+    return f"SLAM {slam.mode}{lost}, {counts}"
 
 
 class Renderer:
@@ -167,7 +181,7 @@ class Renderer:
         for channel in POSE_SOURCES:
             self._update_pose_source(channel, now_us)
         if self._changed("scan", s.scan) and s.scan is not None and s.scan_pose is not None:
-            xs, ys = ray_polyline(s.scan_pose, s.scan)
+            xs, ys = ray_polyline(s.scan_pose, s.scan, self.params.max_range_m)
             self.ray_line.set_data(xs, ys)
             self.hit_line.set_data(xs[1::3], ys[1::3])
         if self._changed("particles", s.particles):

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from mbot.scan import LidarScan
+from mbot.scan import RPLIDAR_MAX_RANGE_M, LidarScan
 
 
-def scan_points(scan: LidarScan, min_range_m: float, max_range_m: float = np.inf) -> np.ndarray:
-    """(n, 2) robot-frame end points (x forward, y left, metres) of the beams with a return in
-    (min_range_m, max_range_m]; the RPLidar's angles grow clockwise, hence the minus sign."""
-    valid = scan.valid_mask(min_range_m, max_range_m)
+def scan_points(scan: LidarScan, min_range_m: float, max_range_m: float = RPLIDAR_MAX_RANGE_M) -> np.ndarray:
+    """(n, 2) robot-frame end points (x forward, y left, metres) of the beams with a return beyond
+    `min_range_m` and short of the lidar's `max_range_m` (a reading there is a no-return: nothing in the way);
+    the RPLidar's angles grow clockwise, hence the minus sign."""
+    valid = scan.returns_mask(min_range_m, max_range_m)
     r = scan.ranges_m[valid].astype(np.float64)
     angle = -scan.thetas_rad[valid].astype(np.float64)
     return np.column_stack((r * np.cos(angle), r * np.sin(angle)))

@@ -38,7 +38,7 @@ from mbot.messages import (grid_from_msg, motor_command_to_msg, path_to_msg, pos
                            scan_from_msg, slam_status_from_msg)
 from mbot.robot import RobotParams
 from mbot.runtime import LiveRunner, Node, Subscription, Timer
-from mbot.scan import LidarScan
+from mbot.scan import RPLIDAR_MAX_RANGE_M, LidarScan
 from mbot.slam_status import SlamStatus
 from explore.free_travel import free_travel, scan_points
 from planner.astar import is_path_safe
@@ -58,6 +58,7 @@ class LocalizeDriveParams:
     legs_kept: int = 100                  # the latest legs kept for inspection (a long search makes many)
     turn_in_place_rad: float = math.pi / 2
     min_range_m: float = 0.15             # returns at or below this are the lidar's blind zone
+    max_range_m: float = RPLIDAR_MAX_RANGE_M   # a reading this long is a no-return (no point to steer by)
     speed_mps: float = 0.2
     turn_rate_radps: float = 1.0
     min_turn_rate_radps: float = 0.3      # turns slower than this stall the motors
@@ -236,7 +237,7 @@ class LocalizeDriveNode(Node):
     def _start_leg(self, odometry: Pose, now: int) -> None:
         assert self._scan is not None
         p = self.params
-        points = scan_points(self._scan, p.min_range_m)
+        points = scan_points(self._scan, p.min_range_m, p.max_range_m)
         leg = plan_leg(points, p, self.rng, lambda h, d: self._is_revisit(odometry, h, d),
                        self._map_check())
         self.legs.append(leg)
@@ -309,7 +310,7 @@ class LocalizeDriveNode(Node):
         if scan is None or len(scan) == 0 or int(scan.times_us.min()) < self._since_us:
             return False
         p = self.params
-        points = scan_points(scan, p.min_range_m)
+        points = scan_points(scan, p.min_range_m, p.max_range_m)
         travel = free_travel(points, np.zeros(1), p.robot_radius_m + p.tight_margin_m, remaining_m)
         blocked = bool(travel[0] < remaining_m - p.goal_tolerance_m)
         if blocked:
@@ -346,11 +347,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-drive", type=positive_float, default=d.max_drive_m, metavar="M",
                         help=f"longest leg before choosing again (default {d.max_drive_m})")
     parser.add_argument("--seed", type=int, default=d.seed, help="random seed of the leg choice (default 0)")
+    parser.add_argument("--max-range-m", type=positive_float, default=d.max_range_m, metavar="M",
+                        help=f"the lidar's maximum range: readings there are no-returns (default {d.max_range_m:g})")
     add_lcm_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     params = LocalizeDriveParams(speed_mps=args.speed, safety_margin_m=args.margin, max_drive_m=args.max_drive,
-                                 seed=args.seed)
+                                 seed=args.seed, max_range_m=args.max_range_m)
     LiveRunner([LocalizeDriveNode(params)], args.lcm_url, args.channel_prefix).run()
     return 0

@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from mbot.cli import add_lcm_arguments
+from mbot.cli import add_lcm_arguments, positive_float
 from mbot.errors import UserError
 from mbot.mapfile import read_map
 
@@ -36,8 +36,13 @@ class ProcessSpec:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_lcm_arguments(parser)
-    parser.add_argument("--profile", choices=("sim", "robot"), default="sim",
-                        help="sim: a simulated MBot stands in (default); robot: a real one on serial ports")
+    parser.add_argument("--profile", choices=("sim", "robot", "external"), default="sim",
+                        help="sim: a simulated MBot stands in (default); robot: a real one on serial ports; "
+                             "external: another program publishes LIDAR and ODOMETRY and takes MBOT_MOTOR_COMMAND "
+                             "(the course's simulator): no simulator, firmware or lidar driver")
+    parser.add_argument("--max-range-m", type=positive_float, metavar="M",
+                        help="the lidar's maximum range, for SLAM and the viewer (default theirs, the RPLidar A1's "
+                             "12 m; the course simulator's is 8)")
     parser.add_argument("--world", default="convex", help="sim profile: built-in world (see mbot sim --help)")
     parser.add_argument("--map", help="sim profile: world from a .map file instead")
     parser.add_argument("--seed", type=int, default=0, help="sim profile: world and robot variation")
@@ -58,20 +63,22 @@ def plan(args: argparse.Namespace, ports: dict[str, str] | None) -> list[Process
         board, lidar = ports["board"], ports["lidar"]
     else:
         board, lidar = args.board_port, args.lidar_port
+    max_range = ("--max-range-m", str(args.max_range_m)) if args.max_range_m else ()
     specs = [
         ProcessSpec("firmware", ("firmware", "--port", board)),
         ProcessSpec("lidar", ("lidar", "--port", lidar)),
-        ProcessSpec("slam", ("slam", "--map", args.localize, "--global") if args.localize else ("slam",)),
+        ProcessSpec("slam", ("slam", *max_range, *(("--map", args.localize, "--global") if args.localize else ()))),
         ProcessSpec("planner", ("planner",)),
         ProcessSpec("motion", ("motion",)),
         ProcessSpec("localize", ("localize",)) if args.localize else ProcessSpec("explore", ("explore",)),
-        ProcessSpec("botgui", ("botgui",)),
+        ProcessSpec("botgui", ("botgui", *max_range)),
     ]
     return [s for s in specs if s.name not in _left_out(args)]
 
 
 def _left_out(args: argparse.Namespace) -> set[str]:
-    return set(args.without) | ({"botgui"} if args.no_gui else set())
+    external = {"sim", "firmware", "lidar"} if args.profile == "external" else set()
+    return set(args.without) | ({"botgui"} if args.no_gui else set()) | external
 
 
 class Stack:

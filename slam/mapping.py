@@ -9,7 +9,7 @@ import numpy as np
 
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.scan import MIN_VALID_RANGE_M
+from mbot.scan import MAX_RANGE_TOLERANCE_M, MIN_VALID_RANGE_M, RPLIDAR_MAX_RANGE_M
 from slam import _kernels
 from slam.beams import Beams
 
@@ -27,8 +27,8 @@ class MappingParams:
     hit_odds: int = 3                 # added to the cell a beam ends in
     miss_odds: int = 1                # taken from every cell a beam passes
     min_range_m: float = MIN_VALID_RANGE_M
-    max_range_m: float = 12.0         # the RPLidar A1's range
-    max_range_tolerance_m: float = 0.01   # a reading this close to max_range_m is a no-return too
+    max_range_m: float = RPLIDAR_MAX_RANGE_M
+    max_range_tolerance_m: float = MAX_RANGE_TOLERANCE_M   # a reading this close to max_range_m is a no-return
     meters_per_cell: float = 0.05
     width_m: float = 10.0
     height_m: float = 10.0

@@ -12,6 +12,7 @@ import numpy as np
 from mbot.geometry import Pose
 from mbot.scan import MAX_UTIME_US, LidarScan
 from slam.beams import beam_times_usable, reference_time_us
+from slam.frames import compose, relative_pose
 from slam.pose_track import PoseTrack
 from slam.time_order import Order, TimeOrder
 
@@ -51,10 +52,12 @@ class ScanSyncParams:
 
     max_hold_s: float = 0.2
     max_lateness_s: float = 15.0
+    speed_window_s: float = 0.04    # the first scan's beams before the first source pose: carried back at the
+                                    # speed of the source's first this long (odometry comes every 20 ms)
 
     def __post_init__(self) -> None:
-        if not (self.max_hold_s >= 0 and self.max_lateness_s > 0):
-            raise ValueError("max_hold_s must be non-negative and max_lateness_s positive")
+        if not (self.max_hold_s >= 0 and self.max_lateness_s > 0 and self.speed_window_s > 0):
+            raise ValueError("max_hold_s must be non-negative, max_lateness_s and speed_window_s positive")
 
 
 @dataclass
@@ -162,7 +165,7 @@ class ScanSync:
                 return None   # wait for the source to pass this scan's time
             waits_for_other = (also_covered_by is not None and len(also_covered_by) and pose is not None
                                and also_covered_by.at(t) is None)
-            if waits_for_other and lone:
+            if (waits_for_other or self._needs_speed(scan)) and lone:
                 return None
             self._pending.popleft()
             if pose is None and drop is None:   # the next scan came first: hold the latest pose, if near enough
@@ -178,7 +181,7 @@ class ScanSync:
                 self._drop(drop)
                 continue
             assert pose is not None
-            return self._placed(scan, t, pose)
+            return self._placed(scan, t)
         return None
 
     def _place(self, scan: LidarScan, hold_us: int) -> tuple[int, Pose | None, Drop | None]:
@@ -192,7 +195,7 @@ class ScanSync:
         if earliest is None or latest is None:
             return beam_time, None, None
         for t in times:   # the beam times first: covered, they are the scan's time however late it came
-            if earliest.utime - hold_us <= t <= latest.utime:
+            if earliest.utime <= t <= latest.utime:
                 return t, source.at(t), None
         ahead = [t for t in times if t > latest.utime]
         if ahead:
@@ -200,7 +203,7 @@ class ScanSync:
             return (near or ahead)[0], None, None
         return beam_time, None, Drop.OLDER_THAN_HISTORY if source.trimmed else Drop.BEFORE_FIRST_POSE
 
-    def _placed(self, scan: LidarScan, t: int, pose: Pose) -> Placed:
+    def _placed(self, scan: LidarScan, t: int) -> Placed:
         beam_time = reference_time_us(scan)
         continuous = beam_time != self._stepped_time
         if t != beam_time or not beam_times_usable(scan):
@@ -212,9 +215,33 @@ class ScanSync:
             times = scan.times_us
         scan = dataclasses.replace(scan, utime=t, times_us=times)
         oldest = int(times.min()) if times.size else t
-        sweep_start = self.source.at(oldest, hold=True) or pose
         self.stats.scans_placed += 1
-        return Placed(scan, pose, sweep_start, continuous)
+        return Placed(scan, self._source_at(t), self._source_at(oldest), continuous)
+
+    def _needs_speed(self, scan: LidarScan) -> bool:
+        """Whether the scan's oldest beam precedes the source's first pose, and the source's speed then (see
+        `_source_at`) is not known yet."""
+        earliest, latest = self.source.earliest, self.source.latest
+        window_us = round(self.params.speed_window_s * 1e6)
+        return (earliest is not None and latest is not None and int(scan.times_us.min(initial=earliest.utime))
+                < earliest.utime and latest.utime < earliest.utime + window_us)
+
+    def _source_at(self, utime: int) -> Pose:
+        """The source pose at `utime` (held after the latest); before the source's first pose (the first scan,
+        when the lidar started first), carried back from it at the speed of the source's first
+        `speed_window_s`."""
+        earliest = self.source.earliest
+        assert earliest is not None
+        if utime >= earliest.utime:
+            pose = self.source.at(utime, hold=True)
+            assert pose is not None
+            return pose
+        window_us = round(self.params.speed_window_s * 1e6)
+        ahead = self.source.at(earliest.utime + window_us, hold=True)
+        assert ahead is not None
+        back = (earliest.utime - utime) / window_us
+        dx, dy, dtheta = relative_pose(ahead, earliest)   # the first window's motion, undone
+        return compose(earliest, (back * dx, back * dy, back * dtheta), utime)
 
     def _drop(self, reason: Drop) -> None:
         name = f"scans_{reason.value}"

@@ -16,17 +16,13 @@ from livebus import Listener
 from mbot import channels
 from mbot.sim.course_client import read_truth
 
-STACK = (("slam", ("slam", "--max-range-m", "8")), ("planner", ("planner",)), ("motion", ("motion",)),
-         ("explore", ("explore",)))
-
-
 class CourseStack:
     """Starts the processes (each its own OS process, output to a file in `folder`), stops them in reverse."""
 
     def __init__(self, url: str, folder: Path) -> None:
         self.url, self.folder = url, folder
         self.procs: list[tuple[str, subprocess.Popen]] = []
-        self.listener = Listener(url, "SLAM_POSE|SLAM_STATUS|EXPLORATION_STATUS")
+        self.listener = Listener(url, "SLAM_POSE|SLAM_STATUS|SLAM_MAP|EXPLORATION_STATUS|CONTROLLER_STATUS")
 
     def start(self, name: str, argv: list[str]) -> subprocess.Popen:
         log = open(self.folder / f"{name}.txt", "w")

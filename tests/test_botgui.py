@@ -149,15 +149,37 @@ def test_slam_localization_shows_in_the_status_line(rig):
     from mbot.messages import slam_status_to_msg
     from mbot.slam_status import GLOBAL, TRACKING, SlamStatus
 
-    rig.sim.publish(channels.SLAM_STATUS, slam_status_to_msg(SlamStatus(1, GLOBAL, False, position_spread_m=1.234)))
+    rig.sim.publish(channels.SLAM_STATUS, slam_status_to_msg(SlamStatus(1, GLOBAL, False, position_spread_m=1.234,
+                                                                        scans_processed=3)))
     rig.sim.run_for(0.01)
     rig.frame()
-    assert "SLAM global NOT LOCALIZED (spread 1.23 m)" in rig.viewer.renderer.status_text.get_text()
-    rig.sim.publish(channels.SLAM_STATUS, slam_status_to_msg(SlamStatus(2, TRACKING, True)))
+    assert "SLAM global NOT LOCALIZED (spread 1.23 m), 3 scans used, 0 dropped |" in \
+        rig.viewer.renderer.status_text.get_text()
+    rig.sim.publish(channels.SLAM_STATUS, slam_status_to_msg(SlamStatus(2, TRACKING, True, scans_processed=9,
+                                                                        scans_dropped=2,
+                                                                        main_drop_reason="out_of_order")))
     rig.sim.run_for(0.6)  # the status line is rewritten at most every 0.5 s
     rig.frame()
     text = rig.viewer.renderer.status_text.get_text()
-    assert "SLAM tracking |" in text and "NOT LOCALIZED" not in text
+    assert "SLAM tracking, 9 scans used, 2 dropped (out of order) |" in text and "NOT LOCALIZED" not in text
+
+
+def test_a_slam_that_uses_no_scan_says_so_and_why(rig):
+    from mbot.messages import slam_status_to_msg
+    from mbot.slam_status import MAPPING, SlamStatus
+
+    rig.sim.publish(channels.SLAM_STATUS, slam_status_to_msg(SlamStatus(1, MAPPING, False, scans_dropped=45,
+                                                                        main_drop_reason="without_pose")))
+    rig.sim.run_for(0.01)
+    rig.frame()
+    assert "SLAM USES NO SCAN: 0 scans used, 45 dropped (without pose)" in rig.viewer.renderer.status_text.get_text()
+
+
+def test_no_returns_at_the_lidars_maximum_range_are_drawn_as_no_ray():
+    scan = LidarScan(0, np.array([2.0, 8.0, 7.995, 12.0], np.float32), np.array([0.0, 1.0, 2.0, 3.0], np.float32),
+                     np.zeros(4, np.int64), np.zeros(4, np.float32))
+    assert len(ray_polyline(Pose(0, 0, 0), scan)[0]) == 3 * 3                    # 12 m is the A1's no-return
+    assert len(ray_polyline(Pose(0, 0, 0), scan, max_range_m=8.0)[0]) == 3 * 1   # the course simulator's
 
 
 # --- drawing ---

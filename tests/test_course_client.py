@@ -8,16 +8,17 @@ import subprocess
 import sys
 import time
 
+import lcm
 import numpy as np
 import pytest
 
 from conftest import REPO, subprocess_env
-from course_stack import STACK, CourseStack
-from lcmtypes import exploration_status_t, lidar_t, odometry_t
+from course_stack import CourseStack
+from lcmtypes import exploration_status_t, lidar_t, occupancy_grid_t, odometry_t
 from livebus import Listener
 from mbot import channels
 from mbot.mapfile import read_map
-from mbot.messages import motor_command_to_msg
+from mbot.messages import grid_from_msg, motor_command_to_msg
 from mbot.sim.course_client import with_slits
 from mbot.sim.worlds import make_world
 
@@ -52,24 +53,26 @@ def test_the_client_sends_what_the_course_simulator_sends(lcm_url, tmp_path):
     assert np.any(ranges == np.float32(8.0)) and ranges.max() == np.float32(8.0)
 
 
-def test_slam_planner_motion_and_explore_explore_a_world_and_a_replay_gives_the_same_map(stack, tmp_path):
-    for name, args in STACK:
-        stack.start_mbot(name, (*args, "--autosave", str(tmp_path / "live")) if name == "slam" else args)
+def test_the_external_profile_explores_a_world_and_a_replay_of_it_gives_the_same_map(stack, tmp_path):
     stack.start_logger(tmp_path / "run.log")
-    time.sleep(3.0)   # the stack is up before the robot: SLAM sees every scan
+    stack.start_mbot("launch", ("launch", "--profile", "external", "--no-gui", "--max-range-m", "8"))
+    # slam, planner, motion and explore are up (the last two say so) before the robot starts: SLAM sees every scan
+    assert stack.listener.spin_until(lambda: stack.listener.on(channels.CONTROLLER_STATUS)
+                                     and stack.listener.on(channels.EXPLORATION_STATUS), 60)
+    stack.listener.spin(2.0)
     stack.start_client("--world", "boxes", "--seed", "2")
-    assert stack.listener.spin_until(stack.finished, 400), stack.output("explore")[-2000:]
+    assert stack.listener.spin_until(stack.finished, 400), stack.output("launch")[-3000:]
     assert stack.states()[-1] == exploration_status_t.STATE_COMPLETED_EXPLORATION
     stack.stop("client")
-    stack.listener.spin(3.0)              # the last late scans arrive and are processed
+    stack.listener.spin(4.0)              # the last late scans arrive and are processed, a map is published
     status = stack.last_status()
     rms_m, rms_rad, poses = stack.slam_errors()
     assert status.scans_processed == poses > 100 and status.scans_dropped == 0 and status.main_drop_reason == ""
     assert rms_m <= 0.02 and rms_rad <= 0.02
-    stack.stop("slam")
+    stack.stop("launch")
     stack.stop("logger")
-    assert f"{poses} scans, {poses} processed, 0 dropped" in stack.output("slam")
-    live = read_map(tmp_path / "live.map")
+    assert f"{poses} scans, {poses} processed, 0 dropped" in stack.output("launch")
+    live = grid_from_msg(occupancy_grid_t.decode(stack.listener.on(channels.SLAM_MAP)[-1]))
     # no phantom walls from the 8.0 m no-returns through the slits: every occupied cell is near a real wall
     world, start = make_world("boxes", 2)
     assert live.occupied().sum() > 100 and _cells_off_walls(live, with_slits(world, 2), start) == []
@@ -78,9 +81,16 @@ def test_slam_planner_motion_and_explore_explore_a_world_and_a_replay_gives_the_
                              "--max-range-m", "8", "--out", str(tmp_path / "replay"), "--no-progress"],
                             env=subprocess_env(), cwd=REPO, capture_output=True, text=True, timeout=600)
     assert replay.returncode == 0, replay.stderr
-    assert f"{poses} scans, {poses} processed, 0 dropped" in replay.stdout
+    logged = sum(event.channel == channels.LIDAR for event in lcm.EventLog(str(tmp_path / "run.log")))
+    assert f"{logged} scans, {logged} processed, 0 dropped" in replay.stdout
     replayed = read_map(tmp_path / "replay" / "slam.map")
-    assert replayed.cells.shape == live.cells.shape and np.array_equal(replayed.cells, live.cells)
+    assert replayed.cells.shape == live.cells.shape
+    if logged == poses:
+        assert np.array_equal(replayed.cells, live.cells)
+    else:   # the logger lost a packet (UDP, a loaded machine): the maps differ by that scan at most
+        assert poses - 3 <= logged < poses
+        known = (replayed.cells != 0) | (live.cells != 0)
+        assert np.mean(np.sign(replayed.cells[known]) == np.sign(live.cells[known])) > 0.98
 
 
 def _cells_off_walls(grid, world, start) -> list[tuple[float, float, int]]:

@@ -19,6 +19,7 @@ from mbot.robot import RobotParams
 from mbot.runtime import LiveRunner
 from mbot.sim.board import SimBoard
 from mbot.sim.nodes import SimRobotNode
+from mbot.sim.lidar import LidarParams
 from mbot.sim.robot import SimRobot
 from mbot.sim.rplidar_device import RplidarDevice, RplidarDeviceNode
 from mbot.sim.world import World
@@ -67,6 +68,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="world variation and robot variation (default 0)")
     parser.add_argument("--start", type=parse_pose, help="start pose x,y,theta (default: the world's)")
     parser.add_argument("--ports-file", help="also write the two device paths to this JSON file")
+    parser.add_argument("--max-range-m", type=positive_float, default=LidarParams.max_range_m, metavar="M",
+                        help=f"the simulated lidar's maximum range (default {LidarParams.max_range_m:g})")
     parser.add_argument("--physics-rate-hz", type=positive_float, default=500.0, help="physics steps (default 500)")
     parser.add_argument("--board-rate-hz", type=positive_float, default=100.0,
                         help="board samples streamed on its serial port (default 100)")
@@ -77,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     world, start = load_world(args.world, args.map, args.seed, args.start)
     robot = SimRobot(world, start_pose=start, seed=args.seed)
     with PtyPort() as board_port, PtyPort() as lidar_port:
-        lidar = RplidarDevice(lidar_port, robot, seed=args.seed)
+        lidar = RplidarDevice(lidar_port, robot, LidarParams(max_range_m=args.max_range_m), seed=args.seed)
         nodes = [SimRobotNode(robot, physics_rate_hz=args.physics_rate_hz),
                  BoardServerNode(SimBoard(robot), board_port, rate_hz=args.board_rate_hz),
                  RplidarDeviceNode(lidar)]

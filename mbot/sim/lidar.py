@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mbot.scan import LidarScan
+from mbot.scan import RPLIDAR_MAX_RANGE_M, LidarScan
 from mbot.sim.world import World
 
 PosesAt = Callable[[np.ndarray], np.ndarray]   # times (us) -> (n, 3) x, y, theta
@@ -28,7 +28,7 @@ class LidarParams:
     sample_rate_hz: float = 2200.0
     sample_jitter: float = 0.05             # relative sd of each sample interval (irregular beam angles)
     min_range_m: float = 0.15               # at or closer than this the A1 reports no return
-    max_range_m: float = 12.0
+    max_range_m: float = RPLIDAR_MAX_RANGE_M
     range_noise_m: float = 0.002            # range noise sd = range_noise_m + range_noise_fraction * range
     range_noise_fraction: float = 0.004
     dropout_probability: float = 0.01       # a beam with no return although something was in range
