@@ -83,7 +83,9 @@ def run_one(name: str, log: Path, slam_args: list[str], out: Path) -> str:
         times_ms.append(1e3 * (time.perf_counter() - start))
 
     node._handle = timed
+    cpu_start = time.process_time()
     result = replay(log, node)
+    cpu_s = time.process_time() - cpu_start
     mode = "mapping-only" if args.mapping_only else "full"
     write_outputs(out / f"{name}-{mode}", result, name=name)
     slam = node.slam
@@ -99,7 +101,7 @@ def run_one(name: str, log: Path, slam_args: list[str], out: Path) -> str:
     size = f"{grid.width}x{grid.height} ({grid.width_m:.0f}x{grid.height_m:.0f} m)" if grid is not None else "-"
     median, p95 = (np.percentile(times_ms, [50, 95]) if times_ms else (math.nan, math.nan))
     return (f"| {name} | {mode} | {accuracy} | {loop_closures(slam)} | {median:.1f} | {p95:.1f} | "
-            f"{len(times_ms)} | {result.wall_s:.1f} | {size} | {100 * share:.1f} % of {often} |")
+            f"{len(times_ms)} | {result.wall_s:.1f} | {cpu_s:.1f} | {size} | {100 * share:.1f} % of {often} |")
 
 
 def main() -> None:
@@ -121,9 +123,9 @@ def main() -> None:
           f"python {sys.version.split()[0]}; load {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
     print(f"mbot slam options: {' '.join(slam_args) or '(defaults)'}")
     print("| log | mode | RMS x (m) | RMS y (m) | RMS theta (rad) | max position error (m) | loop closures "
-          "found/accepted | ms/scan median | ms/scan p95 | scans | wall s | map cells | often-hit cells "
+          "found/accepted | ms/scan median | ms/scan p95 | scans | wall s | CPU s | map cells | often-hit cells "
           f"(>= {MIN_HITS}) ending free |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     modes = [["--mapping-only"]] if args.mapping_only else [[], ["--mapping-only"]] if args.both else [[]]
     for name, log in logs_to_run(out, args.only):
         for extra in modes:

@@ -39,8 +39,8 @@ class MappingParams:
     hit_odds: int = 3                 # seed rule: added to the cell a beam ends in
     miss_odds: int = 1                # seed rule: taken from every cell a beam passes
     hit_probability: float = 0.7      # probabilistic rule: P(occupied) of the cell a return lands in ...
-    miss_probability: float = 0.4     # ... and of a cell a beam passes
-    log_odds_per_nat: float = 8.0     # int8 log-odds units per nat: 0.7 -> +7, 0.4 -> -3
+    miss_probability: float = 0.45    # ... and of a cell a beam passes
+    log_odds_per_nat: float = 8.0     # int8 log-odds units per nat: 0.7 -> +7, 0.45 -> -2
     guard_m: float = 0.1              # passes this close to the return's cell leave cells alone
     clamp_log_odds: tuple[int, int] = (-40, 120)
     min_range_m: float = MIN_VALID_RANGE_M

@@ -37,7 +37,7 @@ def drive_the_corridor(params: MappingParams, steps: int = 100) -> Mapper:
 
 def test_the_rules_as_kernel_arguments():
     assert MappingParams(rule="seed").ray_update() == (3, 1, 0.0, -128, 127)
-    assert MappingParams().ray_update() == (7, 3, 0.1, -40, 120)  # 8 * logit(0.7), 8 * logit(0.6)
+    assert MappingParams().ray_update() == (7, 2, 0.1, -40, 120)  # 8 logit(0.7), 8 logit(0.55), rounded
     with pytest.raises(ValueError):
         MappingParams(rule="other")
     with pytest.raises(ValueError):
