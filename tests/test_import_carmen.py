@@ -99,7 +99,8 @@ def test_a_small_log_becomes_lidar_odometry_and_true_pose(tmp_path, capsys):
     # TRUE_POSE is the drive moved so that at the first scan it equals the odometry there
     first = min(truth)
     start = next(m for u, m in odom if u == first - 1 or u >= first)
-    assert (truth[first].x, truth[first].y, truth[first].theta) == pytest.approx((start.x, start.y, start.theta), abs=1e-5)
+    assert (truth[first].x, truth[first].y, truth[first].theta) == pytest.approx((start.x, start.y, start.theta),
+                                                                                abs=1e-5)
     scans = [(u, m) for u, c, m in log if c == "LIDAR"]
     for u, scan in scans:
         assert scan.utime == u and set(scan.times) == {u} and scan.num_ranges == BEAMS

@@ -30,7 +30,8 @@ def drive_the_corridor(params: MappingParams, steps: int = 100) -> Mapper:
     mapper = Mapper(params)
     for k in range(steps):
         pose = Pose(0.1 * k, 0.1 * math.sin(k), 0.2 * math.sin(0.7 * k))
-        off = Pose(pose.x + 0.01 * math.sin(3 * k), pose.y + 0.01 * math.cos(5 * k), pose.theta + 0.005 * math.sin(7 * k))
+        off = Pose(pose.x + 0.01 * math.sin(3 * k), pose.y + 0.01 * math.cos(5 * k),
+                   pose.theta + 0.005 * math.sin(7 * k))
         mapper.update(corridor_beams(pose, seed=k, noise=0.02), off)
     return mapper
 

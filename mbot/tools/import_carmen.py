@@ -42,12 +42,15 @@ class ImportSummary:
     odometry_between_scans: bool  # ODOM lines timed evenly between the scans around them, not by their stamps
 
     def line(self) -> str:
+        """The summary in one line."""
         counts = ", ".join(f"{n} {c}" for c, n in self.events.items())
+        timing = "evenly between the scans" if self.odometry_between_scans else "by its stamps"
         ignored = ", ".join(f"{n} {name}" for name, n in sorted(self.ignored.items()))
         return (f"{counts} over {(self.last_utime - self.first_utime) / 1e6:.1f} s; "
                 f"{self.no_returns} no-return beams; {self.moved} events moved off their stamps, "
-                f"{self.reordered} stamped before the line before them; odometry timed "
-                f"{'evenly between the scans' if self.odometry_between_scans else 'by its stamps'}; {self.echoes} ODOM lines echoing a corrected pose skipped" + (f"; ignored {ignored}" if ignored else ""))
+                f"{self.reordered} stamped before the line before them; odometry timed {timing}; "
+                f"{self.echoes} ODOM lines echoing a corrected pose skipped"
+                + (f"; ignored {ignored}" if ignored else ""))
 
 
 @dataclass(frozen=True)
@@ -67,9 +70,9 @@ def convert(log: CarmenLog, params: CarmenParams = CarmenParams(), rear_channel:
     items, stamps, between_scans = _timeline(log, params)
     raw = np.array([log.odometry[k][0] if kind == 0 else log.lasers[k].stamp_s for kind, k in items])
     moved = int(np.count_nonzero(stamps != raw))
-    reordered = sum(int(np.count_nonzero(np.diff(a) < 0)) for a in (
-        [stamp for stamp, _pose, _line in log.odometry], *([laser.stamp_s for laser in log.lasers if laser.laser == name]
-                                                            for name in (FRONT, REAR))))
+    streams = [[stamp for stamp, _pose, _line in log.odometry]]
+    streams += [[laser.stamp_s for laser in log.lasers if laser.laser == name] for name in (FRONT, REAR)]
+    reordered = sum(int(np.count_nonzero(np.diff(stream) < 0)) for stream in streams if stream)
     shift_us = max(0, _MIN_FIRST_UTIME_US - round(float(stamps[0]) * 1e6))
     utimes = np.round(stamps * 1e6).astype(np.int64) + shift_us
     steps = np.arange(utimes.size)
@@ -177,7 +180,8 @@ def run(args: argparse.Namespace) -> int:
     log = read_carmen(args.source)
     if not any(laser.laser == FRONT for laser in log.lasers) and args.rear_channel != channels.LIDAR:
         raise UserError(f"{args.source}: no FLASER line, and RLASER goes to {args.rear_channel}: nothing for LIDAR")
-    events, summary = convert(log, CarmenParams(max_range_m=args.max_range, odometry_times=args.odometry_times), args.rear_channel)
+    params = CarmenParams(max_range_m=args.max_range, odometry_times=args.odometry_times)
+    events, summary = convert(log, params, args.rear_channel)
     write_log(events, Path(args.out))
     rear = sum(1 for laser in log.lasers if laser.laser == REAR)
     print(f"wrote {args.out}: {summary.line()}" + (f" ({rear} of the scans from RLASER)" if rear else ""))
