@@ -283,3 +283,14 @@ def test_slam_on_events_1us_apart_with_metres_of_odometry_finishes(tmp_path, cap
                      "--no-progress", "-q"]) == 0
         said = capsys.readouterr().out
         assert " scans, " in said and "41 scans" in said
+
+
+def test_a_truncated_gzip_is_a_one_line_error(tmp_path):
+    whole = write_carmen(tmp_path / "whole.log.gz", duration_s=20.0).read_bytes()
+    src = tmp_path / "cut.log.gz"
+    src.write_bytes(whole[:len(whole) // 2])
+    result = subprocess.run([tool("mbot"), "import", "carmen", str(src), str(tmp_path / "o.log")],
+                            capture_output=True, text=True, env=subprocess_env())
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1 and "unreadable" in lines[0] and ": line " in lines[0]
+    assert not (tmp_path / "o.log").exists()
