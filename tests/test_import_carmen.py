@@ -98,7 +98,8 @@ def test_a_small_log_becomes_lidar_odometry_and_true_pose(tmp_path, capsys):
     # TRUE_POSE is the drive moved so that at the first scan it equals the odometry there
     first = min(truth)
     start = next(m for u, m in odom if u == first - 1 or u >= first)
-    assert (truth[first].x, truth[first].y, truth[first].theta) == pytest.approx((start.x, start.y, start.theta), abs=1e-5)
+    assert (truth[first].x, truth[first].y, truth[first].theta) == pytest.approx((start.x, start.y, start.theta),
+                                                                                abs=1e-5)
     scans = [(u, m) for u, c, m in log if c == "LIDAR"]
     for u, scan in scans:
         assert scan.utime == u and set(scan.times) == {u} and scan.num_ranges == BEAMS
@@ -281,3 +282,14 @@ def test_slam_on_events_1us_apart_with_metres_of_odometry_finishes(tmp_path, cap
                      "--no-progress", "-q"]) == 0
         said = capsys.readouterr().out
         assert " scans, " in said and "41 scans" in said
+
+
+def test_a_truncated_gzip_is_a_one_line_error(tmp_path):
+    whole = write_carmen(tmp_path / "whole.log.gz", duration_s=20.0).read_bytes()
+    src = tmp_path / "cut.log.gz"
+    src.write_bytes(whole[:len(whole) // 2])
+    result = subprocess.run([tool("mbot"), "import", "carmen", str(src), str(tmp_path / "o.log")],
+                            capture_output=True, text=True, env=subprocess_env())
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1 and "unreadable" in lines[0] and ": line " in lines[0]
+    assert not (tmp_path / "o.log").exists()
