@@ -39,14 +39,24 @@ def mean_score(grid, cells, angle, dx, dy):
 
 
 @njit(cache=True)
-def branch_and_bound(levels, cells, window_x, window_y, min_score):
-    """The best (score, angle index, dx, dy) over angles `cells.shape[0]` and shifts |dx| <= window_x,
-    |dy| <= window_y cells, score = mean of levels[0] at the shifted cells; (-1, -1, 0, 0) when no shift
-    scores above `min_score`.
+def _box_penalty(x, y, side, angle_penalty, shift_penalty):
+    """The least penalty of the shifts in the side x side box starting at (x, y): the squared distance (cells^2)
+    of its nearest shift to (0, 0) times `shift_penalty`, plus the angle's own penalty."""
+    nx = 0 if x <= 0 <= x + side - 1 else min(abs(x), abs(x + side - 1))
+    ny = 0 if y <= 0 <= y + side - 1 else min(abs(y), abs(y + side - 1))
+    return angle_penalty + shift_penalty * (nx * nx + ny * ny)
 
-    levels[h][j, i] is the max of levels[0] over the 2^h x 2^h window starting at (i, j), so the score of a
-    shift on level h bounds every shift of the 2^h box it starts (Cartographer's fast correlative matcher).
-    Depth first, best child first, boxes whose bound is not above the best so far are pruned.
+
+@njit(cache=True)
+def branch_and_bound(levels, cells, window_x, window_y, min_score, angle_penalties, shift_penalty):
+    """The best (score, angle index, dx, dy) over angles `cells.shape[0]` and shifts |dx| <= window_x,
+    |dy| <= window_y cells; (-1, -1, 0, 0) when no shift scores above `min_score`.
+
+    score = mean of levels[0] at the shifted cells, less angle_penalties[angle] + shift_penalty * (dx^2 + dy^2)
+    (a pull toward the guess, which the odometry gives). levels[h][j, i] is the max of levels[0] over the
+    2^h x 2^h window starting at (i, j), so the score of a shift on level h, less the least penalty of its box,
+    bounds every shift of the 2^h box it starts (Cartographer's fast correlative matcher). Depth first, best
+    child first, boxes whose bound is not above the best so far are pruned.
     """
     depth = levels.shape[0]
     top = depth - 1
@@ -66,7 +76,9 @@ def branch_and_bound(levels, cells, window_x, window_y, min_score):
     for a in range(n_angles):
         for ix in range(nx):
             for iy in range(ny):
-                top_scores[k] = mean_score(levels[top], cells, a, -window_x + ix * side, -window_y + iy * side)
+                x, y = -window_x + ix * side, -window_y + iy * side
+                top_scores[k] = (mean_score(levels[top], cells, a, x, y)
+                                 - _box_penalty(x, y, side, angle_penalties[a], shift_penalty))
                 k += 1
     order = np.argsort(top_scores)  # ascending: the best is pushed last and popped first
     size = 0
@@ -100,7 +112,8 @@ def branch_and_bound(levels, cells, window_x, window_y, min_score):
             for cy in (y, y + half):
                 if cy > window_y:
                     continue
-                child_scores[m] = mean_score(levels[h - 1], cells, a, cx, cy)
+                child_scores[m] = (mean_score(levels[h - 1], cells, a, cx, cy)
+                                   - _box_penalty(cx, cy, half, angle_penalties[a], shift_penalty))
                 child_x[m], child_y[m] = cx, cy
                 m += 1
         child_order = np.argsort(child_scores[:m])
@@ -180,7 +193,7 @@ def bicubic(grid, u, v, out):
 
 @njit(cache=True)
 def refine_pose(points, pose, distance_sq, origin_x_m, origin_y_m, meters_per_cell, prior, prior_weights,
-                max_distance_m, huber_m, iterations):
+                max_distance_m, huber_m, iterations, information):
     """Gauss-Newton on the scan points' distances to the nearest obstacle point.
 
     points: (n, 2) metres in the scan frame; pose, prior: (3,) x, y, theta in the grid's frame; distance_sq:
@@ -190,7 +203,8 @@ def refine_pose(points, pose, distance_sq, origin_x_m, origin_y_m, meters_per_ce
     value, its Jacobian that of the value over twice the residual (the wall's normal): point-to-line.
     prior_weights: (3,) weights (1 / m^2, 1 / m^2, 1 / rad^2) of the pull toward `prior`, per point. Points
     farther than `max_distance_m` are left out (outliers), those farther than `huber_m` weighed down (Huber).
-    Returns (x, y, theta, rms of the distances used in
+    `information` (3, 3) receives the points' Gauss-Newton matrix J^T W J at the last linearisation (how well
+    they pin each direction: in a corridor, hardly along it). Returns (x, y, theta, rms of the distances used in
     metres, share of the points used).
     """
     n = points.shape[0]
@@ -232,6 +246,7 @@ def refine_pose(points, pose, distance_sq, origin_x_m, origin_y_m, meters_per_ce
         if used < 3:
             return x, y, theta, np.inf, used / max(n, 1)
         rms, used_share = np.sqrt(total_sq / used), used / n
+        information[:, :] = hessian
         current = np.array([x, y, theta])
         for d in range(3):
             hessian[d, d] += prior_weights[d] * n + 1e-9

@@ -35,25 +35,35 @@ if TYPE_CHECKING:
 class GraphSlamParams:
     """The front end (submaps, tracking), the loop-closure search and the back end (`PoseGraphParams`)."""
 
-    scans_per_submap: int = 30          # nodes per submap; a new submap starts every half of this
+    # a submap holds this many nodes, or fewer over this much path (sparse scans: a long path inside one
+    # submap bends it); a new one starts when the newest is half full
+    scans_per_submap: int = 30
+    submap_travel_m: float = 4.0
     submap_size_m: float = 10.0         # a submap's first grid (it grows as beams leave it)
     node_motion_m: float = 0.1          # a scan becomes a node when the robot moved this far ...
     node_rotation_rad: float = 0.1      # ... or turned this much since the last node (always before it first moved)
     tracking_min_score: float = 0.25    # a tracking match scoring less is not trusted: odometry is followed
     matcher: MatcherParams = MatcherParams()
-    loop_search_m: float = 5.0          # finished submaps with a node this near the scan are loop candidates ...
+    # finished submaps with a node this near the scan are loop candidates (plus loop_growth_per_m times the
+    # path driven since the last accepted closure, the odometry's drift, up to loop_max_growth_m) ...
+    loop_search_m: float = 5.0
     loop_min_node_gap: int = 60         # ... when their newest node is at least this many nodes older
     loop_window_m: float = 1.5          # loop-closure search window around the current estimate ...
     loop_window_rad: float = 0.4        # ... and in heading
+    loop_growth_per_m: float = 0.02     # the search region and window grow this much per metre since the last closure
+    loop_max_growth_m: float = 3.0
     loop_min_score: float = 0.55        # a closure needs this correlative score ...
     loop_min_inliers: float = 0.6       # ... and this share of its points near obstacles after refinement
     loop_submaps_per_node: int = 2      # candidates tried per new node (those tried longest ago first)
+    # the global map is rebuilt from every node only once the graph has moved some scan this far from where
+    # the map has it (small corrections after each closure would otherwise rebuild it for every scan)
+    map_tolerance_m: float = 0.05
     graph: PoseGraphParams = PoseGraphParams()
 
     def __post_init__(self) -> None:
         if self.scans_per_submap < 2 or self.loop_submaps_per_node < 0 or self.loop_min_node_gap < 0:
             raise ValueError("scans_per_submap must be >= 2, loop_submaps_per_node and loop_min_node_gap >= 0")
-        if not (self.submap_size_m > 0 and self.node_motion_m >= 0 and self.node_rotation_rad >= 0
+        if not (self.submap_size_m > 0 and self.submap_travel_m > 0 and self.node_motion_m >= 0 and self.node_rotation_rad >= 0
                 and self.loop_window_m >= 0 and self.loop_window_rad >= 0 and self.loop_search_m >= 0):
             raise ValueError("submap size must be positive, motion thresholds and loop windows non-negative")
 
@@ -93,6 +103,8 @@ class GraphSlam:
         self._node_odometry: list[Pose] = []
         self._tried: dict[int, int] = {}      # finished submap index -> node at which it was last tried
         self._map_stale = False
+        self._map_poses: list[Pose] = []      # the pose each node's scan has in the global map
+        self._path_since_closure_m = 0.0      # path length over the nodes since the last accepted closure
         self._odometry: Pose | None = None
         self._time_us: int | None = None
         self._driven = False
@@ -216,24 +228,31 @@ class GraphSlam:
         self._last_match = None
         self._node_beams.append(beams)
         self._node_odometry.append(odometry)
-        if not self.active or len(self.active[-1]) >= g.scans_per_submap // 2:
+        if not self.active or self._filled(self.active[-1], 0.5):
             self.active.append(Submap(node, self.params.mapping, g.matcher.refine_max_distance_m + 0.1,
                                       g.matcher.sigma_m, g.submap_size_m))
             self.stats.submaps += 1
         for submap in self.active:
             submap.insert(node, beams, graph.poses[submap.anchor_node], pose)
-        if len(self.active[0]) >= g.scans_per_submap:
+        if self._filled(self.active[0], 1.0):
             done = self.active.pop(0)
             done.finish()
             self.finished.append(done)
         if not self._map_stale:
             self.mapper.update(beams, pose)
+            self._map_poses.append(pose)
         if self._close_loops(node, beams):
             graph.optimize()
             self.stats.optimizations += 1
+            if graph.loops > self.stats.loop_closures_accepted:
+                self._path_since_closure_m = 0.0
             self.stats.loop_closures_accepted = graph.loops
-            self._map_stale = True
+            self._map_stale = self._map_stale or self._map_moved()
         return _at(graph.poses[node], pose.utime)
+
+    def _filled(self, submap: Submap, share: float) -> bool:
+        g = self.params.graph
+        return len(submap) >= max(1, int(g.scans_per_submap * share)) or submap.travel_m >= g.submap_travel_m * share
 
     # loop closure
 
@@ -244,12 +263,15 @@ class GraphSlam:
         if points is None or g.loop_submaps_per_node == 0:
             return False
         pose = self.graph.poses[node]
+        previous = self.graph.poses[node - 1] if node > 0 else pose
+        self._path_since_closure_m += previous.distance_to(pose)
+        growth = min(g.loop_growth_per_m * self._path_since_closure_m, g.loop_max_growth_m)
         candidates = []
         for index, submap in enumerate(self.finished):
             if submap.nodes[-1] > node - g.loop_min_node_gap:
                 continue
             near = min(self.graph.poses[i].distance_to(pose) for i in submap.nodes)
-            if near <= g.loop_search_m:
+            if near <= g.loop_search_m + growth:
                 candidates.append((self._tried.get(index, -1), index))
         found = False
         for _, index in sorted(candidates)[:g.loop_submaps_per_node]:
@@ -258,7 +280,8 @@ class GraphSlam:
             anchor = self.graph.poses[submap.anchor_node]
             grid = submap.match_grid()
             result = scan_matcher.match(grid, points, Pose(*relative_pose(anchor, pose)), g.matcher,
-                                        g.loop_window_m, g.loop_window_rad, g.loop_min_score, use_prior=False)
+                                        g.loop_window_m + growth, g.loop_window_rad, g.loop_min_score,
+                                        use_prior=False)
             grid.drop_levels()
             if result is None or result.inliers < g.loop_min_inliers:
                 continue
@@ -269,6 +292,18 @@ class GraphSlam:
 
     # global map
 
+    def _map_moved(self) -> bool:
+        """Whether the graph moved a node's scan by more than `map_tolerance_m` from where the map has it
+        (a turn counts by the distance it moves a return `max_range_m` away)."""
+        done = len(self._map_poses)
+        if done == 0:
+            return False
+        old = np.array([(p.x, p.y, p.theta) for p in self._map_poses])
+        new = np.array([(p.x, p.y, p.theta) for p in self.graph.poses[:done]])
+        turn = np.abs(np.remainder(new[:, 2] - old[:, 2] + np.pi, 2 * np.pi) - np.pi)
+        shift = np.hypot(new[:, 0] - old[:, 0], new[:, 1] - old[:, 1]) + turn * self.params.mapping.max_range_m
+        return bool(shift.max() > self.params.graph.map_tolerance_m)
+
     def _rebuild_map(self) -> None:
         """Map every node's scan again at its corrected pose, on a grid of the current one's geometry."""
         old = self.mapper.grid
@@ -278,6 +313,7 @@ class GraphSlam:
         mapper.times_grown, mapper.beams_clipped = self.mapper.times_grown, 0
         for beams, pose in zip(self._node_beams, self.graph.poses):
             mapper.update(beams, pose)
+        self._map_poses = list(self.graph.poses)
         mapper.version = self.mapper.version + 1
         self.mapper, self._map_stale = mapper, False
         self.stats.map_rebuilds += 1

@@ -16,21 +16,24 @@ KERNELS = ("cauchy", "huber")
 class PoseGraphParams:
     """Noise of each kind of edge (standard deviations) and how loop closures are judged.
 
-    Loop-closure edges go through a robust kernel (`loop_kernel`, width in standard deviations): one that
-    disagrees with the rest of the graph pulls less the more it disagrees. After each optimization a closure
-    still off by more than `reject_sigmas` (Mahalanobis distance, Gaussian noise) is taken out as false.
+    Each optimization runs Levenberg-Marquardt twice: with every loop-closure edge Gaussian (a robust kernel
+    far from its basin hardly pulls, and the odometry may have drifted by metres), then from there with the
+    loop edges through a robust kernel (`loop_kernel`, width in standard deviations), so that one that
+    disagrees with the rest pulls less the more it disagrees. A closure still off by more than
+    `reject_sigmas` (Mahalanobis distance, Gaussian noise) is then taken out as false, and the graph is
+    optimized again without it.
     """
 
     odometry_sigma_m: float = 0.05          # plus odometry_sigma_per_m per metre driven
     odometry_sigma_per_m: float = 0.2
     odometry_sigma_rad: float = 0.02        # plus odometry_sigma_per_rad per radian turned
     odometry_sigma_per_rad: float = 0.2
-    match_sigma_m: float = 0.02             # a scan matched to its own submap
-    match_sigma_rad: float = 0.005
+    match_sigma_m: float = 0.05             # a scan matched to its own submap
+    match_sigma_rad: float = 0.01
     loop_sigma_m: float = 0.05              # a scan matched to an older submap
     loop_sigma_rad: float = 0.01
     loop_kernel: str = "cauchy"
-    loop_kernel_width: float = 1.0
+    loop_kernel_width: float = 3.0
     reject_sigmas: float = 4.0
     max_iterations: int = 100
 
@@ -92,15 +95,18 @@ class PoseGraph:
         that still disagree by more than `reject_sigmas` and optimize again without them."""
         if not self.poses:
             return
+        start = list(self.poses)
         while True:
-            self._solve()
-            false = [e for e in self.edges if e.loop and _mahalanobis(e, self.poses) > self.params.reject_sigmas]
+            self.poses = list(start)
+            self._solve(robust=False)
+            self._solve(robust=True)
+            false = {id(e) for e in self.edges if e.loop and _mahalanobis(e, self.poses) > self.params.reject_sigmas}
             if not false:
                 return
-            self.edges = [e for e in self.edges if not (e.loop and e in false)]
+            self.edges = [e for e in self.edges if id(e) not in false]
             self.loops_rejected += len(false)
 
-    def _solve(self) -> None:
+    def _solve(self, robust: bool) -> None:
         p = self.params
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         first = self.poses[0]
@@ -110,7 +116,7 @@ class PoseGraph:
                   else gtsam.noiseModel.mEstimator.Huber).Create(p.loop_kernel_width)
         for e in self.edges:
             noise = gtsam.noiseModel.Diagonal.Sigmas(np.array(e.sigmas))
-            if e.loop:
+            if e.loop and robust:
                 noise = gtsam.noiseModel.Robust.Create(kernel, noise)
             graph.add(gtsam.BetweenFactorPose2(e.a, e.b, gtsam.Pose2(*e.delta), noise))
         for i, pose in enumerate(self.poses):

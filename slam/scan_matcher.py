@@ -30,8 +30,11 @@ class MatcherParams:
     refine_iterations: int = 15
     refine_max_distance_m: float = 0.2 # points farther than this from an obstacle point are outliers ...
     refine_huber_m: float = 0.02       # ... and those farther than this pull less (Huber)
-    prior_weight_per_m2: float = 0.01  # refinement's pull toward the guess, per point (1 / m^2) ...
-    prior_weight_per_rad2: float = 0.01 # ... and in heading (1 / rad^2)
+    # tracking pulls toward the odometry's guess (in a corridor nothing else says where along it the robot is):
+    search_penalty_per_m2: float = 2.5     # the search's score loses this times the squared shift ...
+    search_penalty_per_rad2: float = 10.0  # ... and this times the squared turn from the guess
+    prior_weight_per_m2: float = 0.01      # the refinement's pull, per point (1 / m^2) ...
+    prior_weight_per_rad2: float = 0.01    # ... and in heading (1 / rad^2)
 
     def __post_init__(self) -> None:
         if not (self.window_m >= 0 and self.window_rad >= 0 and self.sigma_m > 0 and self.max_points >= 3
@@ -43,12 +46,15 @@ class MatcherParams:
 class MatchResult:
     """A matched pose in the grid's frame; `score` its correlative score (0..1), `rms_m` the points' rms
     distance to the obstacle points after refinement, `inliers` the share of points within the refinement's
-    outlier distance."""
+    outlier distance, `constraint` how well the points pin the position in their worst direction against the
+    best: the ratio of the eigenvalues of the refinement's 2 x 2 position information (near 0 in a corridor,
+    where the scan fits anywhere along it; 1 when every direction is pinned alike)."""
 
     pose: Pose
     score: float
     rms_m: float
     inliers: float
+    constraint: float = 1.0
 
 
 class MatchGrid:
@@ -119,9 +125,9 @@ def score_at(grid: MatchGrid, points: np.ndarray, pose: Pose) -> float:
 
 
 def search(grid: MatchGrid, points: np.ndarray, guess: Pose, window_m: float, window_rad: float,
-           params: MatcherParams, min_score: float = 0.0) -> tuple[Pose, float] | None:
-    """The best pose of the correlative score within the window around `guess` (branch and bound), or None
-    when none scores above `min_score`."""
+           params: MatcherParams, min_score: float = 0.0, use_prior: bool = True) -> tuple[Pose, float] | None:
+    """The best pose of the correlative score within the window around `guess` (branch and bound), less the
+    params' penalties for leaving the guess when `use_prior`; None when none scores above `min_score`."""
     if points.ndim != 2 or points.shape[1] != 2 or points.shape[0] == 0:
         raise ValueError(f"points must be (n, 2) with n > 0, got {points.shape}")
     mpc = grid.meters_per_cell
@@ -131,25 +137,30 @@ def search(grid: MatchGrid, points: np.ndarray, guess: Pose, window_m: float, wi
     window_cells = int(math.ceil(window_m / mpc))
     depth = max(1, min(params.max_levels, int(math.ceil(math.log2(max(window_cells, 1)))) + 1))
     cells = _cells(points, guess.x, guess.y, thetas, grid)
+    offsets = thetas - guess.theta
+    angle_penalties = params.search_penalty_per_rad2 * offsets ** 2 if use_prior else np.zeros_like(offsets)
+    shift_penalty = params.search_penalty_per_m2 * mpc ** 2 if use_prior else 0.0
     score, a, dx, dy = _match_kernels.branch_and_bound(grid.levels(depth), cells, window_cells, window_cells,
-                                                       float(min_score))
+                                                       float(min_score), angle_penalties, shift_penalty)
     if a < 0:
         return None
     return Pose(guess.x + dx * mpc, guess.y + dy * mpc, float(thetas[a])), float(score)
 
 
 def refine(grid: MatchGrid, points: np.ndarray, start: Pose, prior: Pose, params: MatcherParams,
-           use_prior: bool = True) -> tuple[Pose, float, float]:
+           use_prior: bool = True) -> tuple[Pose, float, float, float]:
     """Gauss-Newton from `start` on the points' distances to the obstacle surfaces, pulled toward
-    `prior` when `use_prior`; (pose, rms metres, inlier share)."""
+    `prior` when `use_prior`; (pose, rms metres, inlier share, eigenvalue ratio of the position information)."""
     weights = (np.array([params.prior_weight_per_m2, params.prior_weight_per_m2, params.prior_weight_per_rad2])
                if use_prior else np.full(3, 1e-6))   # a trace of prior keeps a corridor's system solvable
     prior_theta = start.theta + math.remainder(prior.theta - start.theta, 2 * math.pi)
+    information = np.zeros((3, 3))
     x, y, theta, rms, inliers = _match_kernels.refine_pose(
         points, np.array([start.x, start.y, start.theta]), grid.distance_sq, grid.origin_x_m, grid.origin_y_m,
         grid.meters_per_cell, np.array([prior.x, prior.y, prior_theta]), weights, params.refine_max_distance_m,
-        params.refine_huber_m, params.refine_iterations)
-    return Pose(x, y, theta), rms, inliers
+        params.refine_huber_m, params.refine_iterations, information)
+    eigen = np.linalg.eigvalsh(information[:2, :2])
+    return Pose(x, y, theta), rms, inliers, float(eigen[0] / eigen[1]) if eigen[1] > 0 else 0.0
 
 
 def match(grid: MatchGrid, points: np.ndarray, guess: Pose, params: MatcherParams, window_m: float | None = None,
@@ -157,13 +168,13 @@ def match(grid: MatchGrid, points: np.ndarray, guess: Pose, params: MatcherParam
     """Search the window around `guess` (default: the params' tracking window), then refine; None when no
     pose scores above `min_score`."""
     found = search(grid, points, guess, params.window_m if window_m is None else window_m,
-                   params.window_rad if window_rad is None else window_rad, params, min_score)
+                   params.window_rad if window_rad is None else window_rad, params, min_score, use_prior)
     if found is None:
         return None
     coarse, _ = found
-    pose, rms, inliers = refine(grid, points, coarse, guess, params, use_prior)
+    pose, rms, inliers, constraint = refine(grid, points, coarse, guess, params, use_prior)
     if not (pose.is_finite() and math.hypot(pose.x - coarse.x, pose.y - coarse.y) <= 2 * grid.meters_per_cell
             and abs(math.remainder(pose.theta - coarse.theta, 2 * math.pi)) <= 0.05):
         pose = coarse  # the refinement ran off (too few points near obstacles): keep the search's pose
     return MatchResult(Pose(pose.x, pose.y, math.remainder(pose.theta, 2 * math.pi)), score_at(grid, points, pose),
-                       rms, inliers)
+                       rms, inliers, constraint)

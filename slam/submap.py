@@ -24,6 +24,8 @@ class Submap:
                  size_m: float) -> None:
         self.anchor_node = anchor_node
         self.nodes: list[int] = []
+        self.travel_m = 0.0              # the path length over its scans' poses
+        self._last: Pose | None = None
         self.finished = False
         self._sigma_m = sigma_m
         # a square of size_m centred on the anchor (the submap's origin), grown when a beam leaves it
@@ -40,8 +42,12 @@ class Submap:
     def insert(self, node: int, beams: Beams, anchor_pose: Pose, pose: Pose) -> None:
         """Map the scan of `node`, taken at `pose`, with the anchor at `anchor_pose` (both in the map frame)."""
         assert self.mapper is not None, "a finished submap takes no scans"
-        self.mapper.update(beams, Pose(*relative_pose(anchor_pose, pose)))
+        local = Pose(*relative_pose(anchor_pose, pose))
+        self.mapper.update(beams, local)
         self.nodes.append(node)
+        if self._last is not None:
+            self.travel_m += local.distance_to(self._last)
+        self._last = local
 
     def match_grid(self) -> MatchGrid:
         """The grid to match against, in the submap's frame (remade after each insertion while active)."""

@@ -18,7 +18,7 @@ from slam.frames import compose, relative_pose
 from slam.graph_slam import GraphSlam, GraphSlamParams
 from slam.mapping import Mapper, MappingParams
 from slam.node import SlamNode, SlamNodeParams
-from slam.pose_graph import PoseGraph
+from slam.pose_graph import PoseGraph, PoseGraphParams
 from slam.replay import replay
 from slam.scan_matcher import MatcherParams, match, scan_points
 from slam.slam import FULL, GRAPH, SlamParams, make_slam
@@ -103,10 +103,13 @@ def test_matcher_recovers_a_known_offset():
     submap.insert(0, beams, seen_from, seen_from)
     again = prepare_beams(scan_at(world, seen_from, 2, rng), None, seen_from, None, 0.15, 12.0)
     points = scan_points(again.ends[again.hits], 200)
-    for offset in ((0.3, -0.2, 0.15), (-0.45, 0.4, -0.28), (0.02, 0.01, 0.0)):
+    free = MatcherParams(prior_weight_per_m2=0.0, prior_weight_per_rad2=0.0, search_penalty_per_m2=0.0,
+                         search_penalty_per_rad2=0.0)
+    # across the whole window without a pull toward the guess; near the guess with the tracking's pull
+    for offset, params in (((0.3, -0.2, 0.15), free), ((-0.45, 0.4, -0.28), free), ((0.02, 0.01, 0.0), free),
+                           ((0.1, -0.08, 0.05), MatcherParams())):
         guess = Pose(offset[0], offset[1], offset[2])
-        result = match(submap.match_grid(), points, guess, MatcherParams(prior_weight_per_m2=0.0,
-                                                                          prior_weight_per_rad2=0.0))
+        result = match(submap.match_grid(), points, guess, params)
         assert result is not None
         assert math.hypot(result.pose.x, result.pose.y) < 0.01 and abs(result.pose.theta) < 0.005, offset
         assert result.score > 0.8 and result.inliers > 0.95
@@ -161,17 +164,24 @@ def test_a_false_closure_in_a_symmetric_corridor_is_rejected():
 
 
 def test_a_weighed_down_closure_pulls_less_than_a_plain_one():
-    """The Cauchy kernel: a closure off by 0.3 m moves the chain far less than the same edge would unweighted."""
-    graph = PoseGraph()
-    for k in range(20):
-        graph.add_node(Pose(0.1 * k, 0.0, 0.0))
-        if k:
-            graph.add_match(k - 1, k, (0.1, 0.0, 0.0))
-    graph.add_loop(0, 19, (2.2, 0.0, 0.0))      # truth 1.9: 0.3 m off, 6 sigmas, just under the rejection
-    graph = replace(graph, params=replace(graph.params, reject_sigmas=100.0))
-    graph.optimize()
-    robust_shift = graph.poses[19].x - 1.9
-    assert 0 < robust_shift < 0.1
+    """The robust kernel: a closure that disagrees with three others moves the chain much less than it would
+    unweighted (the rejection is turned off here: it is weighed down, not taken out)."""
+    def chain() -> PoseGraph:
+        graph = PoseGraph(replace(PoseGraphParams(), reject_sigmas=100.0))
+        for k in range(20):
+            graph.add_node(Pose(0.1 * k, 0.0, 0.0))
+            if k:
+                graph.add_match(k - 1, k, (0.1, 0.0, 0.0))
+        for a, b in ((0, 19), (1, 18), (2, 17)):
+            graph.add_loop(a, b, (0.1 * (b - a), 0.0, 0.0))
+        graph.add_loop(0, 19, (2.5, 0.0, 0.0))      # truth 1.9: 0.6 m off
+        return graph
+
+    plain, robust = chain(), chain()
+    plain._solve(robust=False)
+    robust.optimize()
+    plain_shift, robust_shift = plain.poses[19].x - 1.9, robust.poses[19].x - 1.9
+    assert plain_shift > 0.1 and abs(robust_shift) < 0.3 * plain_shift and robust.loops == 4
 
 
 def test_make_slam_chooses_graph_only_for_full_slam_without_a_map():

@@ -61,25 +61,34 @@ def test_mean_score_matches_reference_inside_and_off_the_grid():
                 mean_reference(grid, cells, angle, dx, dy), abs=1e-6)
 
 
-@pytest.mark.parametrize("seed,window,depth", [(0, 5, 3), (1, 7, 4), (2, 3, 1), (3, 0, 2), (4, 9, 5)])
-def test_branch_and_bound_finds_the_brute_force_best(seed, window, depth):
+@pytest.mark.parametrize("seed,window,depth,shift_penalty", [(0, 5, 3, 0.0), (1, 7, 4, 0.0), (2, 3, 1, 0.0),
+                                                             (3, 0, 2, 0.0), (4, 9, 5, 0.0), (5, 6, 3, 0.004),
+                                                             (6, 9, 4, 0.02)])
+def test_branch_and_bound_finds_the_brute_force_best(seed, window, depth, shift_penalty):
     rng = np.random.default_rng(seed)
     grid = rng.random((30, 30)).astype(np.float32) ** 4   # a few bright cells, like walls
     cells = rng.integers(5, 25, size=(4, 15, 2)).astype(np.int32)
-    score, a, dx, dy = _match_kernels.branch_and_bound(levels_of(grid, depth), cells, window, window, 0.0)
-    brute = max((mean_reference(grid, cells, aa, x, y), aa, x, y) for aa in range(4)
+    angle_penalties = rng.uniform(0, 0.05, 4) if shift_penalty else np.zeros(4)
+
+    def penalised(aa, x, y):
+        return mean_reference(grid, cells, aa, x, y) - angle_penalties[aa] - shift_penalty * (x * x + y * y)
+
+    score, a, dx, dy = _match_kernels.branch_and_bound(levels_of(grid, depth), cells, window, window, -1.0,
+                                                       angle_penalties, shift_penalty)
+    brute = max((penalised(aa, x, y), aa, x, y) for aa in range(4)
                 for x in range(-window, window + 1) for y in range(-window, window + 1))
     assert score == pytest.approx(brute[0], abs=1e-6)
-    assert mean_reference(grid, cells, a, dx, dy) == pytest.approx(score, abs=1e-6)
+    assert penalised(a, dx, dy) == pytest.approx(score, abs=1e-6)
     assert abs(dx) <= window and abs(dy) <= window
 
 
 def test_branch_and_bound_reports_nothing_above_min_score():
     grid = np.full((8, 8), 0.5, np.float32)
     cells = np.full((1, 4, 2), 3, np.int32)
-    assert _match_kernels.branch_and_bound(levels_of(grid, 2), cells, 2, 2, 0.9) == (-1.0, -1, 0, 0)
+    none = np.zeros(1)
+    assert _match_kernels.branch_and_bound(levels_of(grid, 2), cells, 2, 2, 0.9, none, 0.0) == (-1.0, -1, 0, 0)
     empty = np.zeros((8, 8), np.float32)
-    assert _match_kernels.branch_and_bound(levels_of(empty, 2), cells, 2, 2, 0.0)[1] == -1
+    assert _match_kernels.branch_and_bound(levels_of(empty, 2), cells, 2, 2, 0.0, none, 0.0)[1] == -1
 
 
 def test_solve3_matches_numpy():
@@ -91,30 +100,54 @@ def test_solve3_matches_numpy():
         np.testing.assert_allclose(_match_kernels._solve3(a, b), np.linalg.solve(a, b), rtol=1e-9, atol=1e-9)
 
 
-def refine_reference(points, pose, nearest, ox, oy, mpc, prior, weights, max_d, iterations):
-    """The same Gauss-Newton written plainly with numpy."""
+def catmull_rom(grid, u, v):
+    """(value, d/du, d/dv) of the Catmull-Rom interpolation, from the 1-D formula applied along rows then
+    columns; None outside."""
+    i0, j0 = math.floor(u), math.floor(v)
+    h, w = grid.shape
+    if i0 < 1 or j0 < 1 or i0 + 2 >= w or j0 + 2 >= h:
+        return None
+
+    def cubic(p, t):   # value and slope of the spline through p[0..3] at t in [0, 1) between p[1] and p[2]
+        a = -0.5 * p[0] + 1.5 * p[1] - 1.5 * p[2] + 0.5 * p[3]
+        b = p[0] - 2.5 * p[1] + 2 * p[2] - 0.5 * p[3]
+        c = -0.5 * p[0] + 0.5 * p[2]
+        return ((a * t + b) * t + c) * t + p[1], (3 * a * t + 2 * b) * t + c
+
+    fu, fv = u - i0, v - j0
+    rows = [cubic(grid[j0 - 1 + b, i0 - 1:i0 + 3].astype(float), fu) for b in range(4)]
+    value, dv = cubic([r[0] for r in rows], fv)
+    du, _ = cubic([r[1] for r in rows], fv)
+    return value, du, dv
+
+
+def refine_reference(points, pose, distance_sq, ox, oy, mpc, prior, weights, max_d, huber, iterations):
+    """The same Gauss-Newton written plainly with numpy: residual sqrt of the interpolated squared distance."""
     x = np.array(pose, float)
     n = len(points)
     rms, share = 0.0, 0.0
-    h, w = nearest.shape[:2]
     for _ in range(iterations):
         c, s = math.cos(x[2]), math.sin(x[2])
-        rows_j, residuals = [], []
+        hessian, gradient, squares = np.zeros((3, 3)), np.zeros(3), []
         for px, py in points:
             wx, wy = x[0] + c * px - s * py, x[1] + s * px + c * py
-            i, j = math.floor((wx - ox) / mpc), math.floor((wy - oy) / mpc)
-            if not (0 <= i < w and 0 <= j < h) or np.isnan(nearest[j, i, 0]):
+            sample = catmull_rom(distance_sq, (wx - ox) / mpc - 0.5, (wy - oy) / mpc - 0.5)
+            if sample is None or max(sample[0], 0.0) > max_d ** 2:
                 continue
-            e = np.array([wx - (ox + nearest[j, i, 0] * mpc), wy - (oy + nearest[j, i, 1] * mpc)])
-            if e @ e > max_d ** 2:
+            squares.append(max(sample[0], 0.0))
+            r = math.sqrt(squares[-1])
+            if r < 1e-6:
                 continue
-            rows_j.append(np.array([[1, 0, -s * px - c * py], [0, 1, c * px - s * py]]))
-            residuals.append(e)
-        if len(residuals) < 3:
-            return (*x, math.inf, len(residuals) / n)
-        rms, share = math.sqrt(np.mean([e @ e for e in residuals])), len(residuals) / n
-        hessian = sum(jj.T @ jj for jj in rows_j) + np.diag(weights) * n
-        gradient = sum(jj.T @ e for jj, e in zip(rows_j, residuals)) + np.asarray(weights) * n * (x - prior)
+            gx, gy = sample[1] / mpc / (2 * r), sample[2] / mpc / (2 * r)
+            jac = np.array([gx, gy, gx * (-s * px - c * py) + gy * (c * px - s * py)])
+            weight = 1.0 if r <= huber else huber / r
+            hessian += weight * np.outer(jac, jac)
+            gradient += weight * jac * r
+        if len(squares) < 3:
+            return (*x, math.inf, len(squares) / n)
+        rms, share = math.sqrt(np.mean(squares)), len(squares) / n
+        hessian += np.diag(np.asarray(weights) * n + 1e-9)
+        gradient += np.asarray(weights) * n * (x - prior)
         step = np.linalg.solve(hessian, -gradient)
         x = x + step
         if abs(step[0]) + abs(step[1]) < 1e-5 and abs(step[2]) < 1e-5:
@@ -122,34 +155,51 @@ def refine_reference(points, pose, nearest, ox, oy, mpc, prior, weights, max_d, 
     return (*x, rms, share)
 
 
-def wall_nearest(h: int, w: int) -> np.ndarray:
-    """The nearest-point table of an L of walls along row 2 and column 3 (points on the cells' lower edges)."""
-    nearest = np.empty((h, w, 2), np.float32)
-    for j in range(h):
-        for i in range(w):
-            to_row, to_col = abs(j - 2), abs(i - 3)
-            nearest[j, i] = (i + 0.5, 2.5) if to_row <= to_col else (3.5, j + 0.5)
-    nearest[h - 2:, w - 2:] = np.nan   # a corner with nothing near
-    return nearest
+def wall_distance_sq(h: int, w: int, mpc: float) -> np.ndarray:
+    """Squared distances (m^2) from each cell centre to an L of walls along y = 2 cells and x = 3 cells."""
+    cols, rows = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    return (np.minimum(np.abs(rows - 2.0), np.abs(cols - 3.0)) * mpc).astype(np.float32) ** 2
+
+
+def test_bicubic_matches_reference_and_reproduces_quadratics():
+    rng = np.random.default_rng(5)
+    grid = rng.random((9, 11)).astype(np.float32)
+    out = np.empty(3)
+    for u, v in rng.uniform(-1, 11, size=(40, 2)):
+        want = catmull_rom(grid, u, v)
+        assert _match_kernels.bicubic(grid, u, v, out) == (want is not None)
+        if want is not None:
+            np.testing.assert_allclose(out, want, rtol=1e-5, atol=1e-6)
+    cols, rows = np.meshgrid(np.arange(11.0), np.arange(9.0))
+    quadratic = ((cols - 4.3) ** 2 + 0.5 * (rows - 3.7) ** 2).astype(np.float32)
+    assert _match_kernels.bicubic(quadratic, 4.3, 3.7, out) and abs(out[0]) < 1e-4 and abs(out[1]) < 1e-4
 
 
 @pytest.mark.parametrize("seed", range(4))
 def test_refine_pose_matches_reference(seed):
     rng = np.random.default_rng(seed)
-    nearest = wall_nearest(40, 40)
+    mpc = 0.05
+    distance_sq = wall_distance_sq(40, 40, mpc)
     points = np.vstack((np.column_stack((rng.uniform(0.2, 1.5, 20), np.full(20, 0.1))),
-                        np.column_stack((np.full(20, 0.12), rng.uniform(0.2, 1.5, 20)))))
-    pose = np.array([0.05 + rng.normal(0, 0.02), 0.03 + rng.normal(0, 0.02), rng.normal(0, 0.03)])
-    prior = np.array([0.06, 0.02, 0.0])
+                        np.column_stack((np.full(20, 0.15), rng.uniform(0.2, 1.5, 20)))))
+    pose = np.array([rng.normal(0, 0.02), rng.normal(0, 0.02), rng.normal(0, 0.03)])
+    prior = np.array([0.01, -0.01, 0.0])
     weights = np.array([1.0, 1.0, 0.5]) * (seed % 2)
-    got = _match_kernels.refine_pose(points, pose, nearest, 0.0, 0.0, 0.05, prior, weights, 0.2, 10)
-    want = refine_reference(points, pose, nearest, 0.0, 0.0, 0.05, prior, weights, 0.2, 10)
-    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-7)
+    information = np.zeros((3, 3))
+    got = _match_kernels.refine_pose(points, pose, distance_sq, 0.0, 0.0, mpc, prior, weights, 0.2, 0.02, 10,
+                                     information)
+    want = refine_reference(points, pose, distance_sq, 0.0, 0.0, mpc, prior, weights, 0.2, 0.02, 10)
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
+    if seed % 2 == 0:   # no prior: the L of walls is found where the points lie on it (to a few mm: the
+        # squared distance has a crease where the nearer wall changes, which the cubic rounds)
+        assert abs(got[0]) < 5e-3 and abs(got[1]) < 5e-3 and abs(got[2]) < 5e-3
+    assert np.all(np.linalg.eigvalsh(information) > 0)
 
 
 def test_refine_pose_with_too_few_points_keeps_the_pose():
-    nearest = np.full((5, 5, 2), np.nan, np.float32)
+    distance_sq = np.full((5, 5), 1.0, np.float32)
     points = np.array([[0.1, 0.1], [0.2, 0.0]])
-    x, y, theta, rms, share = _match_kernels.refine_pose(points, np.array([0.1, 0.2, 0.3]), nearest, 0.0, 0.0,
-                                                         0.05, np.zeros(3), np.zeros(3), 0.2, 5)
+    x, y, theta, rms, share = _match_kernels.refine_pose(points, np.array([0.1, 0.2, 0.3]), distance_sq, 0.0, 0.0,
+                                                         0.05, np.zeros(3), np.zeros(3), 0.2, 0.02, 5,
+                                                         np.zeros((3, 3)))
     assert (x, y, theta) == (0.1, 0.2, 0.3) and rms == math.inf and share == 0.0
