@@ -33,17 +33,17 @@ import numpy as np
 from lcmtypes import lidar_t, occupancy_grid_t, odometry_t, pose_xyt_t, slam_status_t
 from mbot import channels
 from mbot.cli import add_lcm_arguments, positive_float
-from mbot.geometry import Pose, wrap_angle
-from mbot.messages import (grid_from_msg, motor_command_to_msg, path_to_msg, pose_from_msg,
+from mbot.geometry import Pose, compose, relative_pose, wrap_angle
+from mbot.motion.handover import Handover, stop_path
+from mbot.messages import (GridMessage, grid_from_msg, motor_command_to_msg, path_to_msg, pose_from_msg,
                            scan_from_msg, slam_status_from_msg)
 from mbot.robot import RobotParams
 from mbot.runtime import LiveRunner, Node, Subscription, Timer
-from mbot.scan import LidarScan
+from mbot.scan import RPLIDAR_MAX_RANGE_M, LidarScan
 from mbot.slam_status import SlamStatus
 from explore.free_travel import free_travel, scan_points
 from planner.astar import is_path_safe
 from planner.distance import DistanceGrid
-from slam.frames import compose, relative_pose
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,7 @@ class LocalizeDriveParams:
     legs_kept: int = 100                  # the latest legs kept for inspection (a long search makes many)
     turn_in_place_rad: float = math.pi / 2
     min_range_m: float = 0.15             # returns at or below this are the lidar's blind zone
+    max_range_m: float = RPLIDAR_MAX_RANGE_M   # a reading this long is a no-return (no point to steer by)
     speed_mps: float = 0.2
     turn_rate_radps: float = 1.0
     min_turn_rate_radps: float = 0.3      # turns slower than this stall the motors
@@ -66,7 +67,7 @@ class LocalizeDriveParams:
     k_speed_per_s: float = 1.5
     heading_tolerance_rad: float = 0.05
     goal_tolerance_m: float = 0.02
-    settle_s: float = 0.6                 # stand still before choosing (outlasts the motion controller's stop hold)
+    settle_s: float = Handover().controller_silent_after_s   # stand still before choosing (the controller is silent)
     brake_s: float = 0.2                  # a scan starting this long after stopping was taken at rest
     leg_timeout_s: float = 15.0
     visited_radius_m: float = 0.4         # a leg ending this close to a remembered leg end is a revisit
@@ -169,7 +170,7 @@ class LocalizeDriveNode(Node):
                 Subscription(channels.ODOMETRY, odometry_t, self.on_odometry),
                 Subscription(channels.LIDAR, lidar_t, self.on_lidar),
                 Subscription(channels.SLAM_POSE, pose_xyt_t, self.on_slam_pose),
-                Subscription(channels.SLAM_MAP, occupancy_grid_t, self.on_map)]
+                Subscription(channels.SLAM_MAP, GridMessage, self.on_map)]
 
     def timers(self) -> Iterable[Timer]:
         return [Timer(1.0 / self.params.rate_hz, self.control)]
@@ -207,7 +208,9 @@ class LocalizeDriveNode(Node):
             return
         if self.phase in (Phase.IDLE, Phase.STOPPING):
             self.log.info("SLAM is not localized: driving toward long beams to gather evidence")
-            self.publish(channels.CONTROLLER_PATH, path_to_msg([], now))  # halt the motion controller
+            # halt the motion controller (not localized: the pose it is told is the odometry's, for display only)
+            here = self._odometry or Pose(0.0, 0.0, 0.0)
+            self.publish(channels.CONTROLLER_PATH, path_to_msg(stop_path(here, now), now))
             self._enter(Phase.SETTLE, now)
         odometry = self._odometry
         if odometry is None or self._odometry_rx_us is None or now - self._odometry_rx_us > p.input_timeout_s * 1e6:
@@ -236,7 +239,7 @@ class LocalizeDriveNode(Node):
     def _start_leg(self, odometry: Pose, now: int) -> None:
         assert self._scan is not None
         p = self.params
-        points = scan_points(self._scan, p.min_range_m)
+        points = scan_points(self._scan, p.min_range_m, p.max_range_m)
         leg = plan_leg(points, p, self.rng, lambda h, d: self._is_revisit(odometry, h, d),
                        self._map_check())
         self.legs.append(leg)
@@ -309,7 +312,7 @@ class LocalizeDriveNode(Node):
         if scan is None or len(scan) == 0 or int(scan.times_us.min()) < self._since_us:
             return False
         p = self.params
-        points = scan_points(scan, p.min_range_m)
+        points = scan_points(scan, p.min_range_m, p.max_range_m)
         travel = free_travel(points, np.zeros(1), p.robot_radius_m + p.tight_margin_m, remaining_m)
         blocked = bool(travel[0] < remaining_m - p.goal_tolerance_m)
         if blocked:
@@ -346,11 +349,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-drive", type=positive_float, default=d.max_drive_m, metavar="M",
                         help=f"longest leg before choosing again (default {d.max_drive_m})")
     parser.add_argument("--seed", type=int, default=d.seed, help="random seed of the leg choice (default 0)")
+    parser.add_argument("--max-range-m", type=positive_float, default=d.max_range_m, metavar="M",
+                        help=f"the lidar's maximum range: readings there are no-returns (default {d.max_range_m:g})")
     add_lcm_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     params = LocalizeDriveParams(speed_mps=args.speed, safety_margin_m=args.margin, max_drive_m=args.max_drive,
-                                 seed=args.seed)
+                                 seed=args.seed, max_range_m=args.max_range_m)
     LiveRunner([LocalizeDriveNode(params)], args.lcm_url, args.channel_prefix).run()
     return 0

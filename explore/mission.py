@@ -33,7 +33,7 @@ from mbot.mapimage import save_png
 from mbot.motion.node import MotionNodeParams
 from mbot.robot import RobotParams
 from mbot.runtime import Node, SimRunner
-from mbot.sim.cli import load_world
+from mbot.sim.cli import load_world, parse_pose
 from mbot.sim.world import World
 from mbot.sim.worlds import GENERATORS
 from slam import autosave
@@ -60,7 +60,7 @@ class MissionParams:
     injected (`mbot.faults`), timed from the mission's start."""
 
     seed: int = 0
-    particles: int = 300
+    particles: int | None = ParticleFilterParams.num_particles   # None: SLAM's adaptive (KLD) count
     max_sim_s: float = 900.0
     map_margin_m: float = 1.0
     message_loss: float = 0.0
@@ -263,9 +263,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"generated world (default {DEFAULT_WORLD})")
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED,
                         help=f"world variation, robot and sensor noise (default {DEFAULT_SEED})")
-    parser.add_argument("--map", help="explore the world of this .map file instead (occupied cells are walls)")
+    parser.add_argument("--map", help="explore the world of this .map or ROS map_server .yaml file instead "
+                                      "(occupied cells are walls)")
+    parser.add_argument("--start", type=parse_pose, metavar="X,Y,THETA",
+                        help="start pose in metres and radians, '--start=-1,0.5,0' when X is negative (default: "
+                             "the world's; for --map the free place nearest its middle)")
     parser.add_argument("--particles", type=positive_int, default=MissionParams.particles,
-                        help=f"SLAM particles (default {MissionParams.particles})")
+                        help="a fixed SLAM particle count (default: SLAM's adaptive count)")
     parser.add_argument("--max-time", type=positive_float, default=MissionParams.max_sim_s,
                         help=f"simulated seconds allowed (default {MissionParams.max_sim_s:.0f})")
     add_strategy_argument(parser)
@@ -281,7 +285,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    world, start = load_world(WORLD_NAMES[args.world], args.map, args.seed, None)
+    world, start = load_world(WORLD_NAMES[args.world], args.map, args.seed, args.start)
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -15,15 +15,17 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from mbot.cli import add_lcm_arguments
+from mbot.cli import add_lcm_arguments, positive_float
 from mbot.errors import UserError
-from mbot.mapfile import read_map
+from mbot.maps import load_map
 
 log = logging.getLogger("mbot.launch")
 
+BOARDS = ("serial", "beaglebone", "pico")
+DEFAULT_BOARD_PORTS = {"serial": "/dev/ttyS1", "pico": "/dev/ttyACM0"}
 PORTS_TIMEOUT_S = 60.0   # how long the simulator may take to announce its pseudo-terminals
 STOP_GRACE_S = 8.0       # how long children get to stop after SIGTERM before they are killed
-PROCESS_NAMES = ("sim", "firmware", "lidar", "slam", "planner", "motion", "explore", "localize", "botgui")
+PROCESS_NAMES = ("sim", "firmware", "bridge", "lidar", "slam", "planner", "motion", "explore", "localize", "botgui")
 
 
 @dataclass(frozen=True)
@@ -36,15 +38,27 @@ class ProcessSpec:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_lcm_arguments(parser)
-    parser.add_argument("--profile", choices=("sim", "robot"), default="sim",
-                        help="sim: a simulated MBot stands in (default); robot: a real one on serial ports")
+    parser.add_argument("--profile", choices=("sim", "robot", "external"), default="sim",
+                        help="sim: a simulated MBot stands in (default); robot: a real one on serial ports; "
+                             "external: another program publishes LIDAR and ODOMETRY and takes MBOT_MOTOR_COMMAND "
+                             "(the course's simulator): no simulator, firmware or lidar driver")
+    parser.add_argument("--max-range-m", type=positive_float, metavar="M",
+                        help="the lidar's maximum range, for SLAM and the viewer (default theirs, the RPLidar A1's "
+                             "12 m; the course simulator's is 8)")
     parser.add_argument("--world", default="convex", help="sim profile: built-in world (see mbot sim --help)")
-    parser.add_argument("--map", help="sim profile: world from a .map file instead")
+    parser.add_argument("--map", help="sim profile: world from a .map or ROS map_server .yaml file instead")
     parser.add_argument("--seed", type=int, default=0, help="sim profile: world and robot variation")
-    parser.add_argument("--board-port", default="/dev/ttyS1", help="robot profile: the board's serial port")
+    parser.add_argument("--board", choices=BOARDS, default="serial",
+                        help="the robot's board: serial (our serial protocol; `mbot firmware --port`), "
+                             "beaglebone (the firmware on this BeagleBone Blue's own hardware, no port) or pico "
+                             "(the MBot control board through `mbot bridge`); the sim profile simulates serial "
+                             "or pico (default serial)")
+    parser.add_argument("--board-port", help="robot profile: the board's serial port (default /dev/ttyS1, "
+                                             "/dev/ttyACM0 with --board pico)")
+    parser.add_argument("--calibration", help="robot profile: calibration file for the firmware or the bridge")
     parser.add_argument("--lidar-port", default="/dev/ttyUSB0", help="robot profile: the lidar's serial port")
-    parser.add_argument("--localize", metavar="FILE.map",
-                        help="instead of exploring, localize from an unknown start on this map (SLAM global "
+    parser.add_argument("--localize", metavar="FILE",
+                        help="instead of exploring, localize from an unknown start on this map (.map or ROS .yaml; SLAM global "
                              "localization and the localization driver); then click goals in the viewer")
     parser.add_argument("--without", action="append", default=[], choices=PROCESS_NAMES, metavar="NAME",
                         help=f"leave a process out (repeatable): {', '.join(PROCESS_NAMES)}")
@@ -57,21 +71,30 @@ def plan(args: argparse.Namespace, ports: dict[str, str] | None) -> list[Process
         assert ports is not None
         board, lidar = ports["board"], ports["lidar"]
     else:
-        board, lidar = args.board_port, args.lidar_port
+        board, lidar = args.board_port or DEFAULT_BOARD_PORTS.get(args.board), args.lidar_port
+    calibration = ("--calibration", args.calibration) if args.calibration else ()
+    if args.board == "pico":
+        board_spec = ProcessSpec("bridge", ("bridge", "--port", board, *calibration))
+    elif args.board == "beaglebone":
+        board_spec = ProcessSpec("firmware", ("firmware", "--board", "beaglebone", *calibration))
+    else:
+        board_spec = ProcessSpec("firmware", ("firmware", "--port", board, *calibration))
+    max_range = ("--max-range-m", str(args.max_range_m)) if args.max_range_m else ()
     specs = [
-        ProcessSpec("firmware", ("firmware", "--port", board)),
+        board_spec,
         ProcessSpec("lidar", ("lidar", "--port", lidar)),
-        ProcessSpec("slam", ("slam", "--map", args.localize, "--global") if args.localize else ("slam",)),
+        ProcessSpec("slam", ("slam", *max_range, *(("--map", args.localize, "--global") if args.localize else ()))),
         ProcessSpec("planner", ("planner",)),
         ProcessSpec("motion", ("motion",)),
         ProcessSpec("localize", ("localize",)) if args.localize else ProcessSpec("explore", ("explore",)),
-        ProcessSpec("botgui", ("botgui",)),
+        ProcessSpec("botgui", ("botgui", *max_range)),
     ]
     return [s for s in specs if s.name not in _left_out(args)]
 
 
 def _left_out(args: argparse.Namespace) -> set[str]:
-    return set(args.without) | ({"botgui"} if args.no_gui else set())
+    external = {"sim", "firmware", "bridge", "lidar"} if args.profile == "external" else set()
+    return set(args.without) | ({"botgui"} if args.no_gui else set()) | external
 
 
 class Stack:
@@ -144,6 +167,8 @@ def _wait_for_ports(path: Path, sim: subprocess.Popen, stop: threading.Event) ->
 def run(args: argparse.Namespace) -> int:
     lcm_args = [*(["--lcm-url", args.lcm_url] if args.lcm_url else []),
                 *(["--channel-prefix", args.channel_prefix] if args.channel_prefix else [])]
+    if args.localize:
+        load_map(args.localize)  # a bad map is one line here, before any process starts
     stack = Stack(lcm_args)
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -154,12 +179,15 @@ def run(args: argparse.Namespace) -> int:
             if args.profile == "sim":
                 if "sim" in _left_out(args):
                     raise UserError("the sim profile needs its simulator; use --profile robot without one")
+                if args.board == "beaglebone":
+                    raise UserError("the sim profile simulates a serial or a pico board, not a BeagleBone; "
+                                    "use --profile robot --board beaglebone on one")
                 if args.map:
-                    read_map(args.map)  # a bad map is one line here, before any process starts
+                    load_map(args.map)  # a bad map is one line here, before any process starts
                 ports_file = Path(tmp) / "ports.json"
                 world = ("--map", args.map) if args.map else ("--world", args.world)
-                sim = stack.start(ProcessSpec("sim", ("sim", *world, "--seed", str(args.seed),
-                                                      "--ports-file", str(ports_file))))
+                sim = stack.start(ProcessSpec("sim", ("sim", *world, "--seed", str(args.seed), "--board",
+                                                      args.board, "--ports-file", str(ports_file))))
                 ports = _wait_for_ports(ports_file, sim, stop)
             for spec in plan(args, ports):
                 if not stop.is_set():

@@ -13,17 +13,12 @@ from lcmtypes import (exploration_status_t, lidar_t, mbot_encoder_t, mbot_imu_t,
 from mbot.geometry import MAX_ANGLE_RAD, MAX_POSITION_M, Pose
 from mbot.hardware import BoardReading
 from mbot.grid import MAX_METERS_PER_CELL, MIN_METERS_PER_CELL, OccupancyGrid
-from mbot.scan import LidarScan
+from mbot.scan import MAX_UTIME_US, LidarScan
 from mbot.slam_status import GLOBAL, MAPPING, TRACKING, SlamStatus
 
 
 class MessageError(ValueError):
     """A decoded message whose content cannot be used (inconsistent sizes, impossible values)."""
-
-
-# utimes are microseconds since 1970; beyond 2**62 (the year 148,000) sums of times and offsets could
-# overflow the int64 fields they are published in.
-MAX_UTIME_US = 2**62
 
 
 def checked_utime(utime: int, what: str) -> int:
@@ -79,6 +74,39 @@ def _from_float32(value: float) -> float:
     return float(str(np.float32(value)))
 
 
+class GridMessage(occupancy_grid_t):
+    """occupancy_grid_t whose cells are an int8 numpy array: encoded and decoded as one block of bytes instead
+    of one Python int per cell (a 1500 m2 map has 600 000 cells). The bytes on the wire are the same, so
+    either class decodes what the other encodes. Subscribe to maps with this class."""
+
+    _HEADER = struct.Struct(">qfffiii")   # utime, origin_x, origin_y, meters_per_cell, width, height, num_cells
+
+    def _encode_one(self, buf) -> None:
+        buf.write(self._HEADER.pack(self.utime, self.origin_x, self.origin_y, self.meters_per_cell, self.width,
+                                    self.height, self.num_cells))
+        cells = np.asarray(self.cells[:self.num_cells], np.int8)
+        if cells.size != self.num_cells:
+            raise struct.error(f"num_cells={self.num_cells} but {cells.size} cells")
+        buf.write(cells.tobytes())
+
+    @staticmethod
+    def decode(data: bytes) -> GridMessage:
+        view = memoryview(data)
+        if bytes(view[:8]) != occupancy_grid_t._get_packed_fingerprint():
+            raise ValueError("Decode error")
+        msg = GridMessage()
+        head = GridMessage._HEADER
+        if len(view) < 8 + head.size:
+            raise struct.error(f"{len(view)} bytes are too few for an occupancy_grid_t")
+        (msg.utime, msg.origin_x, msg.origin_y, msg.meters_per_cell, msg.width, msg.height,
+         msg.num_cells) = head.unpack_from(view, 8)
+        start = 8 + head.size
+        if not 0 <= msg.num_cells <= len(view) - start:
+            raise struct.error(f"num_cells={msg.num_cells} but {len(view) - start} bytes of cells")
+        msg.cells = np.frombuffer(view, np.int8, msg.num_cells, start)
+        return msg
+
+
 def grid_from_msg(msg: occupancy_grid_t) -> OccupancyGrid:
     """The grid a message carries; raises MessageError on inconsistent sizes."""
     w, h, n = int(msg.width), int(msg.height), int(msg.num_cells)
@@ -90,7 +118,7 @@ def grid_from_msg(msg: occupancy_grid_t) -> OccupancyGrid:
     if not MIN_METERS_PER_CELL <= msg.meters_per_cell <= MAX_METERS_PER_CELL:
         raise MessageError(f"occupancy_grid_t meters_per_cell={msg.meters_per_cell:.3g} is not a positive cell size "
                            f"of {MIN_METERS_PER_CELL:g} to {MAX_METERS_PER_CELL:g} m")
-    cells = np.asarray(msg.cells, dtype=np.int8).reshape(h, w)
+    cells = np.array(msg.cells, dtype=np.int8).reshape(h, w)  # a copy: the grid owns its cells
     try:
         return OccupancyGrid(cells, _from_float32(msg.origin_x), _from_float32(msg.origin_y),
                              _from_float32(msg.meters_per_cell))
@@ -98,15 +126,25 @@ def grid_from_msg(msg: occupancy_grid_t) -> OccupancyGrid:
         raise MessageError(f"occupancy_grid_t: {err}") from None
 
 
-def grid_to_msg(grid: OccupancyGrid, utime: int) -> occupancy_grid_t:
-    msg = occupancy_grid_t()
+def grid_to_msg(grid: OccupancyGrid, utime: int) -> GridMessage:
+    msg = GridMessage()
     msg.utime = int(utime)
     msg.origin_x, msg.origin_y = float(grid.origin_x_m), float(grid.origin_y_m)
     msg.meters_per_cell = float(grid.meters_per_cell)
     msg.width, msg.height = grid.width, grid.height
     msg.num_cells = grid.width * grid.height
-    msg.cells = grid.cells.ravel().tolist()
+    msg.cells = grid.cells.ravel().copy()
     return msg
+
+
+class Encoded:
+    """A message already encoded to bytes, publishable like any LCM message (`publish` calls `encode()`)."""
+
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+
+    def encode(self) -> bytes:
+        return self.data
 
 
 def path_from_msg(msg: robot_path_t) -> list[Pose]:
@@ -153,16 +191,6 @@ def particles_to_msg(poses: np.ndarray, weights: np.ndarray, utime: int,
     return msg
 
 
-class Encoded:
-    """A message already encoded to bytes, publishable like any LCM message (`publish` calls `encode()`)."""
-
-    def __init__(self, data: bytes) -> None:
-        self.data = data
-
-    def encode(self) -> bytes:
-        return self.data
-
-
 # particle_t on the wire: pose_xyt_t pose, pose_xyt_t parent_pose, double weight (nested: no fingerprints)
 _PARTICLE_WIRE = np.dtype([("utime", ">i8"), ("x", ">f4"), ("y", ">f4"), ("theta", ">f4"),
                            ("parent_utime", ">i8"), ("parent_x", ">f4"), ("parent_y", ">f4"),
@@ -205,6 +233,8 @@ def slam_status_to_msg(status: SlamStatus) -> slam_status_t:
     msg.num_particles = int(status.num_particles)
     msg.fit_short, msg.fit_long = float(status.fit_short), float(status.fit_long)
     msg.recoveries = int(status.recoveries)
+    msg.scans_processed, msg.scans_dropped = int(status.scans_processed), int(status.scans_dropped)
+    msg.main_drop_reason, msg.loop_closures = str(status.main_drop_reason), int(status.loop_closures)
     return msg
 
 
@@ -215,7 +245,8 @@ def slam_status_from_msg(msg: slam_status_t) -> SlamStatus:
         raise MessageError(f"slam_status_t mode {msg.mode} is none of {sorted(_SLAM_MODE_NAMES)}")
     return SlamStatus(int(msg.utime), mode, bool(msg.localized), float(msg.position_spread_m),
                       float(msg.heading_spread_rad), int(msg.num_particles), float(msg.fit_short),
-                      float(msg.fit_long), int(msg.recoveries))
+                      float(msg.fit_long), int(msg.recoveries), int(msg.scans_processed), int(msg.scans_dropped),
+                      str(msg.main_drop_reason), int(msg.loop_closures))
 
 
 def motor_command_to_msg(v_mps: float, w_radps: float, utime: int) -> mbot_motor_command_t:
@@ -246,14 +277,8 @@ def encoders_to_msg(utime: int, left_ticks: int, right_ticks: int, left_delta: i
 
 def imu_to_msg(reading: BoardReading, utime: int) -> mbot_imu_t:
     """The IMU part of a board reading, stamped `utime` (the reading's time on the Pi's clock)."""
-    msg = mbot_imu_t()
-    msg.utime = int(utime)
-    msg.gyro = [float(v) for v in reading.gyro_radps]
-    msg.accel = [float(v) for v in reading.accel_mps2]
-    msg.mag = [float(v) for v in reading.mag]
-    msg.tb_angles = [float(v) for v in reading.tb_angles_rad]
-    msg.temp = float(reading.temp_c)
-    return msg
+    return imu_values_to_msg(utime, reading.gyro_radps, reading.accel_mps2, reading.mag, reading.tb_angles_rad,
+                             reading.temp_c)
 
 
 def timestamp_to_msg(utime: int) -> timestamp_t:
@@ -284,3 +309,17 @@ def exploration_status_names(msg: exploration_status_t) -> tuple[str, str]:
     """(state, status) names of an exploration status, e.g. ('EXPLORING_MAP', 'IN_PROGRESS')."""
     return (_EXPLORATION_STATES.get(int(msg.state), f"STATE_{msg.state}"),
             _EXPLORATION_STATUSES.get(int(msg.status), f"STATUS_{msg.status}"))
+
+
+def imu_values_to_msg(utime: int, gyro_radps: Sequence[float], accel_mps2: Sequence[float], mag: Sequence[float],
+                      tb_angles_rad: Sequence[float], temp_c: float) -> mbot_imu_t:
+    """An IMU message from its values (three each of gyro rad/s, accel m/s^2, magnetometer and Tait-Bryan
+    angles in rad, index 2 the heading; temperature in deg C)."""
+    msg = mbot_imu_t()
+    msg.utime = int(utime)
+    msg.gyro = [float(v) for v in gyro_radps]
+    msg.accel = [float(v) for v in accel_mps2]
+    msg.mag = [float(v) for v in mag]
+    msg.tb_angles = [float(v) for v in tb_angles_rad]
+    msg.temp = float(temp_c)
+    return msg

@@ -7,10 +7,6 @@ import math
 import numpy as np
 from numba import njit
 
-# Squared distance standing for "no obstacle" in the distance transform: far above any real grid's
-# (20000 cells)^2 = 4e8, and small enough that float64 keeps cell-level precision beside it.
-NO_OBSTACLE_SQ = 1e12
-
 
 @njit(cache=True)
 def _wrap(theta):
@@ -20,13 +16,16 @@ def _wrap(theta):
 
 
 @njit(cache=True)
-def _add_saturating(cells, i, j, delta):
-    value = np.int32(cells[j, i]) + delta
-    if value > 127:
-        value = 127
-    elif value < -128:
-        value = -128
-    cells[j, i] = value
+def _add_clamped(cells, i, j, delta, lowest, highest):
+    """cells[j, i] += delta, kept within [lowest, highest] (and int8); a value already beyond the bound on the
+    side it moves to (read from a file, or the bounds changed) stays where it is."""
+    old = np.int32(cells[j, i])
+    value = old + delta
+    if delta > 0 and value > highest:
+        value = max(old, highest)
+    elif delta < 0 and value < lowest:
+        value = min(old, lowest)
+    cells[j, i] = min(127, max(-128, value))
 
 
 @njit(cache=True)
@@ -41,17 +40,20 @@ def _floor_cell(coord_cells):
 
 @njit(cache=True)
 def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_per_cell, starts_xy, ends_xy, hits,
-               hit_odds, miss_odds, max_hit_count):
+               hit_odds, miss_odds, max_hit_count, guard_cells, lowest, highest):
     """Log-odds update of `cells` (int8, [row, col]) for each beam from starts_xy[k] to ends_xy[k] (metres).
 
-    Every cell a Bresenham line passes loses `miss_odds`; the end cell gains `hit_odds` when hits[k],
-    else it loses `miss_odds` too (free up to there, no obstacle seen). Values saturate at the int8 bounds;
-    cells outside the grid are skipped. A hit also moves the end cell's mean return position
-    (hit_offsets[row, col] = x, y within the cell, 0..1) towards this return: a running mean over the last
-    `max_hit_count` or so (hit_counts counts up to it). Returns the number of beams ending outside the grid.
+    Every cell a Bresenham line passes loses `miss_odds`, except, on a beam with a return (hits[k]), the
+    cells whose centre lies within `guard_cells` of the end cell's (the face it hit and the cells beside it
+    along a grazing beam). The end cell gains `hit_odds` when hits[k], else it loses `miss_odds` too (free up
+    to there, no obstacle seen). Values stay within [lowest, highest] (and the int8 bounds); cells outside the
+    grid are skipped. A hit also moves the end cell's mean return position (hit_offsets[row, col] = x, y
+    within the cell, 0..1) towards this return: a running mean over the last `max_hit_count` or so
+    (hit_counts counts up to it). Returns the number of beams ending outside the grid.
     """
     height, width = cells.shape
     inv = 1.0 / meters_per_cell
+    guard_sq = guard_cells * guard_cells
     outside = 0
     for k in range(starts_xy.shape[0]):
         x = _floor_cell((starts_xy[k, 0] - origin_x_m) * inv)
@@ -65,9 +67,11 @@ def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_pe
         sx = 1 if x < x1 else -1
         sy = 1 if y < y1 else -1
         err = dx + dy
+        guarded = hits[k] and guard_sq > 0.0
         while x != x1 or y != y1:
             if 0 <= x < width and 0 <= y < height:
-                _add_saturating(cells, x, y, -miss_odds)
+                if not (guarded and float(x - x1) ** 2 + float(y - y1) ** 2 <= guard_sq):
+                    _add_clamped(cells, x, y, -miss_odds, lowest, highest)
             e2 = 2 * err
             if e2 >= dy:
                 err += dy
@@ -78,14 +82,27 @@ def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_pe
         if not (0 <= x1 < width and 0 <= y1 < height):
             outside += 1
         elif hits[k]:
-            _add_saturating(cells, x1, y1, hit_odds)
+            _add_clamped(cells, x1, y1, hit_odds, lowest, highest)
             n = min(np.int32(hit_counts[y1, x1]) + 1, max_hit_count)
             hit_counts[y1, x1] = n
             hit_offsets[y1, x1, 0] += (fx - x1 - hit_offsets[y1, x1, 0]) / n
             hit_offsets[y1, x1, 1] += (fy - y1 - hit_offsets[y1, x1, 1]) / n
         else:
-            _add_saturating(cells, x1, y1, -miss_odds)
+            _add_clamped(cells, x1, y1, -miss_odds, lowest, highest)
     return outside
+
+
+@njit(cache=True, inline="always")
+def _grid_frame(x_m, y_m, theta, origin_x_m, origin_y_m, inv_cell_m):
+    """A pose on a grid: its position in cells from the grid's origin, and the cosine and sine of its heading."""
+    return (x_m - origin_x_m) * inv_cell_m, (y_m - origin_y_m) * inv_cell_m, math.cos(theta), math.sin(theta)
+
+
+@njit(cache=True, inline="always")
+def _beam_end(px, py, c, s, bx, by):
+    """The grid point (cells) of a beam end (bx, by) given in the robot frame (cells), for a robot whose grid
+    frame is (px, py, c, s) (`_grid_frame`). Every scoring kernel places its beams with this."""
+    return px + c * bx - s * by, py + s * bx + c * by
 
 
 @njit(cache=True)
@@ -101,14 +118,10 @@ def score_simplified(poses, ends_cells, steps_cells, cells, origin_x_m, origin_y
     height, width = cells.shape
     inv = 1.0 / meters_per_cell
     for p in range(poses.shape[0]):
-        c = math.cos(poses[p, 2])
-        s = math.sin(poses[p, 2])
-        px = (poses[p, 0] - origin_x_m) * inv
-        py = (poses[p, 1] - origin_y_m) * inv
+        px, py, c, s = _grid_frame(poses[p, 0], poses[p, 1], poses[p, 2], origin_x_m, origin_y_m, inv)
         total = 0.0
         for k in range(ends_cells.shape[0]):
-            ex = px + c * ends_cells[k, 0] - s * ends_cells[k, 1]
-            ey = py + s * ends_cells[k, 0] + c * ends_cells[k, 1]
+            ex, ey = _beam_end(px, py, c, s, ends_cells[k, 0], ends_cells[k, 1])
             i = _floor_cell(ex)
             j = _floor_cell(ey)
             odds = 0
@@ -117,8 +130,7 @@ def score_simplified(poses, ends_cells, steps_cells, cells, origin_x_m, origin_y
             if odds > 0:
                 total += odds
                 continue
-            sx = c * steps_cells[k, 0] - s * steps_cells[k, 1]
-            sy = s * steps_cells[k, 0] + c * steps_cells[k, 1]
+            sx, sy = _beam_end(0.0, 0.0, c, s, steps_cells[k, 0], steps_cells[k, 1])
             best = 0
             i = _floor_cell(ex - sx)
             j = _floor_cell(ey - sy)
@@ -134,161 +146,67 @@ def score_simplified(poses, ends_cells, steps_cells, cells, origin_x_m, origin_y
 
 @njit(cache=True)
 def score_nearest_points(poses, ends_cells, points, origin_x_m, origin_y_m, meters_per_cell, table, table_per_cell_sq,
-                         outside_value, out):
+                         outside_value, negligible, out):
     """Sum over beams of table[distance^2 from the beam's end to the nearest obstacle point] for each particle.
 
     poses: (n, 3); ends_cells: (m, 2) end points in the robot frame, in cell units; points: (h, w, 2) float32,
-    for each cell the nearest obstacle point in grid cell units, NaN where none is near; table: the score of
-    a squared distance d2 (cells^2) at index int(d2 * table_per_cell_sq), its last entry for anything beyond.
-    An end off the grid or far from every obstacle scores `outside_value`.
+    C-contiguous, for each cell the nearest obstacle point in grid cell units, NaN where none is near; table:
+    the score of a squared distance d2 (cells^2) at index int(d2 * table_per_cell_sq), its last entry for
+    anything beyond. An end off the grid or far from every obstacle scores `outside_value`.
+
+    A particle whose score can no longer come within `negligible` of the best score so far stops there and
+    gets the most it could still have scored (every remaining beam at the best value the table and
+    `outside_value` hold): above its true score and still more than `negligible` below the best, so that
+    only particles of negligible weight are cut short (`inf`: every particle scored in full).
+
+    The beams go in blocks: a first pass places a block's ends and finds their cells (branch-free, so it runs
+    in SIMD lanes), a second reads the cells' points and the table (the loads, which SIMD does not help).
     """
     height = points.shape[0]
     width = points.shape[1]
+    flat = points.reshape(height * width, 2)
+    fw = float(width)
+    fh = float(height)
     inv = 1.0 / meters_per_cell
-    last = table.shape[0] - 1
+    last = float(table.shape[0] - 1)
+    top = outside_value
+    for value in table:
+        top = max(top, value)
+    m = ends_cells.shape[0]
+    block = 16
+    bx = ends_cells[:, 0].copy()
+    by = ends_cells[:, 1].copy()
+    xs = np.empty(block)
+    ys = np.empty(block)
+    cell = np.empty(block, np.int64)
+    best = -np.inf
     for p in range(poses.shape[0]):
-        c = math.cos(poses[p, 2])
-        s = math.sin(poses[p, 2])
-        px = (poses[p, 0] - origin_x_m) * inv
-        py = (poses[p, 1] - origin_y_m) * inv
+        px, py, c, s = _grid_frame(poses[p, 0], poses[p, 1], poses[p, 2], origin_x_m, origin_y_m, inv)
         total = 0.0
-        for k in range(ends_cells.shape[0]):
-            ex = px + c * ends_cells[k, 0] - s * ends_cells[k, 1]
-            ey = py + s * ends_cells[k, 0] + c * ends_cells[k, 1]
-            if 0.0 <= ex < width and 0.0 <= ey < height:
-                i = int(ex)
-                j = int(ey)
-                qx = points[j, i, 0]
-                if qx == qx:
-                    dx = ex - qx
-                    dy = ey - points[j, i, 1]
-                    index = (dx * dx + dy * dy) * table_per_cell_sq
-                    total += table[last] if index >= last else table[int(index)]
-                    continue
-            total += outside_value
+        for k0 in range(0, m, block):
+            size = min(block, m - k0)
+            for k in range(size):
+                ex, ey = _beam_end(px, py, c, s, bx[k0 + k], by[k0 + k])
+                xs[k] = ex
+                ys[k] = ey
+                inside = (ex >= 0.0) & (ex < fw) & (ey >= 0.0) & (ey < fh)
+                cell[k] = np.int64(ey) * width + np.int64(ex) if inside else -1
+            for k in range(size):
+                value = outside_value
+                if cell[k] >= 0:
+                    q = np.uint64(cell[k])  # unsigned: no negative-index wrap-around in the loads
+                    qx = flat[q, 0]
+                    if qx == qx:
+                        dx = xs[k] - qx
+                        dy = ys[k] - flat[q, 1]
+                        value = table[np.uint64(np.int64(min((dx * dx + dy * dy) * table_per_cell_sq, last)))]
+                total += value
+            bound = total + (m - k0 - size) * top
+            if bound < best - negligible:
+                total = bound
+                break
         out[p] = total
-
-
-@njit(cache=True)
-def _distance_transform_1d(f, n, out, nearest, v, z):
-    """Felzenszwalb-Huttenlocher lower envelope of parabolas: out[q] = min_p (q - p)^2 + f[p], nearest[q] = p."""
-    k = 0
-    v[0] = 0
-    z[0] = -np.inf
-    z[1] = np.inf
-    for q in range(1, n):
-        s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * (q - v[k]))
-        while s <= z[k]:  # terminates at k = 0, where z[0] = -inf
-            k -= 1
-            s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * (q - v[k]))
-        k += 1
-        v[k] = q
-        z[k] = s
-        z[k + 1] = np.inf
-    k = 0
-    for q in range(n):
-        while z[k + 1] < q:
-            k += 1
-        d = q - v[k]
-        out[q] = d * d + f[v[k]]
-        nearest[q] = v[k]
-
-
-@njit(cache=True)
-def nearest_obstacle_transform(obstacle):
-    """Exact Euclidean feature transform of a (h, w) bool grid: for each cell, the nearest obstacle cell.
-
-    Returns (squared distance in cells^2, column, row of that obstacle); where there is no obstacle at all
-    the squared distance is at least NO_OBSTACLE_SQ and the indices are meaningless. Two passes
-    (Felzenszwalb-Huttenlocher): along each row by two sweeps, then the lower envelope of parabolas along
-    each column, on transposed copies so that both passes read memory in order.
-    """
-    height, width = obstacle.shape
-    across = np.empty((width, height), np.float64)     # across[i, j]: squared distance along row j
-    across_col = np.empty((width, height), np.int32)   # the obstacle column it is measured to
-    for j in range(height):
-        last = -1
-        for i in range(width):
-            if obstacle[j, i]:
-                last = i
-            across[i, j] = NO_OBSTACLE_SQ if last < 0 else float((i - last) * (i - last))
-            across_col[i, j] = last
-        last = -1
-        for i in range(width - 1, -1, -1):
-            if obstacle[j, i]:
-                last = i
-            if last >= 0:
-                d = float((last - i) * (last - i))
-                if d < across[i, j]:
-                    across[i, j] = d
-                    across_col[i, j] = last
-    squared = np.empty((height, width), np.float64)
-    near_col = np.empty((height, width), np.int32)
-    near_row = np.empty((height, width), np.int32)
-    line = np.empty(height, np.float64)
-    rows = np.empty(height, np.int64)
-    v = np.empty(height, np.int64)
-    z = np.empty(height + 1, np.float64)
-    for i in range(width):
-        _distance_transform_1d(across[i], height, line, rows, v, z)
-        for j in range(height):
-            squared[j, i] = line[j]
-            near_row[j, i] = rows[j]
-            near_col[j, i] = across_col[i, rows[j]]
-    return squared, near_col, near_row
-
-
-@njit(cache=True)
-def update_nearest_obstacles(new, changed_rows, changed_cols, squared, near_col, near_row, radius_cells):
-    """Bring a feature transform (squared, near_col, near_row of `nearest_obstacle_transform`, updated in
-    place) up to date for the grid `new`, whose cells (changed_rows[k], changed_cols[k]) flipped since:
-    exact for every cell whose nearest obstacle lies within `radius_cells`.
-
-    Work is done only in windows around the changed cells: cells whose nearest obstacle disappeared search
-    their window again, cells near a new obstacle compare with it. Farther cells keep a value above
-    radius_cells^2 (or NO_OBSTACLE_SQ), which callers treat as "far".
-    """
-    height, width = new.shape
-    r = int(math.ceil(radius_cells))
-    r_sq = radius_cells * radius_cells
-    dirty_j = []
-    dirty_i = []
-    for k in range(changed_rows.shape[0]):
-        j = changed_rows[k]
-        i = changed_cols[k]
-        if new[j, i]:
-            continue
-        for jj in range(max(0, j - r), min(height, j + r + 1)):
-            for ii in range(max(0, i - r), min(width, i + r + 1)):
-                if near_col[jj, ii] == i and near_row[jj, ii] == j and squared[jj, ii] < NO_OBSTACLE_SQ:
-                    squared[jj, ii] = NO_OBSTACLE_SQ
-                    dirty_j.append(jj)
-                    dirty_i.append(ii)
-    for k in range(len(dirty_j)):
-        j = dirty_j[k]
-        i = dirty_i[k]
-        best = NO_OBSTACLE_SQ
-        for jj in range(max(0, j - r), min(height, j + r + 1)):
-            for ii in range(max(0, i - r), min(width, i + r + 1)):
-                if new[jj, ii]:
-                    d = float((jj - j) * (jj - j) + (ii - i) * (ii - i))
-                    if d < best and d <= r_sq:
-                        best = d
-                        near_col[j, i] = ii
-                        near_row[j, i] = jj
-        squared[j, i] = best
-    for k in range(changed_rows.shape[0]):
-        j = changed_rows[k]
-        i = changed_cols[k]
-        if not new[j, i]:
-            continue
-        for jj in range(max(0, j - r), min(height, j + r + 1)):
-            for ii in range(max(0, i - r), min(width, i + r + 1)):
-                d = float((jj - j) * (jj - j) + (ii - i) * (ii - i))
-                if d < squared[jj, ii]:
-                    squared[jj, ii] = d
-                    near_col[jj, ii] = i
-                    near_row[jj, ii] = j
+        best = max(best, total)
 
 
 @njit(cache=True)
@@ -376,20 +294,54 @@ def normalize_log_weights(log_weights, out):
 
 @njit(cache=True)
 def low_variance_resample(weights, u0, out_indices):
-    """Low-variance (systematic) resampling: out_indices[m] = the particle holding cumulative weight (u0 + m)/n.
+    """Low-variance (systematic) resampling of len(out_indices) particles (any count, more or fewer than the
+    weights'): out_indices[m] = the particle holding cumulative weight (u0 + m) / len(out_indices).
 
     weights sum to 1; u0 in [0, 1). The index never leaves 0..n-1, even when rounding leaves the cumulative
     sum a hair below 1.
     """
     n = weights.shape[0]
+    count = out_indices.shape[0]
     cumulative = weights[0]
     i = 0
-    for m in range(n):
-        u = (u0 + m) / n
+    for m in range(count):
+        u = (u0 + m) / count
         while u > cumulative and i < n - 1:
             i += 1
             cumulative += weights[i]
         out_indices[m] = i
+
+
+@njit(cache=True, inline="always")
+def _pose_bin(x, y, theta, bin_xy, bin_theta):
+    """One integer naming the histogram bin of a pose (x, y in bins of bin_xy, theta in bins of bin_theta;
+    positions beyond 2^20 bins, 500 km at 0.5 m, share the outermost bins)."""
+    span = 1 << 20
+    i = min(max(_floor_cell(x / bin_xy), -span), span - 1) + span
+    j = min(max(_floor_cell(y / bin_xy), -span), span - 1) + span
+    k = min(max(_floor_cell(_wrap(theta) / bin_theta), -64), 63) + 64
+    return (i << 28) | (j << 7) | k
+
+
+@njit(cache=True)
+def kld_sample_count(poses, weights, bin_xy, bin_theta, limits, rng):
+    """KLD sampling's particle count (Fox 2003): draw particles by weight (with replacement, uniforms from
+    `rng`), one at a time, until their count reaches limits[k] for the k distinct pose bins drawn so far, or
+    len(limits) - 1. limits[k] is the count needed for k bins (non-decreasing, at least 1)."""
+    n = weights.shape[0]
+    largest = limits.shape[0] - 1
+    cumulative = np.cumsum(weights)
+    total = cumulative[n - 1]
+    seen = {_pose_bin(poses[0, 0], poses[0, 1], poses[0, 2], bin_xy, bin_theta)}
+    seen.clear()
+    drawn = 0
+    while drawn < largest:
+        i = min(np.searchsorted(cumulative, rng.random() * total, side="right"), n - 1)
+        seen.add(_pose_bin(poses[i, 0], poses[i, 1], poses[i, 2], bin_xy, bin_theta))
+        drawn += 1
+        if drawn >= limits[len(seen)]:
+            break
+    return drawn
 
 
 @njit(cache=True)

@@ -1,4 +1,5 @@
-"""The obstacle distance grid against a brute-force reference, on random and edge grids."""
+"""The obstacle distance grid: obstacle masks, point queries, safe cells and the cache (the transform itself is
+tested in test_grid_distance.py)."""
 
 from __future__ import annotations
 
@@ -10,70 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mbot.grid import OccupancyGrid
-from planner.distance import DistanceGrid, distance_transform, obstacle_mask
-
-
-def brute_force_distances(obstacle: np.ndarray, meters_per_cell: float) -> np.ndarray:
-    """For each cell, the smallest centre-to-centre distance to an obstacle cell, by trying them all."""
-    h, w = obstacle.shape
-    out = np.full((h, w), math.inf)
-    targets = list(zip(*np.nonzero(obstacle)))
-    for y in range(h):
-        for x in range(w):
-            for oy, ox in targets:
-                out[y, x] = min(out[y, x], math.sqrt((x - ox) ** 2 + (y - oy) ** 2) * meters_per_cell)
-    return out
-
-
-@pytest.mark.parametrize("shape, density, seed", [
-    ((17, 23), 0.05, 1), ((23, 17), 0.3, 2), ((40, 40), 0.01, 3), ((1, 30), 0.1, 4), ((30, 1), 0.1, 5),
-    ((1, 1), 1.0, 6), ((2, 2), 0.5, 7), ((19, 21), 0.6, 8),
-])
-def test_matches_brute_force_on_random_grids(shape, density, seed):
-    obstacle = np.random.default_rng(seed).random(shape) < density
-    assert np.array_equal(distance_transform(obstacle, 0.05), brute_force_distances(obstacle, 0.05))
-
-
-@settings(max_examples=60, deadline=None)
-@given(st.integers(1, 14), st.integers(1, 14), st.integers(0, 2**32 - 1), st.floats(0.0, 1.0))
-def test_matches_brute_force_property(h, w, seed, density):
-    obstacle = np.random.default_rng(seed).random((h, w)) < density
-    assert np.array_equal(distance_transform(obstacle), brute_force_distances(obstacle, 1.0))
-
-
-def test_all_free_is_infinite_and_all_occupied_is_zero():
-    assert np.isinf(distance_transform(np.zeros((5, 7), bool))).all()
-    assert (distance_transform(np.ones((5, 7), bool)) == 0).all()
-
-
-def test_single_obstacle_gives_euclidean_distances():
-    obstacle = np.zeros((9, 11), bool)
-    obstacle[3, 8] = True
-    d = distance_transform(obstacle, 0.05)
-    assert d[3, 8] == 0
-    assert d[3, 0] == pytest.approx(8 * 0.05)
-    assert d[7, 5] == pytest.approx(5 * 0.05)   # 3-4-5 triangle
-    assert d[0, 0] == pytest.approx(math.hypot(8, 3) * 0.05)
-
-
-def test_one_row_and_one_column():
-    row = np.array([[False, False, True, False, False, False]])
-    assert distance_transform(row).tolist() == [[2, 1, 0, 1, 2, 3]]
-    assert distance_transform(row.T).ravel().tolist() == [2, 1, 0, 1, 2, 3]
-
-
-def test_empty_grid():
-    assert distance_transform(np.zeros((0, 0), bool)).shape == (0, 0)
-    assert distance_transform(np.zeros((0, 5), bool)).shape == (0, 5)
-
-
-def test_rejects_wrong_arrays():
-    with pytest.raises(ValueError):
-        distance_transform(np.zeros((3, 3), np.int8))
-    with pytest.raises(ValueError):
-        distance_transform(np.zeros(3, bool))
-    with pytest.raises(ValueError):
-        distance_transform(np.zeros((3, 3), bool), 0.0)
+from planner.distance import DistanceGrid, DistanceTracker, obstacle_mask
 
 
 def test_unknown_cells_are_obstacles_unless_told_otherwise():
@@ -105,3 +43,52 @@ def test_derived_values_are_cached_per_key():
     build = lambda dg: calls.append(1) or len(calls)  # noqa: E731
     assert distances.derived("a", build) == 1 and distances.derived("a", build) == 1
     assert distances.derived("b", build) == 2
+
+
+def random_map(rng: np.random.Generator, shape=(60, 80)) -> np.ndarray:
+    """Log-odds cells: mostly free, some unknown, some occupied."""
+    return rng.choice(np.array([-60, 0, 80], np.int8), shape, p=[0.7, 0.2, 0.1])
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("unknown_is_obstacle", [True, False])
+def test_the_tracker_equals_the_capped_grid_from_scratch_on_random_map_changes(seed, unknown_is_obstacle):
+    rng = np.random.default_rng(seed)
+    cells = random_map(rng)
+    cells[:, 40:] = -60   # an open part: distances there reach the cap
+    tracker = DistanceTracker(unknown_is_obstacle, max_distance_m=0.4, tile_cells=8, max_window_share=0.6)
+    values = np.array([-60, 0, 80], np.int8)
+    for step in range(12):
+        grid = OccupancyGrid(cells.copy(), -1.0, 0.5, 0.05)
+        got = tracker.grid_for(grid)
+        expected = DistanceGrid.from_grid(grid, unknown_is_obstacle, max_distance_m=0.4)
+        np.testing.assert_array_equal(got.distances_m, expected.distances_m)
+        assert got.distances_m.max() <= 0.4 and got.max_distance_m == 0.4
+        # the next map: a few cells anywhere, a block (an area seen at once), a patch of cells, or nothing
+        # changes; now and then many cells everywhere (computed afresh)
+        kind = step % 5
+        if kind == 0:
+            flips = rng.integers(0, cells.size, 3)
+            cells.flat[flips] = rng.choice(values, flips.size)
+        elif kind == 1:
+            y, x = rng.integers(0, 50), rng.integers(0, 70)
+            cells[y:y + 10, x:x + 10] = rng.choice(values)
+        elif kind == 2:
+            y, x = rng.integers(0, 45), rng.integers(0, 65)
+            cells[y:y + 15, x:x + 15] = rng.choice(values, (15, 15))
+        elif kind == 3 and step > 5:
+            cells[:] = random_map(rng)
+    assert tracker.updates >= 8 and tracker.fresh == 2
+
+
+def test_the_tracker_starts_afresh_on_a_new_geometry():
+    tracker = DistanceTracker(max_distance_m=1.0)
+    small = OccupancyGrid(np.full((5, 5), -50, np.int8), 0.0, 0.0, 0.1)
+    tracker.grid_for(small)
+    moved = OccupancyGrid(np.full((5, 5), -50, np.int8), 0.1, 0.0, 0.1)
+    moved.cells[2, 2] = 100
+    got = tracker.grid_for(moved)
+    np.testing.assert_array_equal(got.distances_m, DistanceGrid.from_grid(moved, max_distance_m=1.0).distances_m)
+    assert tracker.fresh == 2 and tracker.updates == 0
+    with pytest.raises(ValueError):
+        DistanceTracker(max_distance_m=math.inf)

@@ -1,29 +1,36 @@
-"""`mbot firmware`: the Beaglebone-side loop, on a serial board (`--port`) or an in-process simulated robot."""
+"""`mbot firmware`: the Beaglebone-side loop, on a serial board (`--port`), the BeagleBone Blue's own hardware
+(`--board beaglebone`) or an in-process simulated robot."""
 
 from __future__ import annotations
 
 import argparse
 
-from mbot.cli import add_lcm_arguments, positive_float, positive_int
+from mbot.cli import add_lcm_arguments, positive_float
 from mbot.errors import UserError
 from mbot.firmware.calibration import RobotCalibration
-from mbot.firmware.controllers import CONTROLLER_NAMES, make_controller
+from mbot.firmware.controllers import CONTROLLER_NAMES, DEFAULT_CONTROLLER, make_controller
 from mbot.firmware.node import FirmwareNode, FirmwareParams
 from mbot.firmware.odometry import OdometryParams
+from mbot.firmware.serial_link import add_baud_argument
 from mbot.runtime import LiveRunner
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", help="serial port of the board (e.g. /dev/ttyS1, or the pty `mbot sim` prints); "
                                        "default: a simulated robot inside this process")
-    parser.add_argument("--baud", type=positive_int, default=115200, help="serial baud rate (default 115200)")
-    parser.add_argument("--controller", choices=CONTROLLER_NAMES, default="ff-pid",
-                        help="wheel controller (default ff-pid: feed-forward plus PID with low-pass filters)")
+    parser.add_argument("--board", choices=("sim", "serial", "beaglebone"),
+                        help="sim: a simulated robot in this process; serial: a board on --port; beaglebone: "
+                             "this BeagleBone Blue's motors, encoders and IMU through rcpy (default: serial "
+                             "with --port, else sim)")
+    add_baud_argument(parser)
+    parser.add_argument("--controller", choices=CONTROLLER_NAMES, default=DEFAULT_CONTROLLER,
+                        help=f"wheel controller (default {DEFAULT_CONTROLLER}: feed-forward plus PID with low-pass filters)")
     parser.add_argument("--calibration", help="calibration file from `mbot calibrate` (default: the nominal "
                                               "duty = 0.95 v + 0.05 and nominal odometry geometry)")
-    parser.add_argument("--rate-hz", type=positive_float, default=50.0, help="loop rate, 50 to 100 Hz (default 50)")
-    parser.add_argument("--gyro-threshold", type=positive_float, default=0.003,
-                        help="gyrodometry threshold in rad per step (eq 10; default 0.003)")
+    parser.add_argument("--rate-hz", type=positive_float, default=FirmwareParams.rate_hz,
+                        help=f"loop rate, 50 to 100 Hz (default {FirmwareParams.rate_hz:g})")
+    parser.add_argument("--gyro-threshold", type=positive_float, default=OdometryParams.gyro_threshold_rad,
+                        help=f"gyrodometry threshold in rad per step (eq 10; default {OdometryParams.gyro_threshold_rad:g})")
     parser.add_argument("--no-gyro", action="store_true", help="plain wheel odometry, no gyrodometry")
     parser.add_argument("--seed", type=int, default=0, help="simulated robot's seed when there is no --port")
     add_lcm_arguments(parser)
@@ -39,7 +46,15 @@ def run(args: argparse.Namespace) -> int:
     params = FirmwareParams(rate_hz=args.rate_hz, odometry=odometry)
     controller = make_controller(args.controller, calibration.motors, params.odometry.robot)
     nodes = []
-    if args.port:
+    board_kind = args.board or ("serial" if args.port else "sim")
+    if args.port and board_kind != "serial":
+        raise UserError(f"--port is for a serial board, not --board {board_kind}")
+    if board_kind == "serial" and not args.port:
+        raise UserError("--board serial needs --port DEVICE")
+    if board_kind == "beaglebone":
+        from mbot.firmware.beaglebone_board import BeagleboneBoard, BeagleboneParams
+        board = BeagleboneBoard(BeagleboneParams(wiring=calibration.wiring) if calibration.wiring else BeagleboneParams())
+    elif board_kind == "serial":
         from mbot.firmware.serial_board import SerialBoard
         board = SerialBoard(args.port, args.baud)
     else:
