@@ -23,10 +23,9 @@ the cells that changed; its distances are capped at `max_distance_m` (exact belo
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Hashable
 from typing import Any
-
-import math
 
 import numpy as np
 
