@@ -87,6 +87,7 @@ def test_resume_from_an_autosave(drive_log, tmp_path):
     (["--log", "/nonexistent.log"], "no such LCM log file"),
     (["--record", "x.log"], "only apply with --log"),
     (["--particles", "0"], "is not at least 1"),
+    (["--min-particles", "600", "--max-particles", "500"], "exceeds --max-particles"),
     (["--mapping-only", "--action-only"], "not allowed with"),
 ])
 def test_bad_arguments_are_one_line_errors(args, words):
