@@ -53,7 +53,8 @@ class ParticleFilterParams:
 class ParticleFilter:
     """The particle set: `poses` (n, 3) x, y, theta in the map frame and normalised `weights` (n,).
 
-    Each update follows the seed's loop: resample the posterior (low variance), move every particle by the
+    Each update follows the seed's loop: resample the posterior (low variance, to the fixed count or to KLD
+    sampling's for the present set: `next_count`), move every particle by the
     action model, weight it by the sensor model against the map, and estimate the pose. `initialize`
     accepts any particle set, so other initialisations (uniform over free space) build on this class.
     """
