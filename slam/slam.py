@@ -183,8 +183,10 @@ class Slam:
         """Take one scan and the odometry pose at its reference time; return the map-frame pose then.
 
         In mapping-only mode `odometry` is the pose to map from (true pose, another SLAM's pose).
-        `sweep_start` (the odometry at the scan's oldest beam) gives the first scan its moving-scan correction;
-        later scans interpolate from the previous scan's odometry.
+        The moving-scan correction interpolates the beams' poses from the previous scan's odometry; for the
+        first scan, and one more than `max_scan_interval_s` after the previous (a 1 Hz lidar), from
+        `sweep_start` (the odometry at the scan's oldest beam) when given. After `break_continuity` the next
+        scan gets none.
         """
         t_ref = reference_time_us(scan)
         self.stats.scans += 1
@@ -193,11 +195,13 @@ class Slam:
             return replace(self.start_pose if self.pose is None else self.pose, utime=t_ref)
         p = self.params
         previous, previous_us = self._odometry, self._time_us
-        if previous is None and sweep_start is not None:   # the first scan: a robot may be turning already
+        max_interval_us = round(p.max_scan_interval_s * 1e6)
+        # the first scan (a robot may be turning already), and one long after the previous (a 1 Hz lidar)
+        if sweep_start is not None and (previous is None or (previous_us is not None
+                                                             and t_ref - previous_us > max_interval_us)):
             previous, previous_us = sweep_start, sweep_start.utime
         beams = prepare_beams(scan, previous, odometry, previous_us, p.mapping.min_range_m,
-                              p.mapping.max_range_m, round(p.max_scan_interval_s * 1e6),
-                              p.mapping.max_range_tolerance_m)
+                              p.mapping.max_range_m, max_interval_us, p.mapping.max_range_tolerance_m)
         self.stats.beams.add(beams.counts)
         if len(beams) == 0:
             self.stats.scans_without_beams += 1

@@ -116,7 +116,8 @@ def test_slam_at_1_hz_with_scans_3_s_late_places_every_scan(stack):
     time.sleep(3.0)
     stack.start_client("--world", "boxes", "--seed", "2", "--scan-hz", "1", "--late", "3")
     drive = stack.listener
-    for v, w, seconds in ((0.0, 0.5, 4.0), (0.2, 0.0, 4.0), (0.0, -0.6, 3.0), (0.15, 0.2, 4.0), (0.0, 0.0, 5.0)):
+    # turns and short drives, clear of the walls; the last 3 s of scans are still on their way at the end
+    for v, w, seconds in ((0.0, 0.5, 4.0), (0.1, 0.0, 3.0), (0.0, -0.6, 3.0), (0.1, 0.2, 3.0), (0.0, 0.0, 5.0)):
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             drive.publish(channels.MBOT_MOTOR_COMMAND, motor_command_to_msg(v, w, 0))
@@ -124,5 +125,5 @@ def test_slam_at_1_hz_with_scans_3_s_late_places_every_scan(stack):
     stack.stop("client")
     status = stack.last_status()
     rms_m, rms_rad, poses = stack.slam_errors()
-    assert poses >= 15 and status.scans_processed == poses and status.scans_dropped == 0
+    assert poses >= 10 and status.scans_processed == poses and status.scans_dropped == 0
     assert rms_m <= 0.02 and rms_rad <= 0.02

@@ -91,7 +91,12 @@ class CourseClient:
         end = None if duration_s is None else now + duration_s
         try:
             while not self._stop and (end is None or now < end):
-                self.lc.handle_timeout(max(1, round(1000 / p.physics_hz)))
+                try:
+                    self.lc.handle_timeout(max(1, round(1000 / p.physics_hz)))
+                except OSError:   # a signal came while waiting (EINTR): stop if it was the one to stop
+                    time.sleep(0.001)   # (its Python handler runs once the interpreter is back)
+                    if not self._stop:
+                        raise
                 later = time.perf_counter()
                 self._move(later - now)
                 now = later
