@@ -102,10 +102,11 @@ def _cells_off_walls(grid, world, start) -> list[tuple[float, float, int]]:
     my = grid.origin_y_m + (rows + 0.5) * grid.meters_per_cell
     c, s = np.cos(start.theta), np.sin(start.theta)
     wx, wy = start.x + c * mx - s * my, start.y + s * mx + c * my
-    near = world.swept(world.walls.astype(bool), 0.2)
-    i = np.floor((wx - world.origin_x_m) / world.meters_per_cell).astype(int)
-    j = np.floor((wy - world.origin_y_m) / world.meters_per_cell).astype(int)
-    inside = (i >= 0) & (i < world.width) & (j >= 0) & (j < world.height)
+    pad = 4   # 20 cm beyond the world's edge count as its edge (the walls of the slits end there)
+    near = np.pad(world.swept(world.walls.astype(bool), 0.2), pad, mode="edge")
+    i = np.floor((wx - world.origin_x_m) / world.meters_per_cell).astype(int) + pad
+    j = np.floor((wy - world.origin_y_m) / world.meters_per_cell).astype(int) + pad
+    inside = (i >= 0) & (i < near.shape[1]) & (j >= 0) & (j < near.shape[0])
     off = ~inside
     off[inside] = ~near[j[inside], i[inside]]
     return list(zip(wx[off].round(2), wy[off].round(2), grid.cells[rows[off], cols[off]]))
