@@ -127,6 +127,10 @@ class ScanSync:
         self._order = TimeOrder()
         self._stepped_time: int | None = None   # the first scan accepted after a run of late ones
 
+    def __len__(self) -> int:
+        """Scans waiting to be placed."""
+        return len(self._pending)
+
     def offer(self, scan: LidarScan | None) -> None:
         """A scan received (None: one that could not be decoded into a scan)."""
         self.stats.scans_received += 1

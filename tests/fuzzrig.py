@@ -463,7 +463,7 @@ class SlamRig(Rig):
         node = self.node
         track = node.odometry.params
         most_poses = self.per_second(50, track.horizon_s) + 64 + 8  # trimmed in batches of 64, the last 8 kept
-        sizes = {"pending scans": (len(node._pending), node._scan_order.restart_after),
+        sizes = {"pending scans": (len(node.sync), node.sync._order.restart_after),
                  "odometry track": (len(node.odometry), most_poses),
                  "true pose track": (len(node.true_pose), most_poses),
                  "slam pose track": (len(node.slam_pose_in), most_poses),
