@@ -31,8 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"no progress this long starts a recovery (default {DEFAULTS.progress_timeout_s:.0f} s)")
     parser.add_argument("--pose-timeout", type=positive_float, metavar="S",
                         help="stop the robot when SLAM_POSE is older (default: "
-                             f"{StalenessParams.periods:g} typical intervals it comes at "
-                             f"or {StalenessParams.gap_margin:g} of the longest, "
+                             f"{StalenessParams.periods:g} of the longer intervals it comes at "
+                             "(their 90th percentile), "
                              f"{DEFAULTS.pose_timeout_s:g} s at least)")
     parser.add_argument("--team-number", type=int, default=DEFAULTS.team_number,
                         help="team_number in EXPLORATION_STATUS (default 0)")

@@ -10,22 +10,20 @@ import numpy as np
 
 @dataclass(frozen=True)
 class StalenessParams:
-    """`limit_s` set: that limit, whatever the rate. None: `periods` typical intervals (the median of the last
-    `window`), or `gap_margin` times the longest of them if more, never below `floor_s`. So a 1-2 Hz lidar's
-    poses are not stale between two scans, nor are poses that come in bursts (scans arriving late by a
-    varying delay) between two bursts like those seen before, while a steady 10 Hz stream is judged by
-    `floor_s`."""
+    """`limit_s` set: that limit, whatever the rate. None: `periods` times the longer intervals it comes at
+    (the 90th percentile of the last `window`), never below `floor_s`. So a 1-2 Hz lidar's poses are not
+    stale between two scans, while a steady 10 Hz stream is judged by `floor_s`; an outage now and then (one
+    interval in ten at most) does not raise the limit, so the next outage is still caught in time."""
 
     limit_s: float | None = None
     floor_s: float = 1.0
     periods: float = 4.0
-    gap_margin: float = 1.5
     window: int = 100
 
     def __post_init__(self) -> None:
-        if not (self.floor_s > 0 and self.periods > 0 and self.gap_margin > 0 and self.window >= 1
+        if not (self.floor_s > 0 and self.periods > 0 and self.window >= 1
                 and (self.limit_s is None or self.limit_s > 0)):
-            raise ValueError("staleness limit, floor, periods and gap margin must be positive, window at least 1")
+            raise ValueError("staleness limit, floor and periods must be positive, window at least 1")
 
 
 class Staleness:
@@ -48,8 +46,8 @@ class Staleness:
             return p.limit_s
         if not self._intervals_us:
             return p.floor_s
-        intervals_s = np.fromiter(self._intervals_us, float) / 1e6
-        return max(p.floor_s, p.periods * float(np.median(intervals_s)), p.gap_margin * float(intervals_s.max()))
+        longer_s = float(np.percentile(np.fromiter(self._intervals_us, float), 90)) / 1e6
+        return max(p.floor_s, p.periods * longer_s)
 
     def age_s(self, now_us: int) -> float | None:
         """Seconds since last heard (None: never)."""

@@ -74,8 +74,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"(default {ScanSyncParams.max_lateness_s:g})")
     parser.add_argument("--input-timeout", type=positive_float, metavar="S",
                         help="report LIDAR or the pose source silent after S seconds (default: "
-                             f"{StalenessParams.periods:g} typical intervals they arrive at "
-                             f"or {StalenessParams.gap_margin:g} of the longest, "
+                             f"{StalenessParams.periods:g} of the longer intervals they arrive at "
+                             "(their 90th percentile), "
                              f"{SlamNodeParams.input_timeout.floor_s:g} s at least)")
     parser.add_argument("--map-period", type=positive_float, default=SlamNodeParams.map_period_s, metavar="S",
                         help=f"publish SLAM_MAP every S seconds (default {SlamNodeParams.map_period_s:g})")

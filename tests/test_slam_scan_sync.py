@@ -147,12 +147,12 @@ def test_staleness_follows_the_rate_an_input_comes_at():
     for k in range(10):
         slow.heard(k * 1_000_000)                       # 1 Hz
     assert slow.limit_s == pytest.approx(4.0) and not slow.stale(9_000_000 + 2_500_000)
-    bursts = Staleness(StalenessParams(floor_s=1.0))
+    outages = Staleness(StalenessParams(floor_s=1.0))
     t = 0
-    for k in range(40):                                 # 10 Hz, with a 2 s gap now and then (late scans)
-        t += 2_000_000 if k % 15 == 14 else 100_000
-        bursts.heard(t)
-    assert bursts.limit_s == pytest.approx(3.0) and not bursts.stale(t + 2_500_000)
+    for k in range(40):                                 # 10 Hz, with a 3 s outage now and then
+        t += 3_000_000 if k % 15 == 14 else 100_000
+        outages.heard(t)
+    assert outages.limit_s == 1.0 and outages.stale(t + 1_100_000)   # the next outage is caught in time
     fixed = Staleness(StalenessParams(limit_s=0.3))
     fixed.heard(0)
     assert fixed.limit_s == 0.3 and fixed.stale(400_000) and not Staleness().stale(10**9)

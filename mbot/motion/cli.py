@@ -29,8 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"stop when odometry is older (default {MotionNodeParams.pose_timeout_s:g} s)")
     parser.add_argument("--slam-timeout", type=positive_float, metavar="S",
                         help="stop when SLAM_POSE, once heard, is older (default: "
-                             f"{MotionNodeParams.slam_timeout.periods:g} typical intervals it comes at "
-                             f"or {StalenessParams.gap_margin:g} of the longest, "
+                             f"{MotionNodeParams.slam_timeout.periods:g} of the longer intervals it comes at "
+                             "(their 90th percentile), "
                              f"{MotionNodeParams.slam_timeout.floor_s:g} s at least)")
     parser.add_argument("--no-slam", action="store_true", help="ignore SLAM_POSE; steer by odometry only")
     parser.add_argument("--no-timesync", action="store_true", help="do not publish MBOT_TIMESYNC")
