@@ -47,9 +47,9 @@ def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_pe
                hit_odds, miss_odds, max_hit_count, guard_cells, lowest, highest):
     """Log-odds update of `cells` (int8, [row, col]) for each beam from starts_xy[k] to ends_xy[k] (metres).
 
-    Every cell a Bresenham line passes loses `miss_odds`, except, on a beam with a return (hits[k]), the
-    cells whose centre lies within `guard_cells` of the end cell's (the face it hit and the cells beside it
-    along a grazing beam). The end cell gains `hit_odds` when hits[k], else it loses `miss_odds` too (free up
+    Every cell a Bresenham line passes loses `miss_odds`, except, on a beam with a return (hits[k]), an
+    occupied cell (> 0) whose centre lies within `guard_cells` of the end cell's (the face it hit, beside it
+    along a grazing beam; free and unknown cells there are cleared as anywhere). The end cell gains `hit_odds` when hits[k], else it loses `miss_odds` too (free up
     to there, no obstacle seen). Values stay within [lowest, highest] (and the int8 bounds); cells outside the
     grid are skipped. A hit also moves the end cell's mean return position (hit_offsets[row, col] = x, y
     within the cell, 0..1) towards this return: a running mean over the last `max_hit_count` or so
@@ -74,7 +74,7 @@ def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_pe
         guarded = hits[k] and guard_sq > 0.0
         while x != x1 or y != y1:
             if 0 <= x < width and 0 <= y < height:
-                if not (guarded and float(x - x1) ** 2 + float(y - y1) ** 2 <= guard_sq):
+                if not (guarded and cells[y, x] > 0 and float(x - x1) ** 2 + float(y - y1) ** 2 <= guard_sq):
                     _add_clamped(cells, x, y, -miss_odds, lowest, highest)
             e2 = 2 * err
             if e2 >= dy:

@@ -25,10 +25,11 @@ class MappingParams:
 
     `seed` (seed II.B.1): +`hit_odds` on the cell a beam ends in, -`miss_odds` on every cell it passes.
     `probabilistic`: an inverse sensor model in log-odds, `log_odds_per_nat` int8 units per nat: a return
-    adds logit(`hit_probability`), a pass adds logit(`miss_probability`) (negative), except within
-    `guard_m` before a return (the face itself, and the cells beside it that a grazing beam runs along:
-    often-hit walls would end free otherwise), and every cell stays within `clamp_log_odds`, so a wall
-    cleared often before still comes back after a few hits.
+    adds logit(`hit_probability`), a pass adds logit(`miss_probability`) (negative), except on occupied
+    cells within `guard_m` before a return (the face itself, and the cells beside it that a grazing beam
+    runs along: often-hit walls would end free otherwise; free and unknown cells there are cleared, or
+    narrow passages would close), and every cell stays within `clamp_log_odds`, so a wall cleared often
+    before still comes back after a few hits.
 
     Beams longer than `max_range_m` (and ranges beyond it) clear free space up to `max_range_m` and mark no
     obstacle: the lidar saw nothing nearer. Beams without a return (range 0) are skipped: a dark or glassy
@@ -41,7 +42,7 @@ class MappingParams:
     hit_probability: float = 0.7      # probabilistic rule: P(occupied) of the cell a return lands in ...
     miss_probability: float = 0.45    # ... and of a cell a beam passes
     log_odds_per_nat: float = 8.0     # int8 log-odds units per nat: 0.7 -> +7, 0.45 -> -2
-    guard_m: float = 0.1              # passes this close to the return's cell leave cells alone
+    guard_m: float = 0.1              # passes this close to the return's cell leave occupied cells alone
     clamp_log_odds: tuple[int, int] = (-40, 120)
     min_range_m: float = MIN_VALID_RANGE_M
     max_range_m: float = 12.0         # the RPLidar A1's range

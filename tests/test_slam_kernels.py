@@ -49,8 +49,8 @@ def trace_rays_reference(cells, offsets, counts, ox, oy, mpc, starts, ends, hits
         c1 = (math.floor(fx), math.floor(fy))
         line = bresenham(*c0, *c1)
         for i, j in line[:-1]:
-            guarded = hit and (i - c1[0]) ** 2 + (j - c1[1]) ** 2 <= guard_cells ** 2
-            if 0 <= i < w and 0 <= j < h and not guarded:
+            if 0 <= i < w and 0 <= j < h and not (hit and cells[j, i] > 0
+                                                   and (i - c1[0]) ** 2 + (j - c1[1]) ** 2 <= guard_cells ** 2):
                 add(i, j, -miss_odds)
         i, j = c1
         if not (0 <= i < w and 0 <= j < h):
@@ -155,15 +155,16 @@ def test_trace_rays_marks_free_cells_and_the_hit():
 
 def test_trace_rays_guard_and_clamp():
     cells = np.zeros((1, 10), np.int8)
+    cells[0, 6] = 10     # an occupied cell just before the return (a wall the beam grazes)
     offsets = np.full((1, 10, 2), 0.5, np.float32)
     counts = np.zeros((1, 10), np.uint8)
     start, end = np.array([[0.5, 0.5]]), np.array([[7.25, 0.5]])
     for _ in range(20):
         K.trace_rays(cells, offsets, counts, 0.0, 0.0, 1.0, start, end, np.array([True]), 7, 3, 50, 2.0, -40, 100)
-    # the two cells before the return are never cleared; the clamp holds both ways
-    assert cells[0].tolist() == [-40] * 5 + [0, 0, 100, 0, 0]
+    # the occupied cell within the guard is never cleared, free ones there are; the clamp holds both ways
+    assert cells[0].tolist() == [-40] * 6 + [10, 100, 0, 0]
     K.trace_rays(cells, offsets, counts, 0.0, 0.0, 1.0, start, end, np.array([False]), 7, 3, 50, 2.0, -40, 100)
-    assert cells[0].tolist() == [-40] * 5 + [-3, -3, 97, 0, 0]  # without a return, no guard
+    assert cells[0].tolist() == [-40] * 6 + [7, 97, 0, 0]  # without a return, no guard
     cells[0, 0] = -128  # beyond the clamp (a map read from a file): not pulled back, never lower
     K.trace_rays(cells, offsets, counts, 0.0, 0.0, 1.0, start, end, np.array([True]), 7, 3, 50, 2.0, -40, 100)
     assert cells[0, 0] == -128
