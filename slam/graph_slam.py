@@ -314,7 +314,6 @@ class GraphSlam:
         for beams, pose in zip(self._node_beams, self.graph.poses):
             mapper.update(beams, pose)
         self._map_poses = list(self.graph.poses)
-        mapper.version = self.mapper.version + 1
         self.mapper, self._map_stale = mapper, False
         self.stats.map_rebuilds += 1
 

@@ -22,8 +22,8 @@ class MatcherParams:
     weights (none for loop closures).
     """
 
-    window_m: float = 0.5              # tracking: search +- this around the odometry prediction ...
-    window_rad: float = 0.3            # ... and +- this in heading
+    window_m: float = 0.6              # tracking: search +- this around the odometry prediction ...
+    window_rad: float = 0.45           # ... and +- this in heading
     sigma_m: float = 0.05              # width of the correlative score
     max_points: int = 200              # scan points matched, spread evenly over the scan
     max_levels: int = 7                # at most 2^(levels - 1) cells per side on the coarsest level
@@ -31,8 +31,8 @@ class MatcherParams:
     refine_max_distance_m: float = 0.2 # points farther than this from an obstacle point are outliers ...
     refine_huber_m: float = 0.02       # ... and those farther than this pull less (Huber)
     # tracking pulls toward the odometry's guess (in a corridor nothing else says where along it the robot is):
-    search_penalty_per_m2: float = 2.5     # the search's score loses this times the squared shift ...
-    search_penalty_per_rad2: float = 10.0  # ... and this times the squared turn from the guess
+    search_penalty_per_m2: float = 0.5     # the search's score loses this times the squared shift ...
+    search_penalty_per_rad2: float = 1.0   # ... and this times the squared turn from the guess
     prior_weight_per_m2: float = 0.01      # the refinement's pull, per point (1 / m^2) ...
     prior_weight_per_rad2: float = 0.01    # ... and in heading (1 / rad^2)
 

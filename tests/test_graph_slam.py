@@ -198,3 +198,16 @@ def test_graph_slam_on_the_obstacle_log():
     counts = node.counts()
     assert counts["scans_processed"] > 250 and counts["loop_closures_accepted"] >= 1
     assert max(rms[0], rms[1]) < 0.02 and rms[2] < 0.01
+
+
+def test_the_method_option_reaches_the_node():
+    import argparse
+
+    from slam import cli as slam_cli
+
+    parser = argparse.ArgumentParser()
+    slam_cli.add_arguments(parser)
+    assert slam_cli.node_from_args(parser.parse_args([])).params.slam.method == "pf"
+    assert slam_cli.node_from_args(parser.parse_args(["--method", "graph"])).params.slam.method == GRAPH
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--method", "icp"])
