@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from mbot.geometry import Pose
+from mbot.pose_track import PoseTrack, PoseTrackParams
 from mbot.scan import LidarScan
 from mbot.staleness import Staleness, StalenessParams
 from slam.beams import prepare_beams, reference_time_us
 from slam.mapping import Mapper, MappingParams
-from slam.pose_track import PoseTrack, PoseTrackParams
 from slam.scan_sync import Drop, ScanSync, ScanSyncParams
 from slam.slam import MAPPING_ONLY, Slam, SlamParams
 
