@@ -8,8 +8,6 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-import numpy as np
-
 from lcmtypes import lidar_t, odometry_t, pose_xyt_t
 from mbot import channels
 from mbot.geometry import Pose
@@ -23,6 +21,7 @@ from mbot.staleness import Staleness, StalenessParams
 from slam import autosave
 from slam.frames import compose, relative_pose
 from slam.pose_track import PoseTrack, PoseTrackParams
+from slam.resume import resumed_slam
 from slam.scan_sync import WHY, Drop, Placed, ScanSync, ScanSyncParams
 from slam.slam import LOCALIZATION_ONLY, MAPPING_ONLY, Slam, SlamParams
 
@@ -270,12 +269,7 @@ class SlamNode(Node):
         if self.resume is None:
             start = p.start_pose if p.start_pose is not None else self.true_pose.at(t_ref, hold=True)
             return Slam(p.slam, start_pose=start or Pose(0.0, 0.0, 0.0), grid=self.map, seed=p.seed)
-        candidates = self.resume.resume_candidates(source_pose)
-        slam = Slam(p.slam, start_pose=candidates[0], grid=self.resume.grid, seed=p.seed)
-        # the first scan on the saved map says which: moved by the odometry since the save, or not moved
-        through_walls = [slam.rays_through_walls(scan, c) for c in candidates]
-        if None not in through_walls:
-            slam.start_pose = candidates[int(np.argmin(through_walls))]
+        slam = resumed_slam(p.slam, self.resume, scan, source_pose, p.seed)
         start = slam.start_pose
         self.log.info("resuming at (%.3f, %.3f, %.3f) on the saved map", start.x, start.y, start.theta)
         return slam

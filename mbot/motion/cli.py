@@ -11,7 +11,6 @@ from mbot.motion.follower import MODES, MotionParams
 from mbot.motion.node import MotionNode, MotionNodeParams
 from mbot.motion.smooth import PoseFeedbackGains
 from mbot.runtime import LiveRunner
-from mbot.staleness import StalenessParams
 from mbot.timesync import TimesyncNode
 
 
