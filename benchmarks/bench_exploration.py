@@ -62,7 +62,8 @@ def main() -> int:
     ok = [r for r in rows if r["result"] == "completed"]
     sim, wall, cpu = (sum(r[k] for r in rows) for k in ("sim_s", "wall_s", "cpu_s"))
     print()
-    print(f"{n} missions ({', '.join(args.kinds)}; {args.seeds} seeds each; {args.particles or 'adaptive (KLD)'} particles; "
+    count = args.particles or "adaptive (KLD)"
+    print(f"{n} missions ({', '.join(args.kinds)}; {args.seeds} seeds each; {count} particles; "
           f"message loss {100 * args.message_loss:.0f}%)")
     print(f"{'':28} {'this stack':>14} {'seed report':>12}")
     print(f"{'success rate':28} {100 * len(ok) / n:13.0f}% {100 * SEED_SUCCESS:11.0f}%")
