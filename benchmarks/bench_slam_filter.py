@@ -158,8 +158,7 @@ def main() -> None:
     print(f"({load()})")
     print(f"\nIn situ, full SLAM replaying {args.log} (best / median microseconds over the replay)")
     print("| particle count | filter updates | per filter update (CPU median) | per scan (map, filter, beams) | "
-          "mean count "
-          "(min-max) | RMS x / y (m), theta (rad) | replay speed |")
+          "mean count (min-max) | RMS x / y (m), theta (rad) | replay speed |")
     print("|---|---|---|---|---|---|---|")
     for name, particle_filter in (("fixed 1000", ParticleFilterParams(num_particles=1000)),
                                   ("adaptive (KLD, default)", ParticleFilterParams())):
