@@ -42,6 +42,8 @@ class GraphSlamParams:
     submap_size_m: float = 10.0         # a submap's first grid (it grows as beams leave it)
     node_motion_m: float = 0.1          # a scan becomes a node when the robot moved this far ...
     node_rotation_rad: float = 0.1      # ... or turned this much since the last node (always before it first moved)
+    track_motion_m: float = 0.02        # a scan is matched once the odometry moved this far ...
+    track_rotation_rad: float = 0.02    # ... or turned this much since the last match (else carried by it)
     tracking_min_score: float = 0.25    # a tracking match scoring less is not trusted: odometry is followed
     matcher: MatcherParams = MatcherParams()
     # finished submaps with a node this near the scan are loop candidates (plus loop_growth_per_m times the
@@ -109,6 +111,7 @@ class GraphSlam:
         self._time_us: int | None = None
         self._driven = False
         self._last_match: tuple[int, Pose] | None = None   # (anchor node, pose in its submap) of the latest scan
+        self._matched: tuple[Pose, Pose] = (start_pose, start_pose)   # (pose, odometry) at the last match
 
     # the interface of slam.slam.Slam
 
@@ -170,8 +173,16 @@ class GraphSlam:
             self.stats.scans_without_beams += 1
         if self.pose is None:
             pose = _at(self.start_pose, t_ref)
+            self._matched = (pose, odometry)
+        elif not self._moved(self._matched[1], odometry, self.params.graph.track_motion_m,
+                             self.params.graph.track_rotation_rad):
+            # the robot stands (as the filter, no update without motion): carried by the odometry, so that
+            # a standing robot's pose does not jitter with the matches
+            self._last_match = None
+            pose = compose(self._matched[0], relative_pose(self._matched[1], odometry), t_ref)
         else:
             pose = self._track(beams, compose(self.pose, relative_pose(self._odometry, odometry), t_ref))
+            self._matched = (pose, odometry)
         self.pose = pose
         if len(beams) and self._becomes_node(odometry):
             self.pose = self._add_node(beams, pose, odometry)
@@ -206,12 +217,16 @@ class GraphSlam:
         self._last_match = (submap.anchor_node, result.pose)
         return compose(anchor, (result.pose.x, result.pose.y, result.pose.theta), predicted.utime)
 
+    @staticmethod
+    def _moved(before: Pose, after: Pose, motion_m: float, rotation_rad: float) -> bool:
+        dx, dy, dtheta = relative_pose(before, after)
+        return math.hypot(dx, dy) >= motion_m or abs(dtheta) >= rotation_rad
+
     def _becomes_node(self, odometry: Pose) -> bool:
         if not self._node_odometry:
             return True
-        dx, dy, dtheta = relative_pose(self._node_odometry[-1], odometry)
         g = self.params.graph
-        moved = math.hypot(dx, dy) >= g.node_motion_m or abs(dtheta) >= g.node_rotation_rad
+        moved = self._moved(self._node_odometry[-1], odometry, g.node_motion_m, g.node_rotation_rad)
         self._driven = self._driven or moved
         return moved or not self._driven
 
