@@ -288,8 +288,10 @@ class SlamNode(Node):
 
     def _counted(self, status: SlamStatus) -> SlamStatus:
         sync = self.sync.stats
+        closures = getattr(self.slam.stats, "loop_closures_accepted", 0) if self.slam is not None else 0
         return dataclasses.replace(status, scans_processed=self.stats.scans_processed,
-                                   scans_dropped=sync.scans_dropped, main_drop_reason=sync.main_drop_reason)
+                                   scans_dropped=sync.scans_dropped, main_drop_reason=sync.main_drop_reason,
+                                   loop_closures=closures)
 
     def _publish_status(self, pose: Pose) -> None:
         assert self.slam is not None

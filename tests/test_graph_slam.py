@@ -12,6 +12,7 @@ import pytest
 
 from mbot.geometry import Pose, compose, relative_pose
 from mbot.scan import LidarScan
+from mbot.slam_status import MAPPING, SlamStatus
 from mbot.sim.world import World
 from slam.beams import prepare_beams
 from slam.graph_slam import GraphSlam, GraphSlamParams
@@ -197,6 +198,8 @@ def test_graph_slam_on_the_obstacle_log():
     counts = node.counts()
     assert counts["scans_processed"] > 250 and counts["loop_closures_accepted"] >= 1
     assert max(rms[0], rms[1]) < 0.02 and rms[2] < 0.01
+    status = node._counted(SlamStatus(0, MAPPING, True))            # what SLAM_STATUS says
+    assert status.loop_closures == counts["loop_closures_accepted"]
 
 
 def test_the_method_option_reaches_the_node():
