@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,3 +58,34 @@ class Staleness:
         """Heard once and silent for longer than the limit since."""
         age = self.age_s(now_us)
         return age is not None and age > self.limit_s
+
+
+class SilenceWatch:
+    """Several inputs, each with its own `Staleness`: says once when one that was heard falls silent beyond its
+    limit, and once when it is back."""
+
+    def __init__(self, names: Iterable[str], params: StalenessParams = StalenessParams()) -> None:
+        self.inputs = {name: Staleness(params) for name in names}
+        self._silent: set[str] = set()
+
+    def heard(self, name: str, now_us: int) -> float | None:
+        """Note `name` heard now; the seconds it had been silent when it comes back from silence, else None."""
+        staleness = self.inputs.get(name)
+        if staleness is None:
+            return None
+        back_after_s = None
+        if name in self._silent:
+            self._silent.discard(name)
+            back_after_s = staleness.age_s(now_us)
+        staleness.heard(now_us)
+        return back_after_s
+
+    def newly_silent(self, now_us: int) -> list[tuple[str, float]]:
+        """(name, seconds silent) of each input that has just gone silent beyond its limit."""
+        out = []
+        for name, staleness in self.inputs.items():
+            age = staleness.age_s(now_us)
+            if age is not None and age >= staleness.limit_s and name not in self._silent:
+                self._silent.add(name)
+                out.append((name, age))
+        return out

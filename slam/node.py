@@ -17,7 +17,7 @@ from mbot.messages import (MessageError, grid_to_msg, particles_encoded, pose_fr
 from mbot.runtime import Node, Subscription, Timer
 from mbot.scan import LidarScan
 from mbot.slam_status import GLOBAL, MAPPING, SlamStatus
-from mbot.staleness import Staleness, StalenessParams
+from mbot.staleness import SilenceWatch, StalenessParams
 from slam import autosave
 from mbot.pose_track import PoseTrack, PoseTrackParams
 from slam.graph_slam import GraphSlam
@@ -111,9 +111,7 @@ class SlamNode(Node):
         self._published_updates = 0
         self._status: SlamStatus | None = None   # the last status published
         self._warned: set[str] = set()
-        self._inputs = {channel: Staleness(params.input_timeout)
-                        for channel in (channels.LIDAR, params.pose_source.value)}
-        self._silent: set[str] = set()
+        self.inputs = SilenceWatch((channels.LIDAR, params.pose_source.value), params.input_timeout)
 
     def subscriptions(self) -> Iterable[Subscription]:
         subs = [Subscription(channels.LIDAR, lidar_t, self.on_lidar),
@@ -138,14 +136,7 @@ class SlamNode(Node):
 
     def summary(self) -> str:
         """One line: scans received and processed, the drops by reason, and every other problem counted."""
-        sync = self.sync.stats
-        counts = self.counts()
-        dropped = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in sync.dropped.items())
-        quiet = {"scans_received", "scans_processed", "scans_placed", "scans_dropped", "filter_updates",
-                 "beams_used", "scans_not_mapped", *(f"scans_{k}" for k in sync.dropped)}
-        others = ", ".join(f"{k} {v}" for k, v in counts.items() if v and k not in quiet)
-        return (f"{sync.scans_received} scans, {self.stats.scans_processed} processed, {sync.scans_dropped} dropped"
-                + (f" ({dropped})" if dropped else "") + (f"; {others}" if others else ""))
+        return summary_line(self.counts(), self.sync.stats.dropped)
 
     # input
 
@@ -183,24 +174,15 @@ class SlamNode(Node):
 
     def watch_inputs(self) -> None:
         """Say when LIDAR or the pose source, once heard, has been silent for longer than its input timeout."""
-        now = self.now_us()
-        for channel, staleness in self._inputs.items():
-            age = staleness.age_s(now)
-            if age is not None and age >= staleness.limit_s and channel not in self._silent:
-                self._silent.add(channel)
-                self.stats.input_silences += 1
-                self.log.warning("no %s for %.1f s: SLAM is %s", channel, age,
-                                 "blind" if channel == channels.LIDAR else "without poses")
+        for channel, age in self.inputs.newly_silent(self.now_us()):
+            self.stats.input_silences += 1
+            self.log.warning("no %s for %.1f s: SLAM is %s", channel, age,
+                             "blind" if channel == channels.LIDAR else "without poses")
 
     def _heard(self, channel: str) -> None:
-        staleness = self._inputs.get(channel)
-        if staleness is None:
-            return
-        now = self.now_us()
-        if channel in self._silent:
-            self._silent.discard(channel)
-            self.log.info("%s is back after %.1f s", channel, staleness.age_s(now))
-        staleness.heard(now)
+        back_after_s = self.inputs.heard(channel, self.now_us())
+        if back_after_s is not None:
+            self.log.info("%s is back after %.1f s", channel, back_after_s)
 
     # processing
 
@@ -245,7 +227,10 @@ class SlamNode(Node):
     def _handle(self, placed: Placed, source_pose: Pose) -> None:
         scan = placed.scan
         if self.slam is None:
-            self.slam = self._make_slam(scan, source_pose, scan.utime)
+            self.slam = first_slam(self.params, scan, source_pose, self.true_pose, self.map, self.resume)
+            if self.resume is not None:
+                start = self.slam.start_pose
+                self.log.info("resuming at (%.3f, %.3f, %.3f) on the saved map", start.x, start.y, start.theta)
         elif not placed.continuous:
             self.slam.break_continuity()
         before = dataclasses.replace(self.slam.stats.beams)
@@ -263,16 +248,6 @@ class SlamNode(Node):
         if self.slam.stats.filter_updates != self._published_updates:
             self._published_updates = self.slam.stats.filter_updates
             self.publish_particles(pose.utime)
-
-    def _make_slam(self, scan: LidarScan, source_pose: Pose, t_ref: int) -> Slam | GraphSlam:
-        p = self.params
-        if self.resume is None:
-            start = p.start_pose if p.start_pose is not None else self.true_pose.at(t_ref, hold=True)
-            return make_slam(p.slam, start_pose=start or Pose(0.0, 0.0, 0.0), grid=self.map, seed=p.seed)
-        slam = resumed_slam(p.slam, self.resume, scan, source_pose, p.seed)
-        start = slam.start_pose
-        self.log.info("resuming at (%.3f, %.3f, %.3f) on the saved map", start.x, start.y, start.theta)
-        return slam
 
     # output
 
@@ -336,15 +311,7 @@ class SlamNode(Node):
                 if key != "accepted":
                     out[f"{label}_{key}"] = value
         if self.slam is not None:
-            s = self.slam.stats
-            out.update(filter_updates=s.filter_updates, scans_without_beams=s.scans_without_beams,
-                       scans_with_bad_pose=s.scans_with_bad_pose, scans_not_mapped=s.scans_not_mapped,
-                       map_grown=self.slam.mapper.times_grown,
-                       beams_clipped=self.slam.mapper.beams_clipped)
-            out.update({f"beams_{k}": v for k, v in dataclasses.asdict(s.beams).items()})
-            if isinstance(self.slam, GraphSlam):
-                out.update(graph_nodes=s.nodes, submaps=s.submaps, tracking_failures=s.tracking_failures,
-                           loop_closures_found=s.loop_closures_found, loop_closures_accepted=s.loop_closures_accepted)
+            out.update(slam_counts(self.slam))
         return out
 
     def _warn_bad_beams(self, before) -> None:
@@ -356,3 +323,37 @@ class SlamNode(Node):
         if key not in self._warned:
             self._warned.add(key)
             self.log.warning("%s (counted; see the summary at exit)", message, extra={"limit_key": key})
+
+
+def slam_counts(slam: Slam | GraphSlam) -> dict[str, int]:
+    """The counters of a running SLAM (either method), by name."""
+    s = slam.stats
+    out = dict(filter_updates=s.filter_updates, scans_without_beams=s.scans_without_beams,
+               scans_with_bad_pose=s.scans_with_bad_pose, scans_not_mapped=s.scans_not_mapped,
+               map_grown=slam.mapper.times_grown, beams_clipped=slam.mapper.beams_clipped)
+    out.update({f"beams_{k}": v for k, v in dataclasses.asdict(s.beams).items()})
+    if isinstance(slam, GraphSlam):
+        out.update(graph_nodes=s.nodes, submaps=s.submaps, tracking_failures=s.tracking_failures,
+                   loop_closures_found=s.loop_closures_found, loop_closures_accepted=s.loop_closures_accepted)
+    return out
+
+
+def summary_line(counts: dict[str, int], dropped: dict[str, int]) -> str:
+    """One line from a node's `counts()` and its drops by reason: scans received, processed and dropped (why),
+    then every other counter that is not zero."""
+    reasons = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in dropped.items())
+    quiet = {"scans_received", "scans_processed", "scans_placed", "scans_dropped", "filter_updates",
+             "beams_used", "scans_not_mapped", *(f"scans_{k}" for k in dropped)}
+    others = ", ".join(f"{k} {v}" for k, v in counts.items() if v and k not in quiet)
+    return (f"{counts['scans_received']} scans, {counts['scans_processed']} processed, {counts['scans_dropped']} "
+            "dropped" + (f" ({reasons})" if reasons else "") + (f"; {others}" if others else ""))
+
+
+def first_slam(p: SlamNodeParams, scan: LidarScan, source_pose: Pose, true_pose: PoseTrack,
+               grid: OccupancyGrid | None, resume: autosave.SavedState | None) -> Slam | GraphSlam:
+    """The SLAM the first scan starts: on the saved state when resuming, else at `p.start_pose`, the true pose
+    at the scan's time, or the origin."""
+    if resume is not None:
+        return resumed_slam(p.slam, resume, scan, source_pose, p.seed)
+    start = p.start_pose if p.start_pose is not None else true_pose.at(scan.utime, hold=True)
+    return make_slam(p.slam, start_pose=start or Pose(0.0, 0.0, 0.0), grid=grid, seed=p.seed)
