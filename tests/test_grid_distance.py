@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mbot.grid_distance import NO_OBSTACLE_SQ, distance_transform, nearest_obstacles, update_nearest_obstacles
+from mbot.grid_distance import distance_transform, nearest_obstacles, update_nearest_obstacles
 
 
 def brute_squared_distance(obstacle):

@@ -7,8 +7,6 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from mbot.grid import OccupancyGrid
 from planner.distance import DistanceGrid, DistanceTracker, obstacle_mask
