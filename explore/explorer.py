@@ -4,7 +4,8 @@ the motion controller's "reached" in; paths, motor commands and status reports o
 States (exploration_status_t): INITIALIZING until a SLAM pose and map are in (the first pose is home);
 EXPLORING_MAP drives to frontier after frontier; RETURNING_HOME once no frontier is left to try; then
 COMPLETED_EXPLORATION when no reachable frontier is left, INCOMPLETE_EXPLORATION when some were given up
-(`given_up` names them), or FAILED_EXPLORATION with a logged reason. Every change of state is reported as
+(`given_up` names them; one that stayed when the robot reached its goal is out of reach, named but no bar to
+completion), or FAILED_EXPLORATION with a logged reason. Every change of state is reported as
 (old state, COMPLETE or FAILED) and then (new state, its status), as the course's exploration does.
 
 The parts, each with its own parameters:

@@ -12,7 +12,7 @@ from explore.homing import HomeStep, TripHome
 from explore.navigation import Goal, Navigator
 from explore.params import ExplorationParams
 from explore.recovery import ProgressMonitor, RecoveryLadder, Rung
-from explore.selection import GivenUp, TargetSelector
+from explore.selection import OUT_OF_REACH, GivenUp, TargetSelector
 from explore.states import TERMINAL, Command, Drive, ExplorerStats, Report, State, Status
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
@@ -112,7 +112,7 @@ class Pursuit:
             if self._visited is not None:
                 if self.selector.alive(self._visited, mpc):
                     self.stats.frontier_failures += 1
-                    self.selector.fail(self._visited, "its goal was reached but it is still there", self.grid, self.pose)
+                    self.selector.fail(self._visited, OUT_OF_REACH, self.grid, self.pose)
                 self._visited = None
             goal = self.nav.goal
             if goal is None or (goal.frontier is not None and not self.selector.alive(goal.frontier, mpc)):
@@ -225,7 +225,8 @@ class Pursuit:
         if self.trip.at_home(self.pose):
             log.info("home reached (%.3f m off)%s", error, f"; {len(self.given_up)} frontiers given up: " +
                      "; ".join(map(str, self.given_up)) if self.given_up else "")
-            self.enter(State.INCOMPLETE_EXPLORATION if self.given_up else State.COMPLETED_EXPLORATION, now_us)
+            unexplored = [g for g in self.given_up if not g.out_of_reach]
+            self.enter(State.INCOMPLETE_EXPLORATION if unexplored else State.COMPLETED_EXPLORATION, now_us)
         else:
             log.info("path home done but %.3f m off: planning again", error)
             self.nav.goal = None

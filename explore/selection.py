@@ -39,6 +39,11 @@ class SelectionParams:
             raise ValueError("size_weight, gain_radius_m and gain_weight_m_per_m2 must be >= 0")
 
 
+# Why a frontier that stays after the robot reached its goal is given up: the robot stood at the reachable
+# place nearest to it and still could not see into it (a slit, a gap too narrow to pass): it is out of reach.
+OUT_OF_REACH = "its goal was reached but it is still there"
+
+
 @dataclass(frozen=True)
 class GivenUp:
     """A frontier still on the map that exploration gave up: where (m), how wide (m), why."""
@@ -47,6 +52,11 @@ class GivenUp:
     y_m: float
     span_m: float
     reason: str
+
+    @property
+    def out_of_reach(self) -> bool:
+        """Given up because no reachable place shows it: it leaves no reachable frontier unexplored."""
+        return self.reason == OUT_OF_REACH
 
     def __str__(self) -> str:
         return f"({self.x_m:.2f}, {self.y_m:.2f}) {self.span_m:.2f} m wide: {self.reason}"

@@ -68,7 +68,8 @@ class CourseStack:
     def finished(self) -> bool:
         states = self.states()
         return bool(states) and states[-1] in (exploration_status_t.STATE_COMPLETED_EXPLORATION,
-                                               exploration_status_t.STATE_FAILED_EXPLORATION)
+                                               exploration_status_t.STATE_FAILED_EXPLORATION,
+                                               exploration_status_t.STATE_INCOMPLETE_EXPLORATION)
 
     def last_status(self) -> slam_status_t:
         return slam_status_t.decode(self.listener.on(channels.SLAM_STATUS)[-1])

@@ -213,6 +213,11 @@ def test_a_frontier_that_stays_after_its_goal_is_reached_is_blacklisted(rig):
     assert rig.explorer.memory.blacklisted_count == 1
     assert rig.explorer.state == State.RETURNING_HOME      # nothing else to explore
     assert rig.last_path()[-1].distance_to(HOME) < 1e-9
+    rig.drive_to_end()
+    rig.run(0.5)
+    # no reachable place shows it (a slit, a gap too narrow to pass): named, and no bar to completion
+    [given_up] = rig.explorer.given_up
+    assert given_up.out_of_reach and rig.explorer.state == State.COMPLETED_EXPLORATION
 
 
 def test_a_frontier_given_up_is_tried_again_once_the_map_around_it_changes(rig):

@@ -53,8 +53,8 @@ def test_the_emulated_control_board_through_the_bridge_explores_a_world_complete
             return {exploration_status_t.decode(d).state for d in listener.on("EXPLORATION_STATUS")}
 
         done = exploration_status_t.STATE_COMPLETED_EXPLORATION
-        assert listener.spin_until(lambda: done in states() or launch.poll() is not None
-                                   or exploration_status_t.STATE_FAILED_EXPLORATION in states(), 400)
+        ended = {done, exploration_status_t.STATE_FAILED_EXPLORATION, exploration_status_t.STATE_INCOMPLETE_EXPLORATION}
+        assert listener.spin_until(lambda: states() & ended or launch.poll() is not None, 400)
         assert launch.poll() is None and done in states()
         truth = [pose_xyt_t.decode(d) for d in listener.on("TRUE_POSE")]
         start = truth[0]
