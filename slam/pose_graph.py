@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import gtsam
 import numpy as np
 
 from mbot.geometry import Pose
@@ -107,6 +106,8 @@ class PoseGraph:
             self.loops_rejected += len(false)
 
     def _solve(self, robust: bool) -> None:
+        import gtsam   # here, not at the top: --help and the particle filter's SLAM never load it (85 ms)
+
         p = self.params
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         first = self.poses[0]
@@ -132,6 +133,8 @@ class PoseGraph:
 
 def _mahalanobis(edge: Edge, poses: list[Pose]) -> float:
     """How far the edge's measurement is from the poses of its nodes, in standard deviations."""
+    import gtsam
+
     a, b = poses[edge.a], poses[edge.b]
     predicted = gtsam.Pose2(a.x, a.y, a.theta).between(gtsam.Pose2(b.x, b.y, b.theta))
     error = gtsam.Pose2(*edge.delta).between(predicted)

@@ -1,4 +1,4 @@
-"""`mbot --help` and `mbot COMMAND --help` load neither numba nor matplotlib (they answer at once)."""
+"""`mbot --help` and `mbot COMMAND --help` load neither numba, matplotlib nor gtsam (they answer at once)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from mbot.cli import COMMANDS
 PROBE = """
 import contextlib, io, json, sys
 from mbot.cli import COMMANDS, main
-heavy = ("numba", "matplotlib")
+heavy = ("numba", "matplotlib", "gtsam")
 report = {}
 for argv in [["--help"]] + [[name, "--help"] for name in COMMANDS]:
     out = io.StringIO()
@@ -25,7 +25,7 @@ print(json.dumps(report))
 """
 
 
-def test_help_of_every_command_loads_no_numba_or_matplotlib():
+def test_help_of_every_command_loads_no_numba_matplotlib_or_gtsam():
     done = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=120, check=True)
     report = json.loads(done.stdout.strip().splitlines()[-1])
     assert set(report) == {"--help"} | {f"{name} --help" for name in COMMANDS}
