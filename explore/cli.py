@@ -11,7 +11,7 @@ from explore.params import ExplorationParams
 from explore.targets import Strategy
 from mbot.cli import add_lcm_arguments, non_negative_float, positive_float, positive_int
 from mbot.runtime import LiveRunner
-from mbot.staleness import StalenessParams
+from mbot.staleness import StalenessParams, adaptive_limit_help
 from planner.cli import add_astar_arguments, astar_params_from_args
 
 DEFAULTS = ExplorationParams()
@@ -47,10 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="S", help="no progress this long starts a recovery "
                                           f"(default {DEFAULTS.recovery.progress_timeout_s:.0f} s)")
     parser.add_argument("--pose-timeout", type=positive_float, metavar="S",
-                        help="stop the robot when SLAM_POSE is older (default: "
-                             f"{StalenessParams.periods:g} of the longer intervals it comes at "
-                             "(their 90th percentile), "
-                             f"{DEFAULTS.watchdog.pose_timeout_s:g} s at least)")
+                        help=adaptive_limit_help("stop the robot when SLAM_POSE is older",
+                                                 StalenessParams(floor_s=DEFAULTS.watchdog.pose_timeout_s)))
     parser.add_argument("--team-number", type=int, default=DEFAULTS.team_number,
                         help="team_number in EXPLORATION_STATUS (default 0)")
 

@@ -27,6 +27,12 @@ class StalenessParams:
             raise ValueError("staleness limit, floor and periods must be positive, window at least 1")
 
 
+def adaptive_limit_help(what: str, params: StalenessParams) -> str:
+    """The --help text of an option whose default limit follows the rate an input arrives at."""
+    return (f"{what} (default: {params.periods:g} of the longer intervals it arrives at (their 90th percentile), "
+            f"{params.floor_s:g} s at least)")
+
+
 class Staleness:
     """The age limit of one input, learnt from when it arrives (`heard`, microseconds of the node's clock)."""
 

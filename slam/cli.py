@@ -21,7 +21,7 @@ from slam.global_localization import RECOVERIES, GlobalLocalizationParams
 from slam.kld import KldParams
 from slam.mapping import MAP_RULES, MappingParams
 from slam.particle_filter import ParticleFilterParams
-from mbot.staleness import StalenessParams
+from mbot.staleness import adaptive_limit_help
 from slam.replay import replay, write_outputs
 from slam.scan_sync import ScanSyncParams
 from slam.sensor_model import MODELS, SensorModelParams
@@ -89,10 +89,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a scan arriving up to S seconds after its beam times is still placed by them "
                              f"(default {ScanSyncParams.max_lateness_s:g})")
     parser.add_argument("--input-timeout", type=positive_float, metavar="S",
-                        help="report LIDAR or the pose source silent after S seconds (default: "
-                             f"{StalenessParams.periods:g} of the longer intervals they arrive at "
-                             "(their 90th percentile), "
-                             f"{SlamNodeParams.input_timeout.floor_s:g} s at least)")
+                        help=adaptive_limit_help("report LIDAR or the pose source silent after S seconds",
+                                                 SlamNodeParams.input_timeout))
     parser.add_argument("--map-period", type=positive_float, default=SlamNodeParams.map_period_s, metavar="S",
                         help=f"publish SLAM_MAP every S seconds (default {SlamNodeParams.map_period_s:g})")
     parser.add_argument("--autosave", metavar="PREFIX", type=output_file(),  # PREFIX.map and PREFIX.pose

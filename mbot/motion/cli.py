@@ -11,6 +11,7 @@ from mbot.motion.follower import MODES, MotionParams
 from mbot.motion.node import MotionNode, MotionNodeParams
 from mbot.motion.smooth import PoseFeedbackGains
 from mbot.runtime import LiveRunner
+from mbot.staleness import adaptive_limit_help
 from mbot.timesync import TimesyncNode
 
 
@@ -27,10 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pose-timeout", type=positive_float, default=MotionNodeParams.pose_timeout_s, metavar="S",
                         help=f"stop when odometry is older (default {MotionNodeParams.pose_timeout_s:g} s)")
     parser.add_argument("--slam-timeout", type=positive_float, metavar="S",
-                        help="stop when SLAM_POSE, once heard, is older (default: "
-                             f"{MotionNodeParams.slam_timeout.periods:g} of the longer intervals it comes at "
-                             "(their 90th percentile), "
-                             f"{MotionNodeParams.slam_timeout.floor_s:g} s at least)")
+                        help=adaptive_limit_help("stop when SLAM_POSE, once heard, is older",
+                                                 MotionNodeParams.slam_timeout))
     parser.add_argument("--no-slam", action="store_true", help="ignore SLAM_POSE; steer by odometry only")
     parser.add_argument("--no-timesync", action="store_true", help="do not publish MBOT_TIMESYNC")
     add_lcm_arguments(parser)
