@@ -252,7 +252,7 @@ class SlamNode(Node):
     # output
 
     def publish_map(self) -> None:
-        """SLAM_MAP; encoded again only when the map has changed since the last one (a big map is megabytes)."""
+        """SLAM_MAP (numpy-encoded in one block, `GridMessage`); a SLAM_STATUS saying why while no scan is usable."""
         if self.slam is not None and self.slam.grid is not None:
             self.publish(channels.SLAM_MAP, grid_to_msg(self.slam.grid, self.now_us()))
         elif self.sync.stats.scans_received:
