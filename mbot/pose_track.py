@@ -128,7 +128,7 @@ class PoseTrack:
                 self._unjudged = (pose.utime, before, self._correction)
         self._last_raw = pose
         corrected = (pose if self._correction is IDENTITY
-                     else compose(self._correction, (pose.x, pose.y, pose.theta), pose.utime))
+                     else compose(self._correction, pose))
         self._utimes.append(pose.utime)
         self._poses.append(corrected)
         self.stats.accepted += 1
