@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mazes import write_maps  # noqa: E402
-from mbot.mapfile import read_map  # noqa: E402
+from mbot.maps.mapfile import read_map  # noqa: E402
 from planner.astar import AStarParams, _search, _surface, _workspace, plan_path, prepare, warm_up  # noqa: E402
 from planner.astar_test import find_map_pairs, read_poses, run_map, time_stats  # noqa: E402
 from planner.distance import DistanceGrid  # noqa: E402

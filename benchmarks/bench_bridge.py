@@ -21,8 +21,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from mbot.bridge import protocol as p  # noqa: E402
-from mbot.bridge.node import BridgeNode  # noqa: E402
+from mbot.robot.bridge import protocol as p  # noqa: E402
+from mbot.robot.bridge.node import BridgeNode  # noqa: E402
 from mbot.runtime import SimRunner  # noqa: E402
 
 LOOP_HZ = 25.0

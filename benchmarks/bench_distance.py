@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench_astar import BOTLAB  # noqa: E402
 from mazes import write_maps  # noqa: E402
-from mbot.mapfile import read_map  # noqa: E402
+from mbot.maps.mapfile import read_map  # noqa: E402
 from mbot.grid_distance import distance_transform  # noqa: E402
 from planner.distance import obstacle_mask  # noqa: E402
 

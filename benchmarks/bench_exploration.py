@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from explore.mission import MissionParams, run_mission
-from mbot.sim.worlds import make_world
+from mbot.robot.sim.worlds import make_world
 
 SEED_SUCCESS = 0.5   # seed report III.C.2: "exploration failed after partial exploration for half of the tests"
 TARGETS = "success 100 %, collisions 0, explored >= 95 %, home error <= 0.1 m, >= 10x real time"

@@ -25,7 +25,7 @@ from explore.cli import with_strategy
 from explore.mission import MissionParams, run_mission
 from explore.params import ExplorationParams
 from explore.targets import Strategy
-from mbot.sim import worlds
+from mbot.robot.sim import worlds
 
 # name -> (generator, full width and height in metres)
 WORLDS = {"office": (worlds.office, 40.0, 30.0), "warehouse": (worlds.warehouse, 50.0, 30.0),

@@ -17,8 +17,8 @@ import time
 from pathlib import Path
 
 from explore.mission import MissionParams, run_mission
-from mbot.faults import KINDS, FaultSpec
-from mbot.sim.worlds import make_world
+from mbot.stack.faults import KINDS, FaultSpec
+from mbot.robot.sim.worlds import make_world
 
 
 def main() -> int:

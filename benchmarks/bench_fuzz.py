@@ -69,8 +69,8 @@ def nodes(per_channel: int, seeds: list[int], memory: bool) -> None:
 
 
 FILE_READERS = {
-    ".map (mbot/mapfile.py)": "test_map_files",
-    "calibration JSON (mbot/firmware/calibration.py)": "test_calibration_files",
+    ".map (mbot/maps/mapfile.py)": "test_map_files",
+    "calibration JSON (mbot/robot/firmware/calibration.py)": "test_calibration_files",
     "SLAM autosave .pose and .map (slam/autosave.py)": "test_slam_autosave_files",
     "astar-test poses (planner/astar_test.py)": "test_astar_test_poses_files",
 }

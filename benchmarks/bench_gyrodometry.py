@@ -12,7 +12,7 @@ import sys
 
 import numpy as np
 
-from mbot.sim.worlds import two_surfaces
+from mbot.robot.sim.worlds import two_surfaces
 from mbot.tools.scenario import open_hall
 from robot_moves import SensorTape, drive_for, drive_until, robot_in, stand
 

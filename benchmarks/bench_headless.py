@@ -10,7 +10,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from mbot.headless import HeadlessParams, HeadlessRobot
+from mbot.stack.headless import HeadlessParams, HeadlessRobot
 from mbot.tools.scenario import circuit_path, circuit_world, run_scenario
 
 

@@ -18,10 +18,10 @@ import numpy as np
 
 from explore.mission import MissionParams, run_mission
 from mbot.geometry import Pose
-from mbot.mapfile import write_map
-from mbot.robot import RobotParams
-from mbot.sim.world import World
-from mbot.sim.worlds import make_world
+from mbot.maps.mapfile import write_map
+from mbot.robot.params import RobotParams
+from mbot.robot.sim.world import World
+from mbot.robot.sim.worlds import make_world
 
 CELL_M = 0.05
 PACKAGES = ("slam", "planner", "explore", "mbot", "numpy", "lcm")

@@ -13,10 +13,10 @@ import time
 import numpy as np
 
 from mbot.runtime import Node, SimRunner, Timer
-from mbot.sim.lidar import LidarParams
-from mbot.sim.nodes import SimLidarNode, SimRobotNode
-from mbot.sim.robot import SimRobot
-from mbot.sim.worlds import GENERATORS, make_world
+from mbot.robot.sim.lidar import LidarParams
+from mbot.robot.sim.nodes import SimLidarNode, SimRobotNode
+from mbot.robot.sim.robot import SimRobot
+from mbot.robot.sim.worlds import GENERATORS, make_world
 
 
 class Wander(Node):

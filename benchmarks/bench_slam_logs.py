@@ -53,7 +53,7 @@ def slam_on(path: Path, params: SlamParams, runs: int):
 
 def circuit_logs(seeds: int, out: Path) -> list[Path]:
     """The bundled obstacle circuit driven again with robot seeds 10, 11, ... (what scripts/make_logs.py does)."""
-    from mbot.headless import HeadlessParams, HeadlessRobot
+    from mbot.stack.headless import HeadlessParams, HeadlessRobot
     from mbot.tools.scenario import circuit_path, circuit_world, run_scenario
 
     paths = []

@@ -21,7 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from explore.soak import SoakResult, SoakSample, run_soak  # noqa: E402
-from mbot.sim.worlds import make_world  # noqa: E402
+from mbot.robot.sim.worlds import make_world  # noqa: E402
 
 MB = 1e6
 MAX_GROWTH = 0.10    # the target: at most 10 % more memory at the end than after warm-up

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from mbot.grid import OccupancyGrid
-from mbot.mapfile import write_map
+from mbot.maps.mapfile import write_map
 
 FREE, WALL = -100, 100
 

@@ -7,11 +7,11 @@ from dataclasses import dataclass
 
 from lcmtypes import mbot_encoder_t, mbot_imu_t
 from mbot import channels
-from mbot.firmware.odometry import Odometry, OdometryParams
+from mbot.robot.firmware.odometry import Odometry, OdometryParams
 from mbot.geometry import Pose, wrap_angle
-from mbot.headless import HeadlessParams, HeadlessRobot
+from mbot.stack.headless import HeadlessParams, HeadlessRobot
 from mbot.messages import motor_command_to_msg
-from mbot.sim.world import World
+from mbot.robot.sim.world import World
 
 STEP_S = 0.04
 

@@ -13,8 +13,8 @@ from botgui.blit import Blitter
 from botgui.state import ViewerState
 from mbot import channels
 from mbot.geometry import Pose, wrap_angle
-from mbot.mapimage import grey_levels
-from mbot.robot import RobotParams
+from mbot.maps.image import grey_levels
+from mbot.robot.params import RobotParams
 from mbot.scan import RPLIDAR_MAX_RANGE_M, LidarScan
 from mbot.slam_status import SlamStatus
 

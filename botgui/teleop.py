@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from mbot.robot import RobotParams
+from mbot.robot.params import RobotParams
 
 _ROBOT = RobotParams()
 

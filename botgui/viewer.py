@@ -11,8 +11,8 @@ from matplotlib.figure import Figure
 from botgui.node import ViewerNode
 from botgui.render import RenderParams, Renderer
 from mbot.errors import UserError
-from mbot.maps import save_map_and_ros
-from mbot.mapimage import save_png
+from mbot.maps.load import save_map_and_ros
+from mbot.maps.image import save_png
 
 log = logging.getLogger("mbot.botgui")
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.sim.world import World
+from mbot.robot.sim.world import World
 
 
 @dataclass(frozen=True)

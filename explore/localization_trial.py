@@ -1,7 +1,7 @@
 """Localization trials on the simulated robot: from an unknown start, and after a kidnapping (seed II.C.2.b).
 
 A trial puts the headless robot (physics, firmware, lidar, motion controller) in a generated world with
-localization-only SLAM on the world's surveyed map (`mbot.sim.survey`) and the `mbot localize` driver, runs
+localization-only SLAM on the world's surveyed map (`mbot.robot.sim.survey`) and the `mbot localize` driver, runs
 it on the simulated clock and measures what SLAM reports against the truth:
 
 - global: SLAM starts anywhere (`unknown_start`); the robot wanders by the driver until SLAM is localized.
@@ -22,14 +22,14 @@ import numpy as np
 from lcmtypes import pose_xyt_t, slam_status_t
 from mbot import channels
 from mbot.geometry import Pose, wrap_angle
-from mbot.headless import HeadlessParams, HeadlessRobot
+from mbot.stack.headless import HeadlessParams, HeadlessRobot
 from mbot.messages import motor_command_to_msg, pose_from_msg, slam_status_from_msg
-from mbot.robot import RobotParams
+from mbot.robot.params import RobotParams
 from mbot.runtime import Node, Subscription, Timer
-from mbot.sim.robot import SimRobot
-from mbot.sim.survey import surveyed_map
-from mbot.sim.world import World
-from mbot.sim.worlds import make_world
+from mbot.robot.sim.robot import SimRobot
+from mbot.robot.sim.survey import surveyed_map
+from mbot.robot.sim.world import World
+from mbot.robot.sim.worlds import make_world
 from explore.localize import LocalizeDriveNode, LocalizeDriveParams
 from slam.global_localization import GlobalLocalizationParams
 from slam.node import SlamNode, SlamNodeParams

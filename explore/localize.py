@@ -37,7 +37,7 @@ from mbot.geometry import Pose, compose, relative_pose, wrap_angle
 from mbot.motion.handover import Handover, stop_path
 from mbot.messages import (GridMessage, grid_from_msg, motor_command_to_msg, path_to_msg, pose_from_msg,
                            scan_from_msg, slam_status_from_msg)
-from mbot.robot import RobotParams
+from mbot.robot.params import RobotParams
 from mbot.runtime import LiveRunner, Node, Subscription, Timer
 from mbot.scan import RPLIDAR_MAX_RANGE_M, LidarScan
 from mbot.slam_status import SlamStatus

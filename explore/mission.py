@@ -21,21 +21,21 @@ from explore.selection import GivenUp
 from explore.node import ExplorationNode
 from explore.plot import save_mission_png
 from mbot import channels
-from mbot import faults
+from mbot.stack import faults
 from mbot.cli import non_negative_float, positive_float, positive_int
 from mbot.errors import UserError
-from mbot.faults import FaultSpec, parse_fault
+from mbot.stack.faults import FaultSpec, parse_fault
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.headless import HeadlessParams, HeadlessRobot
-from mbot.mapfile import write_map
-from mbot.mapimage import save_png
+from mbot.stack.headless import HeadlessParams, HeadlessRobot
+from mbot.maps.mapfile import write_map
+from mbot.maps.image import save_png
 from mbot.motion.node import MotionNodeParams
-from mbot.robot import RobotParams
+from mbot.robot.params import RobotParams
 from mbot.runtime import Node, SimRunner
-from mbot.sim.cli import load_world, parse_pose
-from mbot.sim.world import World
-from mbot.sim.worlds import GENERATORS
+from mbot.robot.sim.cli import load_world, parse_pose
+from mbot.robot.sim.world import World
+from mbot.robot.sim.worlds import GENERATORS
 from slam import autosave
 from slam.evaluation import plot_against_truth, track_errors
 from slam.mapping import MappingParams
@@ -57,7 +57,7 @@ class MissionParams:
     `map_margin_m`: room the SLAM map leaves around the world (the map's cells are aligned with the world's,
     so that the two compare cell for cell); `message_loss`: probability that the bus drops each message on
     the `LOSSY_CHANNELS` (paths, their acknowledgements, the controller's status, maps); `faults`: faults
-    injected (`mbot.faults`), timed from the mission's start."""
+    injected (`mbot.stack.faults`), timed from the mission's start."""
 
     seed: int = 0
     particles: int | None = ParticleFilterParams.num_particles   # None: SLAM's adaptive (KLD) count

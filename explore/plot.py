@@ -17,7 +17,7 @@ def save_mission_png(path: str | Path, result, world) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mbot.mapimage import grey_levels
+    from mbot.maps.image import grey_levels
 
     cells = map_on_world(result.grid, world)
     mpc = world.meters_per_cell

@@ -20,9 +20,9 @@ from explore.mission import aligned_mapping
 from explore.node import ExplorationNode
 from explore.patrol import PatrolNode, PatrolParams
 from mbot.geometry import Pose
-from mbot.headless import HeadlessParams, HeadlessRobot
+from mbot.stack.headless import HeadlessParams, HeadlessRobot
 from mbot.runtime import SimRunner
-from mbot.sim.world import World
+from mbot.robot.sim.world import World
 from planner.astar import AStarParams
 from planner.node import PlannerNode, PlannerParams
 from slam.node import SlamNode, SlamNodeParams

@@ -18,10 +18,10 @@ from mbot.errors import UserError
 
 # name -> (module defining add_arguments(parser) and run(args) -> int, one-line summary)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "sim": ("mbot.sim.cli", "simulated MBot process: its serial board and RPLidar on pseudo-terminals"),
-    "firmware": ("mbot.firmware.cli", "Beaglebone-side loop: wheel control, odometry, gyrodometry"),
-    "bridge": ("mbot.bridge.cli", "MBot control board (RP2040) on USB serial to LCM: odometry, IMU, motor commands"),
-    "lidar": ("mbot.lidar.cli", "RPLidar A1 driver: serial port to LIDAR messages"),
+    "sim": ("mbot.robot.sim.cli", "simulated MBot process: its serial board and RPLidar on pseudo-terminals"),
+    "firmware": ("mbot.robot.firmware.cli", "Beaglebone-side loop: wheel control, odometry, gyrodometry"),
+    "bridge": ("mbot.robot.bridge.cli", "MBot control board (RP2040) on USB serial to LCM: odometry, IMU, motor commands"),
+    "lidar": ("mbot.robot.lidar.cli", "RPLidar A1 driver: serial port to LIDAR messages"),
     "motion": ("mbot.motion.cli", "Pi-side motion controller: follows CONTROLLER_PATH"),
     "calibrate": ("mbot.tools.calibrate", "motor calibration sweep and linear fit per wheel"),
     "step-test": ("mbot.tools.step_test", "wheel-speed step response of a controller"),
@@ -34,11 +34,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "explore": ("explore.cli", "frontier exploration and return home"),
     "mission": ("explore.mission", "whole stack on the simulated runner: explore a world headlessly"),
     "botgui": ("botgui.cli", "BotGUI viewer: map, poses, lidar, particles, paths; teleop"),
-    "logplayer": ("mbot.logplayer", "replay an LCM log onto live LCM"),
-    "launch": ("mbot.launch", "start the whole live stack as separate processes"),
+    "logplayer": ("mbot.tools.logplayer", "replay an LCM log onto live LCM"),
+    "launch": ("mbot.stack.launch", "start the whole live stack as separate processes"),
     "fault-drill": ("mbot.tools.fault_drill",
                     "live stack put through faults: SLAM killed, processes frozen, packets lost"),
-    "map": ("mbot.mapcli", "inspect a map (.map or ROS .yaml), render it as PNG, convert between the two"),
+    "map": ("mbot.maps.cli", "inspect a map (.map or ROS .yaml), render it as PNG, convert between the two"),
     "import": ("mbot.tools.import_carmen", "convert a CARMEN laser log (ODOM, FLASER, RLASER) to an LCM log"),
 }
 

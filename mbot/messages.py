@@ -11,7 +11,7 @@ from lcmtypes import (exploration_status_t, lidar_t, mbot_encoder_t, mbot_imu_t,
                       occupancy_grid_t, odometry_t, particle_t, particles_t, planner_goal_t, pose_xyt_t,
                       robot_path_t, slam_status_t, timestamp_t)
 from mbot.geometry import MAX_ANGLE_RAD, MAX_POSITION_M, Pose
-from mbot.hardware import BoardReading
+from mbot.robot.board import BoardReading
 from mbot.grid import MAX_METERS_PER_CELL, MIN_METERS_PER_CELL, OccupancyGrid
 from mbot.scan import MAX_UTIME_US, LidarScan
 from mbot.slam_status import GLOBAL, MAPPING, TRACKING, SlamStatus

@@ -45,7 +45,7 @@ import numpy as np
 
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.robot import RobotParams
+from mbot.robot.params import RobotParams
 from planner import _kernels
 from planner.distance import DistanceGrid, safe_threshold
 

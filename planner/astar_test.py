@@ -26,7 +26,7 @@ from mbot.cli import make_output_folder, positive_int
 from mbot.errors import UserError
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.mapfile import read_map
+from mbot.maps.mapfile import read_map
 from planner.astar import AStarParams, PlanResult, plan_path, prepare, warm_up
 from planner.cli import add_astar_arguments, astar_params_from_args
 from planner.distance import DistanceGrid

@@ -10,7 +10,7 @@ import numpy as np
 
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.mapimage import grey_levels
+from mbot.maps.image import grey_levels
 from planner.astar import AStarParams
 from planner.distance import DistanceGrid, obstacle_mask
 

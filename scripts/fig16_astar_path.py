@@ -18,7 +18,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from mazes import maze_map  # noqa: E402
 from mbot.geometry import Pose  # noqa: E402
-from mbot.maps import load_map  # noqa: E402
+from mbot.maps.load import load_map  # noqa: E402
 from planner.astar import AStarParams, plan_path  # noqa: E402
 from planner.distance import DistanceGrid  # noqa: E402
 from planner.plot import save_path_png  # noqa: E402

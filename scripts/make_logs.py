@@ -15,9 +15,9 @@ from pathlib import Path
 import lcm
 
 from mbot.geometry import Pose
-from mbot.headless import HeadlessParams, HeadlessRobot
-from mbot.mapfile import write_map
-from mbot.sim.worlds import make_world
+from mbot.stack.headless import HeadlessParams, HeadlessRobot
+from mbot.maps.mapfile import write_map
+from mbot.robot.sim.worlds import make_world
 from mbot.tools.scenario import centred_world, circuit_path, circuit_world, run_scenario, square_path
 
 REQUIRED = ("LIDAR", "ODOMETRY", "MBOT_ENCODERS", "MBOT_IMU", "TRUE_POSE", "MBOT_MOTOR_COMMAND")

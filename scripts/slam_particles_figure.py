@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mbot.mapimage import grey_levels  # noqa: E402
+from mbot.maps.image import grey_levels  # noqa: E402
 from mbot.runtime import feed_log  # noqa: E402
 from slam.node import SlamNode, SlamNodeParams  # noqa: E402
 from slam.particle_filter import ParticleFilterParams  # noqa: E402

@@ -17,9 +17,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mbot.sim.lidar import LidarParams, LidarSimulator, RotationAssembler  # noqa: E402
-from mbot.sim.robot import SimRobot  # noqa: E402
-from mbot.sim.worlds import GENERATORS, make_world  # noqa: E402
+from mbot.robot.sim.lidar import LidarParams, LidarSimulator, RotationAssembler  # noqa: E402
+from mbot.robot.sim.robot import SimRobot  # noqa: E402
+from mbot.robot.sim.worlds import GENERATORS, make_world  # noqa: E402
 
 PATCH_COLOURS = {"carpet": "tab:orange", "tile": "tab:blue"}
 

@@ -8,7 +8,7 @@ from pathlib import Path
 from mbot.errors import UserError
 from mbot.geometry import Pose, compose, relative_pose
 from mbot.grid import OccupancyGrid
-from mbot.mapfile import read_map, write_map
+from mbot.maps.mapfile import read_map, write_map
 
 _HEADER = "# mbot slam state: utime x y theta (map frame), then the odometry pose then: utime x y theta\n"
 

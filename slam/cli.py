@@ -11,7 +11,7 @@ from mbot.cli import (add_lcm_arguments, finite_float, make_output_folder, outpu
                       positive_int)
 from mbot.errors import UserError
 from mbot.geometry import Pose
-from mbot.maps import load_map
+from mbot.maps.load import load_map
 from mbot.progress import ProgressBar
 from mbot.runtime import LiveRunner
 from slam import autosave

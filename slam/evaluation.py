@@ -80,7 +80,7 @@ def plot_against_truth(path: str | Path, estimate: Sequence[Pose], truth: Sequen
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mbot.mapimage import grey_levels
+    from mbot.maps.image import grey_levels
 
     est, true = as_array(estimate), as_array(truth)
     errs = track_errors(estimate, truth)

@@ -8,8 +8,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mbot import channels
-from mbot.maps import save_map_and_ros
-from mbot.mapimage import save_png
+from mbot.maps.load import save_map_and_ros
+from mbot.maps.image import save_png
 from mbot.runtime import feed_log
 from mbot.runtime.logfeed import FeedResult
 from slam import evaluation

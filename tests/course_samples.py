@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from mbot.grid import OccupancyGrid
-from mbot.mapfile import write_map
+from mbot.maps.mapfile import write_map
 
 # (start x, start y, goal x, goal y, a path should exist), in metres
 POSES = {

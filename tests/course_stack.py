@@ -14,7 +14,7 @@ from conftest import REPO, subprocess_env, tool
 from lcmtypes import exploration_status_t, pose_xyt_t, slam_status_t
 from livebus import Listener
 from mbot import channels
-from mbot.sim.course_client import read_truth
+from mbot.robot.sim.course_client import read_truth
 
 class CourseStack:
     """Starts the processes (each its own OS process, output to a file in `folder`), stops them in reverse."""
@@ -34,7 +34,7 @@ class CourseStack:
         return self.start(name, [sys.executable, "-m", "mbot.cli", *args, "--lcm-url", self.url])
 
     def start_client(self, *options: str) -> subprocess.Popen:
-        return self.start("client", [sys.executable, "-m", "mbot.sim.course_client", "--lcm-url", self.url,
+        return self.start("client", [sys.executable, "-m", "mbot.robot.sim.course_client", "--lcm-url", self.url,
                                      "--truth", str(self.folder / "truth.txt"), *options])
 
     def start_logger(self, path: Path) -> subprocess.Popen:

@@ -22,21 +22,21 @@ from fuzzing import counts_disagree, fuzz_payloads
 from lcmtypes import (controller_status_t, exploration_status_t, mbot_encoder_t, mbot_motor_command_t,
                       message_received_t, odometry_t, pose_xyt_t, reset_odometry_t, robot_path_t)
 from mbot import channels
-from mbot.firmware.controllers import make_controller
-from mbot.firmware.node import FirmwareNode
+from mbot.robot.firmware.controllers import make_controller
+from mbot.robot.firmware.node import FirmwareNode
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.headless import true_calibration
+from mbot.stack.headless import true_calibration
 from mbot.messages import (goal_to_msg, grid_to_msg, motor_command_to_msg, particles_to_msg, path_from_msg,
                            path_to_msg, pose_to_msg, scan_to_msg, timestamp_to_msg)
 from mbot.runtime import Node, SimRunner
 from mbot.ratelimit import LOG_INTERVAL_US
 from mbot.runtime.validate import first_nonfinite_field
 from mbot.scan import LidarScan
-from mbot.sim.board import SimBoard
-from mbot.sim.nodes import SimRobotNode
-from mbot.sim.robot import SimRobot
-from mbot.sim.worlds import make_world
+from mbot.robot.sim.board import SimBoard
+from mbot.robot.sim.nodes import SimRobotNode
+from mbot.robot.sim.robot import SimRobot
+from mbot.robot.sim.worlds import make_world
 
 Template = Callable[[random.Random], object]
 

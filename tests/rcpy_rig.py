@@ -9,7 +9,7 @@ import threading
 from contextlib import contextmanager
 from pathlib import Path
 
-from mbot.firmware.calibration import BoardWiring
+from mbot.robot.firmware.calibration import BoardWiring
 
 FAKE_RCPY = Path(__file__).parent / "fake_rcpy"
 

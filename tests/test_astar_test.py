@@ -10,7 +10,7 @@ import pytest
 from mbot.cli import main
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.mapfile import write_map
+from mbot.maps.mapfile import write_map
 from planner.astar_test import original_path_check, read_poses, time_stats
 
 

@@ -21,8 +21,8 @@ from lcmtypes import exploration_status_t, mbot_motor_command_t, odometry_t, pla
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.mapfile import read_map
-from mbot.maps import load_map
+from mbot.maps.mapfile import read_map
+from mbot.maps.load import load_map
 from mbot.messages import (grid_to_msg, particles_to_msg, path_to_msg, goal_from_msg, pose_to_msg,
                            scan_to_msg)
 from mbot.runtime import SimRunner

@@ -15,18 +15,18 @@ from hypothesis import strategies as st
 from conftest import subprocess_env
 from lcmtypes import mbot_encoder_t, mbot_imu_t, odometry_t, reset_odometry_t
 from mbot import channels
-from mbot.bridge import protocol as p
-from mbot.bridge.node import BridgeNode, BridgeParams
-from mbot.firmware.serial_link import SerialLink
+from mbot.robot.bridge import protocol as p
+from mbot.robot.bridge.node import BridgeNode, BridgeParams
+from mbot.robot.firmware.serial_link import SerialLink
 from mbot.geometry import Pose
-from mbot.headless import true_calibration
+from mbot.stack.headless import true_calibration
 from mbot.messages import motor_command_to_msg
-from mbot.ptyport import PtyPort
+from mbot.robot.ptyport import PtyPort
 from mbot.runtime import SimRunner
-from mbot.sim.nodes import SimRobotNode
-from mbot.sim.pico_board import PicoBoardNode
-from mbot.sim.robot import SimRobot
-from mbot.sim.worlds import make_world
+from mbot.robot.sim.nodes import SimRobotNode
+from mbot.robot.sim.pico_board import PicoBoardNode
+from mbot.robot.sim.robot import SimRobot
+from mbot.robot.sim.worlds import make_world
 
 BOARD_TOPICS = {p.ENCODERS, p.ODOMETRY, p.IMU, p.VEL, p.MOTOR_VEL, p.MOTOR_PWM}
 

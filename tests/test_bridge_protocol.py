@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mbot.bridge import protocol as p
+from mbot.robot.bridge import protocol as p
 
 MESSAGES = {
     p.TIMESYNC: p.Timestamp(1_700_000_000_123_456),

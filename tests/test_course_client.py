@@ -17,10 +17,10 @@ from course_stack import CourseStack
 from lcmtypes import exploration_status_t, lidar_t, occupancy_grid_t, odometry_t
 from livebus import Listener
 from mbot import channels
-from mbot.mapfile import read_map
+from mbot.maps.mapfile import read_map
 from mbot.messages import grid_from_msg, motor_command_to_msg
-from mbot.sim.course_client import with_slits
-from mbot.sim.worlds import make_world
+from mbot.robot.sim.course_client import with_slits
+from mbot.robot.sim.worlds import make_world
 
 
 @pytest.fixture
@@ -32,7 +32,7 @@ def stack(lcm_url, tmp_path):
 
 def test_the_client_sends_what_the_course_simulator_sends(lcm_url, tmp_path):
     listener = Listener(lcm_url, "LIDAR|ODOMETRY|TRUE_POSE")
-    proc = subprocess.Popen([sys.executable, "-m", "mbot.sim.course_client", "--lcm-url", lcm_url, "--duration", "6"],
+    proc = subprocess.Popen([sys.executable, "-m", "mbot.robot.sim.course_client", "--lcm-url", lcm_url, "--duration", "6"],
                             env=subprocess_env(), cwd=REPO, stdout=subprocess.DEVNULL)
     try:
         listener.spin_until(lambda: len(listener.on(channels.LIDAR)) >= 12, 30)

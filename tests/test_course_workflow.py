@@ -8,7 +8,7 @@ import numpy as np
 from conftest import REPO
 from lcmtypes import occupancy_grid_t, pose_xyt_t
 from livebus import Listener
-from mbot.mapfile import read_map
+from mbot.maps.mapfile import read_map
 from mbot.messages import grid_from_msg
 
 LOG = REPO / "logs" / "obstacle_slam_10mx10m_5cm.log"

@@ -21,9 +21,9 @@ from mbot import channels
 from mbot.cli import main
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.mapfile import read_map, write_map
+from mbot.maps.mapfile import read_map, write_map
 from mbot.messages import grid_to_msg, pose_to_msg
-from mbot.sim.worlds import maze
+from mbot.robot.sim.worlds import maze
 
 
 def small_maze():

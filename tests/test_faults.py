@@ -1,4 +1,4 @@
-"""Faults injected into whole missions on the simulated runner (`mbot.faults`, `mbot mission --fault`): the
+"""Faults injected into whole missions on the simulated runner (`mbot.stack.faults`, `mbot mission --fault`): the
 robot never touches a wall, stands still while its input is bad, and the mission completes, or fails with a
 reason; and the fault filters themselves."""
 
@@ -14,13 +14,13 @@ from explore.mission import MissionParams, run_mission
 from lcmtypes import lidar_t, odometry_t, pose_xyt_t
 from mbot import channels
 from mbot.cli import main
-from mbot.faults import Freeze, Loss, Silence, UtimeShift, Window, parse_fault
+from mbot.stack.faults import Freeze, Loss, Silence, UtimeShift, Window, parse_fault
 from mbot.geometry import Pose
-from mbot.mapfile import write_map
+from mbot.maps.mapfile import write_map
 from mbot.messages import pose_to_msg
 from mbot.runtime import Node, Subscription
 from mbot.runtime.sim import DEFAULT_START_UTIME
-from mbot.sim.worlds import maze
+from mbot.robot.sim.worlds import maze
 
 
 class TruePath(Node):

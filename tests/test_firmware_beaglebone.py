@@ -16,17 +16,17 @@ from lcmtypes import mbot_imu_t, odometry_t
 from livebus import Listener
 from mbot import channels
 from mbot.errors import UserError
-from mbot.firmware.beaglebone_board import RCPY_MISSING, BeagleboneBoard, BeagleboneParams
-from mbot.firmware.calibration import BoardWiring, RobotCalibration
-from mbot.firmware.controllers import make_controller
-from mbot.firmware.node import FirmwareNode
+from mbot.robot.firmware.beaglebone_board import RCPY_MISSING, BeagleboneBoard, BeagleboneParams
+from mbot.robot.firmware.calibration import BoardWiring, RobotCalibration
+from mbot.robot.firmware.controllers import make_controller
+from mbot.robot.firmware.node import FirmwareNode
 from mbot.geometry import Pose
-from mbot.headless import true_calibration
+from mbot.stack.headless import true_calibration
 from mbot.messages import motor_command_to_msg
 from mbot.runtime import SimRunner
-from mbot.sim.nodes import SimRobotNode
-from mbot.sim.robot import SimRobot
-from mbot.sim.worlds import make_world
+from mbot.robot.sim.nodes import SimRobotNode
+from mbot.robot.sim.robot import SimRobot
+from mbot.robot.sim.worlds import make_world
 from rcpy_rig import FAKE_RCPY, fake_rcpy, make_sim_cape
 
 CROSSED = BoardWiring(left_motor_channel=3, right_motor_channel=1, left_encoder_channel=4, right_encoder_channel=2,

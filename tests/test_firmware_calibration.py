@@ -7,7 +7,7 @@ import json
 import pytest
 
 from mbot.errors import UserError
-from mbot.firmware.calibration import MotorCalibration, OdometryCalibration, RobotCalibration, WheelCalibration
+from mbot.robot.firmware.calibration import MotorCalibration, OdometryCalibration, RobotCalibration, WheelCalibration
 
 
 def test_duty_is_the_line_signed_and_zero_at_rest():

@@ -6,11 +6,11 @@ import math
 
 import pytest
 
-from mbot.firmware.calibration import MotorCalibration, WheelCalibration
-from mbot.firmware.controllers import CONTROLLER_NAMES, make_controller
-from mbot.firmware.controllers.base import robot_velocity, wheel_speeds
-from mbot.firmware.controllers.filters import LowPass, Pid, PidGains
-from mbot.robot import RobotParams
+from mbot.robot.firmware.calibration import MotorCalibration, WheelCalibration
+from mbot.robot.firmware.controllers import CONTROLLER_NAMES, make_controller
+from mbot.robot.firmware.controllers.base import robot_velocity, wheel_speeds
+from mbot.robot.firmware.controllers.filters import LowPass, Pid, PidGains
+from mbot.robot.params import RobotParams
 
 BASE = RobotParams().wheel_base_m
 

@@ -11,20 +11,20 @@ import pytest
 
 from lcmtypes import mbot_encoder_t, mbot_imu_t, odometry_t, reset_odometry_t, timestamp_t
 from mbot import channels
-from mbot.firmware.calibration import MotorCalibration
-from mbot.firmware.controllers import make_controller
-from mbot.firmware.node import FirmwareNode
-from mbot.firmware.board_server import BoardServerNode
-from mbot.firmware.serial_board import SerialBoard
+from mbot.robot.firmware.calibration import MotorCalibration
+from mbot.robot.firmware.controllers import make_controller
+from mbot.robot.firmware.node import FirmwareNode
+from mbot.robot.firmware.board_server import BoardServerNode
+from mbot.robot.firmware.serial_board import SerialBoard
 from mbot.geometry import Pose
-from mbot.headless import true_calibration
+from mbot.stack.headless import true_calibration
 from mbot.messages import motor_command_to_msg
-from mbot.ptyport import PtyPort
+from mbot.robot.ptyport import PtyPort
 from mbot.runtime import SimRunner
-from mbot.sim.board import SimBoard
-from mbot.sim.nodes import SimRobotNode
-from mbot.sim.robot import SimRobot
-from mbot.sim.worlds import make_world
+from mbot.robot.sim.board import SimBoard
+from mbot.robot.sim.nodes import SimRobotNode
+from mbot.robot.sim.robot import SimRobot
+from mbot.robot.sim.worlds import make_world
 from rcpy_rig import fake_rcpy, make_sim_cape
 
 
@@ -65,7 +65,7 @@ def rig(request):
         if rcpy is None:
             board = _Silentable(SimBoard(robot))
         else:
-            from mbot.firmware.beaglebone_board import BeagleboneBoard
+            from mbot.robot.firmware.beaglebone_board import BeagleboneBoard
             rcpy.cape = make_sim_cape(rcpy, robot)
             board = _Silentable(BeagleboneBoard(clock_us=lambda: robot.time_us))
         firmware = FirmwareNode(board, make_controller("ff-pid", true_calibration(robot)))

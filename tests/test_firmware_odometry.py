@@ -7,9 +7,9 @@ import math
 import pytest
 from hypothesis import given, strategies as st
 
-from mbot.firmware.odometry import Odometry, OdometryParams, odometry_step
+from mbot.robot.firmware.odometry import Odometry, OdometryParams, odometry_step
 from mbot.geometry import Pose
-from mbot.robot import RobotParams
+from mbot.robot.params import RobotParams
 
 ROBOT = RobotParams()
 TICKS_PER_M = 1.0 / ROBOT.meters_per_tick

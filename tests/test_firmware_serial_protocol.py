@@ -6,9 +6,9 @@ import random
 
 from hypothesis import given, strategies as st
 
-from mbot.firmware.serial_protocol import (READING, SET_DUTY, FrameDecoder, crc16, decode_duty, decode_reading,
+from mbot.robot.firmware.serial_protocol import (READING, SET_DUTY, FrameDecoder, crc16, decode_duty, decode_reading,
                                            encode_duty, encode_reading)
-from mbot.hardware import BoardReading
+from mbot.robot.board import BoardReading
 
 
 def _reading(k: int) -> BoardReading:

@@ -14,14 +14,14 @@ import pytest
 
 from conftest import REPO, subprocess_env
 from fuzzing import file_variants
-from mbot import launch
+from mbot.stack import launch
 from mbot.errors import UserError
-from mbot.firmware.calibration import OdometryCalibration, RobotCalibration
+from mbot.robot.firmware.calibration import OdometryCalibration, RobotCalibration
 from mbot.geometry import Pose
 from mbot.grid import MAX_METERS_PER_CELL, MIN_METERS_PER_CELL, OccupancyGrid
-from mbot.mapfile import read_map, write_map
-from mbot.maps import load_map
-from mbot.rosmap import write_ros_map
+from mbot.maps.mapfile import read_map, write_map
+from mbot.maps.load import load_map
+from mbot.maps.rosmap import write_ros_map
 from mbot.runtime.logfeed import LogEvent, LogReader
 from planner.astar_test import read_poses
 from slam import autosave

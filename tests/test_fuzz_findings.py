@@ -15,7 +15,7 @@ from mbot import channels
 from mbot.errors import UserError
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.mapfile import read_map
+from mbot.maps.mapfile import read_map
 from mbot.messages import (MessageError, goal_to_msg, grid_from_msg, grid_to_msg, motor_command_to_msg,
                            path_to_msg, pose_from_msg, pose_to_msg)
 from mbot.runtime import Node, SimRunner

@@ -9,8 +9,8 @@ import random
 
 import numpy as np
 
-from mbot.lidar import protocol as rp
-from mbot.lidar.driver import RplidarDriverParams, State
+from mbot.robot.lidar import protocol as rp
+from mbot.robot.lidar.driver import RplidarDriverParams, State
 from test_lidar_driver import Bench
 
 MAX_RANGE_M = 0xFFFF / 4 / 1000   # the protocol's largest distance

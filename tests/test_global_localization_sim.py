@@ -11,11 +11,11 @@ from lcmtypes import slam_status_t
 from mbot import channels
 from mbot.cli import main
 from mbot.grid import OccupancyGrid
-from mbot.headless import HeadlessParams, HeadlessRobot
-from mbot.mapfile import write_map
+from mbot.stack.headless import HeadlessParams, HeadlessRobot
+from mbot.maps.mapfile import write_map
 from mbot.messages import MessageError, motor_command_to_msg, slam_status_from_msg, slam_status_to_msg
-from mbot.sim.survey import surveyed_map
-from mbot.sim.worlds import make_world
+from mbot.robot.sim.survey import surveyed_map
+from mbot.robot.sim.worlds import make_world
 from mbot.slam_status import GLOBAL, MAPPING, TRACKING, SlamStatus
 from explore.localization_trial import TrialParams, run_trial
 from slam.global_localization import GlobalLocalizationParams, RelocalizingFilter

@@ -13,7 +13,7 @@ import pytest
 from mbot.geometry import Pose, compose, relative_pose
 from mbot.scan import LidarScan
 from mbot.slam_status import MAPPING, SlamStatus
-from mbot.sim.world import World
+from mbot.robot.sim.world import World
 from slam.beams import prepare_beams
 from slam.graph_slam import GraphSlam, GraphSlamParams
 from slam.mapping import Mapper, MappingParams

@@ -9,7 +9,7 @@ import pytest
 from lcmtypes import pose_xyt_t
 from mbot import channels
 from mbot.geometry import Pose
-from mbot.headless import HeadlessParams, HeadlessRobot
+from mbot.stack.headless import HeadlessParams, HeadlessRobot
 from mbot.messages import pose_to_msg
 from mbot.motion.follower import MotionParams
 from mbot.motion.node import MotionNodeParams

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from explore.mission import MissionParams, run_mission
-from mbot.robot import RobotParams
-from mbot.sim import worlds
-from mbot.sim.worlds import LARGE_GENERATORS
+from mbot.robot.params import RobotParams
+from mbot.robot.sim import worlds
+from mbot.robot.sim.worlds import LARGE_GENERATORS
 
 RADIUS = RobotParams().robot_radius_m
 SMALL = {"office": (12.0, 9.0), "warehouse": (14.0, 9.0), "building": (12.0, 9.0), "home": (7.0, 6.0)}

@@ -67,8 +67,8 @@ def test_sim_profile_needs_its_simulator(lcm_url):
 
 def test_localize_profile_runs_global_localization_instead_of_exploration(lcm_url, tmp_path):
     from lcmtypes import slam_status_t
-    from mbot.mapfile import write_map
-    from mbot.sim.worlds import make_world
+    from mbot.maps.mapfile import write_map
+    from mbot.robot.sim.worlds import make_world
 
     world, _start = make_world("convex", 0)
     write_map(world.to_grid(), tmp_path / "world.map")

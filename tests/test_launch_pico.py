@@ -20,7 +20,7 @@ from conftest import subprocess_env
 from lcmtypes import exploration_status_t, pose_xyt_t
 from livebus import Listener
 from mbot.errors import UserError
-from mbot.launch import add_arguments, plan, run
+from mbot.stack.launch import add_arguments, plan, run
 
 
 def _mbot(*args):

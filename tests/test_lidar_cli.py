@@ -13,10 +13,10 @@ from conftest import subprocess_env
 from lcmtypes import lidar_t
 from livebus import Listener
 from mbot.messages import scan_from_msg
-from mbot.ptyport import PtyPort
-from mbot.sim.robot import SimRobot
-from mbot.sim.rplidar_device import RplidarDevice
-from mbot.sim.worlds import make_world
+from mbot.robot.ptyport import PtyPort
+from mbot.robot.sim.robot import SimRobot
+from mbot.robot.sim.rplidar_device import RplidarDevice
+from mbot.robot.sim.worlds import make_world
 
 
 def test_lidar_process_publishes_one_scan_per_rotation(lcm_url, children):

@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 import serial
 
-from mbot.lidar import protocol as rp
-from mbot.lidar.driver import RplidarDriver, RplidarDriverParams, State
-from mbot.ptyport import PtyPort
-from mbot.sim.lidar import LidarParams
-from mbot.sim.robot import SimRobot
-from mbot.sim.rplidar_device import RplidarDevice, RplidarDeviceParams
-from mbot.sim.worlds import make_world
+from mbot.robot.lidar import protocol as rp
+from mbot.robot.lidar.driver import RplidarDriver, RplidarDriverParams, State
+from mbot.robot.ptyport import PtyPort
+from mbot.robot.sim.lidar import LidarParams
+from mbot.robot.sim.robot import SimRobot
+from mbot.robot.sim.rplidar_device import RplidarDevice, RplidarDeviceParams
+from mbot.robot.sim.worlds import make_world
 
 STEP_US = 10_000
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mbot.lidar import protocol as rp
+from mbot.robot.lidar import protocol as rp
 
 
 def test_requests_and_the_request_parser_round_trip():

@@ -15,12 +15,12 @@ from boxworld import cast, room
 from lcmtypes import mbot_motor_command_t, odometry_t, robot_path_t
 from mbot import channels
 from mbot.geometry import Pose, wrap_angle
-from mbot.headless import HeadlessParams, HeadlessRobot
+from mbot.stack.headless import HeadlessParams, HeadlessRobot
 from mbot.messages import pose_to_msg, slam_status_to_msg
 from mbot.runtime import SimRunner
 from mbot.scan import LidarScan
-from mbot.sim.survey import surveyed_map
-from mbot.sim.worlds import make_world
+from mbot.robot.sim.survey import surveyed_map
+from mbot.robot.sim.worlds import make_world
 from mbot.slam_status import GLOBAL, TRACKING, SlamStatus
 from explore.free_travel import free_travel, scan_points
 from explore.localize import LocalizeDriveNode, LocalizeDriveParams, Phase, plan_leg

@@ -17,7 +17,7 @@ from conftest import subprocess_env, tool
 from livebus import Listener
 from lcmtypes import timestamp_t
 from mbot.errors import UserError
-from mbot.logplayer import KeySource, PlaybackParams, Player
+from mbot.tools.logplayer import KeySource, PlaybackParams, Player
 
 T0 = 1_700_000_000_000_000
 

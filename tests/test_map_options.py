@@ -13,9 +13,9 @@ from lcmtypes import pose_xyt_t
 from mbot import channels
 from mbot.cli import main
 from mbot.grid import OccupancyGrid
-from mbot.rosmap import write_ros_map
-from mbot.sim.cli import load_world
-from mbot.sim.worlds import maze
+from mbot.maps.rosmap import write_ros_map
+from mbot.robot.sim.cli import load_world
+from mbot.robot.sim.worlds import maze
 
 SHIFT_X, SHIFT_Y = -0.9, -0.6  # the ROS map's origin: the maze moved so that its middle is (0, 0)
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from mbot.grid import OccupancyGrid
-from mbot.mapfile import MapFileError, read_map, write_map
-from mbot.mapimage import save_png
+from mbot.maps.mapfile import MapFileError, read_map, write_map
+from mbot.maps.image import save_png
 from mbot.messages import MessageError, grid_from_msg, grid_to_msg
 
 SAMPLES = ["convex.map", "empty.map", "filled.map", "wide.map"]

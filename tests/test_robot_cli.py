@@ -71,8 +71,8 @@ def test_a_map_world_starts_the_robot_at_the_free_place_nearest_its_middle(tmp_p
     import numpy as np
 
     from mbot.grid import OccupancyGrid
-    from mbot.mapfile import write_map
-    from mbot.sim.cli import load_world
+    from mbot.maps.mapfile import write_map
+    from mbot.robot.sim.cli import load_world
 
     cells = np.full((40, 40), -100, np.int8)
     cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = 100

@@ -13,10 +13,10 @@ from PIL import Image
 from mbot.cli import main
 from mbot.errors import UserError
 from mbot.grid import OccupancyGrid
-from mbot.mapfile import read_map, write_map
-from mbot.maps import load_map, save_map_and_ros
-from mbot.pgm import read_pgm, write_pgm
-from mbot.rosmap import write_ros_map
+from mbot.maps.mapfile import read_map, write_map
+from mbot.maps.load import load_map, save_map_and_ros
+from mbot.maps.pgm import read_pgm, write_pgm
+from mbot.maps.rosmap import write_ros_map
 
 THRESHOLDS = {"occupied_thresh": 0.65, "free_thresh": 0.196}
 

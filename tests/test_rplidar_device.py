@@ -7,14 +7,14 @@ import time
 import pytest
 import serial
 
-from mbot.lidar import protocol as rp
-from mbot.ptyport import PtyPort
+from mbot.robot.lidar import protocol as rp
+from mbot.robot.ptyport import PtyPort
 from mbot.runtime import SimRunner
-from mbot.sim.lidar import LidarParams
-from mbot.sim.nodes import SimRobotNode
-from mbot.sim.robot import SimRobot
-from mbot.sim.rplidar_device import BOOT_BANNER, RplidarDevice, RplidarDeviceNode, RplidarDeviceParams
-from mbot.sim.worlds import make_world
+from mbot.robot.sim.lidar import LidarParams
+from mbot.robot.sim.nodes import SimRobotNode
+from mbot.robot.sim.robot import SimRobot
+from mbot.robot.sim.rplidar_device import BOOT_BANNER, RplidarDevice, RplidarDeviceNode, RplidarDeviceParams
+from mbot.robot.sim.worlds import make_world
 
 
 @pytest.fixture

@@ -8,7 +8,7 @@ from collections import deque
 import numpy as np
 import pytest
 
-from mbot.sim import _kernels
+from mbot.robot.sim import _kernels
 
 CELL = 0.05
 ORIGIN = (-0.4, 0.3)

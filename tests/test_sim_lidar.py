@@ -14,11 +14,11 @@ from mbot import channels
 from mbot.geometry import Pose
 from mbot.messages import pose_from_msg, scan_from_msg
 from mbot.runtime import SimRunner
-from mbot.sim.board import SimBoard
-from mbot.sim.lidar import LidarParams, LidarSimulator, RotationAssembler
-from mbot.sim.nodes import SimLidarNode, SimRobotNode
-from mbot.sim.robot import SimRobot, SimRobotParams
-from mbot.sim.world import World
+from mbot.robot.sim.board import SimBoard
+from mbot.robot.sim.lidar import LidarParams, LidarSimulator, RotationAssembler
+from mbot.robot.sim.nodes import SimLidarNode, SimRobotNode
+from mbot.robot.sim.robot import SimRobot, SimRobotParams
+from mbot.robot.sim.world import World
 
 EXACT = LidarParams(range_noise_m=0.0, range_noise_fraction=0.0, dropout_probability=0.0)
 

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from mbot.geometry import Pose
-from mbot.robot import RobotParams
-from mbot.sim.board import SimBoard
-from mbot.sim.encoders import EncoderParams
-from mbot.sim.motors import MotorParams
-from mbot.sim.robot import SimRobot, SimRobotParams
-from mbot.sim.slip import SlipParams
-from mbot.sim.world import CARPET, SurfacePatch, World
+from mbot.robot.params import RobotParams
+from mbot.robot.sim.board import SimBoard
+from mbot.robot.sim.encoders import EncoderParams
+from mbot.robot.sim.motors import MotorParams
+from mbot.robot.sim.robot import SimRobot, SimRobotParams
+from mbot.robot.sim.slip import SlipParams
+from mbot.robot.sim.world import CARPET, SurfacePatch, World
 
 GEOMETRY = RobotParams()
 IDEAL = SimRobotParams(

@@ -10,10 +10,10 @@ import pytest
 from mbot.errors import UserError
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
-from mbot.mapfile import write_map
-from mbot.robot import RobotParams
-from mbot.sim.world import CARPET, FLOOR, TILE, SurfacePatch, World
-from mbot.sim.worlds import GENERATORS, LARGE_GENERATORS, make_world
+from mbot.maps.mapfile import write_map
+from mbot.robot.params import RobotParams
+from mbot.robot.sim.world import CARPET, FLOOR, TILE, SurfacePatch, World
+from mbot.robot.sim.worlds import GENERATORS, LARGE_GENERATORS, make_world
 
 RADIUS = RobotParams().robot_radius_m
 

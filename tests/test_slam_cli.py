@@ -15,8 +15,8 @@ from lcmtypes import occupancy_grid_t, pose_xyt_t
 from livebus import Listener
 from mbot.cli import main
 from mbot.geometry import Pose
-from mbot.mapfile import read_map
-from mbot.maps import load_map
+from mbot.maps.mapfile import read_map
+from mbot.maps.load import load_map
 
 ROOM = room(4.0, 3.0, x0=-1.0, y0=-1.0) + [(1.5, 0.5, 1.8, 0.8)]
 DRIVE = Drive(Pose(0.0, 0.0, 0.0), [(0.3, 0.0, 2.0), (0.0, 1.2, 1.3), (0.3, 0.0, 2.0)])

@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections import deque
 
 from explore.soak import buffer_sizes, rss_bytes, run_soak
-from mbot.sim.worlds import maze
+from mbot.robot.sim.worlds import maze
 
 
 def test_a_few_minutes_of_exploring_and_patrolling_keep_every_buffer_bounded():

@@ -12,7 +12,7 @@ import lcm
 import pytest
 
 from conftest import subprocess_env
-from mbot.firmware.calibration import RobotCalibration
+from mbot.robot.firmware.calibration import RobotCalibration
 from mbot.motion.follower import MotionParams
 from mbot.tools.calibrate import calibrate_simulated
 from mbot.tools.drive_square import drive_simulated, distance_to_polyline
@@ -105,7 +105,7 @@ def test_square_path_and_circuit_path_close_on_themselves():
 
 
 def test_centred_world_puts_the_start_at_the_origin():
-    from mbot.sim.worlds import make_world
+    from mbot.robot.sim.worlds import make_world
     world, start = make_world("boxes", 1)
     moved, origin = centred_world(world, start)
     assert (origin.x, origin.y) == (0.0, 0.0) and origin.theta == start.theta

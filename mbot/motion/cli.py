@@ -12,7 +12,7 @@ from mbot.motion.node import MotionNode, MotionNodeParams
 from mbot.motion.smooth import PoseFeedbackGains
 from mbot.runtime import LiveRunner
 from mbot.staleness import adaptive_limit_help
-from mbot.timesync import TimesyncNode
+from mbot.robot.timesync import TimesyncNode
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

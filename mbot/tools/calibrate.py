@@ -12,9 +12,9 @@ from pathlib import Path
 
 from mbot.cli import output_file
 from mbot.errors import UserError
-from mbot.firmware.calibration import BoardWiring, MotorCalibration, OdometryCalibration, RobotCalibration
-from mbot.firmware.serial_link import add_baud_argument
-from mbot.hardware import Board
+from mbot.robot.firmware.calibration import BoardWiring, MotorCalibration, OdometryCalibration, RobotCalibration
+from mbot.robot.firmware.serial_link import add_baud_argument
+from mbot.robot.board import Board
 from mbot.runtime import Node
 from mbot.geometry import Pose
 from mbot.tools.odometry_calibration import OdometryCalibrationNode
@@ -59,11 +59,11 @@ def _procedure(board: Board, odometry: bool, run_nodes) -> Calibration:
 
 def calibrate_simulated(seed: int = 0, odometry: bool = True) -> Calibration:
     """Calibrate a simulated robot (drawn from `seed`) in an open hall, on the simulated clock."""
-    from mbot.headless import true_calibration, true_odometry
+    from mbot.stack.headless import true_calibration, true_odometry
     from mbot.runtime import SimRunner
-    from mbot.sim.board import SimBoard
-    from mbot.sim.nodes import SimRobotNode
-    from mbot.sim.robot import SimRobot
+    from mbot.robot.sim.board import SimBoard
+    from mbot.robot.sim.nodes import SimRobotNode
+    from mbot.robot.sim.robot import SimRobot
     from mbot.tools.scenario import open_hall
 
     world, _ = open_hall()
@@ -89,10 +89,10 @@ def calibrate_live(port: str | None, baudrate: int, odometry: bool = True,
     from mbot.runtime import LiveRunner
 
     if port is None:
-        from mbot.firmware.beaglebone_board import BeagleboneBoard, BeagleboneParams
+        from mbot.robot.firmware.beaglebone_board import BeagleboneBoard, BeagleboneParams
         board = BeagleboneBoard(BeagleboneParams(wiring=wiring) if wiring else BeagleboneParams())
     else:
-        from mbot.firmware.serial_board import SerialBoard
+        from mbot.robot.firmware.serial_board import SerialBoard
         board = SerialBoard(port, baudrate)
 
     def run_nodes(node: Node) -> None:

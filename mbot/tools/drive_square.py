@@ -14,8 +14,8 @@ import numpy as np
 from lcmtypes import controller_status_t, mbot_motor_command_t, odometry_t, pose_xyt_t
 from mbot import channels
 from mbot.cli import output_file, positive_float, positive_int
-from mbot.firmware.calibration import RobotCalibration
-from mbot.firmware.controllers import DEFAULT_CONTROLLER
+from mbot.robot.firmware.calibration import RobotCalibration
+from mbot.robot.firmware.controllers import DEFAULT_CONTROLLER
 from mbot.geometry import Pose, compose, inverse
 from mbot.messages import path_to_msg, pose_from_msg
 from mbot.motion.follower import MODES, MotionParams
@@ -164,9 +164,9 @@ def evaluate(run: SquareRun) -> SquareResult:
 def drive_simulated(side_m: float, loops: int, params: MotionParams, seed: int = 0, controller: str = DEFAULT_CONTROLLER,
                     calibration: RobotCalibration | None = None) -> SquareResult:
     """The square in a convex room, on the simulated clock; `calibration` as in `HeadlessParams`."""
-    from mbot.headless import HeadlessParams, HeadlessRobot
+    from mbot.stack.headless import HeadlessParams, HeadlessRobot
     from mbot.motion.node import MotionNodeParams
-    from mbot.sim.worlds import make_world
+    from mbot.robot.sim.worlds import make_world
     from mbot.tools.scenario import centred_world
 
     world, start = make_world("convex", seed)

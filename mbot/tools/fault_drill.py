@@ -26,9 +26,9 @@ from lcmtypes import exploration_status_t, pose_xyt_t
 from mbot import channels
 from mbot.cli import add_lcm_arguments, non_negative_float, output_file, positive_float
 from mbot.errors import UserError
-from mbot.maps import load_map
+from mbot.maps.load import load_map
 from mbot.messages import exploration_status_names
-from mbot.sim.worlds import GENERATORS
+from mbot.robot.sim.worlds import GENERATORS
 
 NETNS_ENV = "MBOT_DRILL_NETNS"    # set in the copy of the drill that runs inside its network namespace
 STOP_TIMEOUT_S = 30.0

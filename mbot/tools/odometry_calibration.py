@@ -10,11 +10,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mbot.firmware.calibration import MotorCalibration, OdometryCalibration
-from mbot.firmware.controllers.feedforward import FeedForwardController
+from mbot.robot.firmware.calibration import MotorCalibration, OdometryCalibration
+from mbot.robot.firmware.controllers.feedforward import FeedForwardController
 from mbot.geometry import wrap_angle
-from mbot.hardware import Board, BoardReading
-from mbot.robot import RobotParams
+from mbot.robot.board import Board, BoardReading
+from mbot.robot.params import RobotParams
 from mbot.tools.procedure import BoardProcedure
 
 

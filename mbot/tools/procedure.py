@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 
-from mbot.hardware import Board
+from mbot.robot.board import Board
 from mbot.runtime import Node, Timer
 
 

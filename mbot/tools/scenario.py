@@ -14,15 +14,15 @@ import numpy as np
 
 from mbot.cli import output_file, positive_float, positive_int
 from mbot.errors import UserError
-from mbot.firmware.controllers import CONTROLLER_NAMES, DEFAULT_CONTROLLER
+from mbot.robot.firmware.controllers import CONTROLLER_NAMES, DEFAULT_CONTROLLER
 from mbot.geometry import Pose
-from mbot.headless import HeadlessParams, HeadlessRobot
-from mbot.mapfile import write_map
+from mbot.stack.headless import HeadlessParams, HeadlessRobot
+from mbot.maps.mapfile import write_map
 from mbot.motion.follower import MODES, MotionParams
 from mbot.motion.node import MotionNodeParams
-from mbot.sim.cli import load_world, parse_pose
-from mbot.sim.world import World
-from mbot.sim.worlds import GENERATORS, WALL_M
+from mbot.robot.sim.cli import load_world, parse_pose
+from mbot.robot.sim.world import World
+from mbot.robot.sim.worlds import GENERATORS, WALL_M
 
 DRIVES = ("stationary", "square", "circuit", "waypoints")
 

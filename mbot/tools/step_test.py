@@ -13,14 +13,14 @@ import numpy as np
 
 from mbot import channels
 from mbot.cli import output_file
-from mbot.firmware.calibration import MotorCalibration, RobotCalibration
-from mbot.firmware.controllers import CONTROLLER_NAMES, DEFAULT_CONTROLLER, make_controller
-from mbot.firmware.controllers.base import wheel_speeds
-from mbot.firmware.node import FirmwareNode, FirmwareParams
-from mbot.firmware.serial_link import add_baud_argument
-from mbot.hardware import Board
+from mbot.robot.firmware.calibration import MotorCalibration, RobotCalibration
+from mbot.robot.firmware.controllers import CONTROLLER_NAMES, DEFAULT_CONTROLLER, make_controller
+from mbot.robot.firmware.controllers.base import wheel_speeds
+from mbot.robot.firmware.node import FirmwareNode, FirmwareParams
+from mbot.robot.firmware.serial_link import add_baud_argument
+from mbot.robot.board import Board
 from mbot.messages import motor_command_to_msg
-from mbot.robot import RobotParams
+from mbot.robot.params import RobotParams
 from mbot.runtime import Node, Timer
 
 # (seconds, forward m/s, turn rad/s) segments after a 0.5 s rest
@@ -136,11 +136,11 @@ def run_step_test(board: Board, controller_name: str, calibration: MotorCalibrat
 
 def simulated(seed: int):
     """A runner factory on the simulated clock, with its robot in an open hall; returns (board, factory, robot)."""
-    from mbot.headless import true_calibration
+    from mbot.stack.headless import true_calibration
     from mbot.runtime import SimRunner
-    from mbot.sim.board import SimBoard
-    from mbot.sim.nodes import SimRobotNode
-    from mbot.sim.robot import SimRobot
+    from mbot.robot.sim.board import SimBoard
+    from mbot.robot.sim.nodes import SimRobotNode
+    from mbot.robot.sim.robot import SimRobot
     from mbot.tools.scenario import open_hall
 
     world, start = open_hall()
@@ -154,7 +154,7 @@ def simulated(seed: int):
 
 
 def live(port: str, baudrate: int):
-    from mbot.firmware.serial_board import SerialBoard
+    from mbot.robot.firmware.serial_board import SerialBoard
     from mbot.runtime import LiveRunner
 
     board = SerialBoard(port, baudrate)

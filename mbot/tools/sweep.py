@@ -8,9 +8,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mbot.firmware.calibration import MotorCalibration, WheelCalibration
-from mbot.hardware import Board
-from mbot.robot import RobotParams
+from mbot.robot.firmware.calibration import MotorCalibration, WheelCalibration
+from mbot.robot.board import Board
+from mbot.robot.params import RobotParams
 from mbot.tools.procedure import BoardProcedure
 
 

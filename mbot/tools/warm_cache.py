@@ -11,7 +11,7 @@ import argparse
 import time
 
 from explore.mission import DEFAULT_SEED, DEFAULT_WORLD, WORLD_NAMES, MissionParams, run_mission
-from mbot.sim.worlds import make_world
+from mbot.robot.sim.worlds import make_world
 
 # Simulated seconds: by then the demo's mission has mapped, localized, planned, checked paths and
 # moved, which calls every kernel of the mission at least once.
