@@ -30,6 +30,8 @@ from mbot.sim.robot import SimRobot
 from mbot.sim.survey import surveyed_map
 from mbot.sim.world import World
 from mbot.sim.worlds import make_world
+from mbot.stack.nodes import slam_node
+from mbot.stack.processes import SlamOptions
 from explore.localize import LocalizeDriveNode, LocalizeDriveParams
 from slam.global_localization import GlobalLocalizationParams
 from slam.node import SlamNode, SlamNodeParams
@@ -92,6 +94,7 @@ class TrialResult:
     snapshots: list[Snapshot] = field(default_factory=list)
     counts: list[tuple[float, int, bool]] = field(default_factory=list)  # (t s since the start, particles, localized)
     world: World | None = None
+    processes: tuple[str, ...] = ()   # the stack's processes it ran (`mbot.stack`)
 
     @property
     def success(self) -> bool:
@@ -187,15 +190,18 @@ def run_trial(params: TrialParams) -> TrialResult:
     rng = np.random.default_rng(params.seed)
     start = random_start(world, home, rng)
     kidnap = params.kidnap_at_s is not None
-    localization = replace(params.localization, unknown_start=not kidnap)
-    slam = SlamNode(SlamNodeParams(slam=SlamParams(mode=LOCALIZATION_ONLY, filter=params.filter,
-                                                             global_localization=localization),
-                                   start_pose=start if kidnap else None, particles_published=0,
-                                   seed=params.seed),
-                    grid=surveyed_map(world))
+    # `mbot slam --map M [--global]` on the world's surveyed map, with the trial's filter settings
+    base = SlamNodeParams(slam=SlamParams(mode=LOCALIZATION_ONLY, filter=params.filter,
+                                          global_localization=params.localization),
+                          start_pose=start if kidnap else None, particles_published=0)
+    slam = slam_node(SlamOptions(global_start=not kidnap, seed=params.seed), base, grid=surveyed_map(world))
     driver = LocalizeDriveNode(replace(params.drive, seed=params.seed))
     result = TrialResult(params, start, world=world)
-    with HeadlessRobot(world, start, HeadlessParams(seed=params.seed), extra_nodes=[slam, driver]) as bot:
+    with HeadlessRobot(world, start, HeadlessParams(seed=params.seed)) as bot:
+        bot.add_process("slam", slam)
+        bot.add_process("localize", driver)
+        bot.check_needs()
+        result.processes = tuple(bot.processes)
         runner = bot.runner
         begin_us = t0 = runner.now_us()
         kidnap_us = t0 + round((params.kidnap_at_s or 0.0) * 1e6)   # snapshot times count from there

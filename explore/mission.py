@@ -11,10 +11,10 @@ import math
 import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-from explore.cli import add_strategy_argument, with_strategy
+from explore.cli import add_strategy_argument
 from explore.evaluation import MapAgreement, agreement, unexplored_floor_m2
 from explore.explorer import TERMINAL, ExplorationParams, ExplorerStats, State
 from explore.selection import GivenUp
@@ -32,11 +32,12 @@ from mbot.mapfile import write_map
 from mbot.mapimage import save_png
 from mbot.motion.node import MotionNodeParams
 from mbot.robot import RobotParams
-from mbot.runtime import Node, SimRunner
+from mbot.runtime import Node
 from mbot.sim.cli import load_world, parse_pose
 from mbot.sim.world import World
 from mbot.sim.worlds import GENERATORS
-from slam import autosave
+from mbot.stack.nodes import exploration_params, slam_node
+from mbot.stack.processes import ExploreOptions, SlamOptions
 from slam.evaluation import plot_against_truth, track_errors
 from slam.mapping import MappingParams
 from slam.node import SlamNode, SlamNodeParams
@@ -90,6 +91,7 @@ class MissionResult:
     given_up: list[dict] = field(default_factory=list)          # place, size, why, and the floor it left unknown
     slam_counts: dict[str, int] = field(default_factory=dict)    # the (last) SLAM node's counters
     withheld: dict[str, int] = field(default_factory=dict)       # messages the faults kept off the bus, by channel
+    processes: tuple[str, ...] = ()                              # the stack's processes it ran (`mbot.stack`)
     grid: OccupancyGrid | None = field(repr=False, default=None)
     trajectory: list[Pose] = field(repr=False, default_factory=list)   # every SLAM pose
     truth: list[Pose] = field(repr=False, default_factory=list)        # every TRUE_POSE
@@ -99,7 +101,8 @@ class MissionResult:
         return self.sim_s / self.wall_s if self.wall_s > 0 else math.inf
 
     def summary(self) -> dict:
-        out = {k: v for k, v in asdict(self).items() if k not in ("grid", "map", "stats", "trajectory", "truth")}
+        out = {k: v for k, v in asdict(self).items()
+               if k not in ("grid", "map", "stats", "trajectory", "truth", "processes")}
         out["speedup"] = self.speedup
         out.update(asdict(self.map))
         out["explorer"] = asdict(self.stats)
@@ -140,9 +143,10 @@ class SlamProcess:
     save), `restart` starts a new one resumed from the autosave, as `mbot slam --autosave PREFIX` and
     `mbot slam --resume PREFIX` do live. `lives` holds every node it ran, the current one last."""
 
-    def __init__(self, runner: SimRunner, params: SlamNodeParams) -> None:
-        self.runner, self.params = runner, params
-        self.lives = [runner.add(SlamNode(params))]
+    def __init__(self, robot: HeadlessRobot, options: SlamOptions, base: SlamNodeParams) -> None:
+        self.robot, self.runner, self.options, self.base = robot, robot.runner, options, base
+        self.lives: list[SlamNode] = robot.processes.setdefault("slam", [])   # the robot's own list: each life added
+        robot.add_process("slam", slam_node(options, base))
 
     @property
     def node(self) -> SlamNode:
@@ -155,8 +159,8 @@ class SlamProcess:
 
     def restart(self) -> None:
         self.kill()
-        assert self.params.autosave_prefix is not None
-        self.lives.append(self.runner.add(SlamNode(self.params, resume=autosave.load(self.params.autosave_prefix))))
+        assert self.options.autosave is not None
+        self.robot.add_process("slam", slam_node(replace(self.options, resume=self.options.autosave), self.base))
         log.info("SLAM restarted from its autosave")
 
     @property
@@ -178,19 +182,20 @@ def run_mission(world: World, start: Pose, params: MissionParams = MissionParams
 
 def _run_mission(world: World, start: Pose, params: MissionParams, record: str | Path | None,
                  observers: Sequence[Node], autosave_prefix: Path) -> MissionResult:
-    slam_params = SlamParams(mapping=aligned_mapping(world, params.map_margin_m),
-                             filter=ParticleFilterParams(num_particles=params.particles))
     restarts = any(f.kind == "slam-kill" for f in params.faults)
-    slam_node_params = SlamNodeParams(slam=slam_params, record_trajectory=True, seed=params.seed,
-                                      autosave_prefix=str(autosave_prefix) if restarts else None)
+    slam_options = SlamOptions(particles=params.particles, seed=params.seed,
+                               autosave=str(autosave_prefix) if restarts else None)
+    slam_base = SlamNodeParams(slam=SlamParams(mapping=aligned_mapping(world, params.map_margin_m)),
+                               record_trajectory=True)
     exploration = ExplorationNode(params.exploration)
     explorer = exploration.explorer
     headless = HeadlessParams(seed=params.seed, motion=params.motion)
     wall, cpu = time.perf_counter(), time.process_time()
     with HeadlessRobot(world, start, headless, record=record) as robot:
         runner = robot.runner
-        slam = SlamProcess(runner, slam_node_params)
-        runner.add(exploration)
+        slam = SlamProcess(robot, slam_options, slam_base)
+        robot.add_process("explore", exploration)
+        robot.check_needs()
         for node in observers:
             runner.add(node)
         runner.drop_probability = params.message_loss
@@ -204,6 +209,7 @@ def _run_mission(world: World, start: Pose, params: MissionParams, record: str |
         true_end = robot.true_pose
         collisions = robot.robot.collisions
         withheld = dict(runner.withheld)
+        processes = tuple(robot.processes)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     grid = slam.node.slam.grid if slam.node.slam is not None else None
     radius = RobotParams().robot_radius_m
@@ -224,7 +230,7 @@ def _run_mission(world: World, start: Pose, params: MissionParams, record: str |
         slam_rms_m=float((position ** 2).mean() ** 0.5) if position is not None else math.nan,
         slam_max_m=float(position.max()) if position is not None else math.nan,
         stats=explorer.stats, faults=[str(f) for f in params.faults], slam_counts=slam.node.counts(),
-        withheld=withheld, given_up=[_given_up(g, grid or empty, world, start, radius) for g in explorer.given_up],
+        withheld=withheld, processes=processes, given_up=[_given_up(g, grid or empty, world, start, radius) for g in explorer.given_up],
         grid=grid, trajectory=slam.trajectory, truth=slam.truth)
 
 
@@ -296,7 +302,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"exploring the {source}: {world}", flush=True)
     params = MissionParams(seed=args.seed, particles=args.particles, max_sim_s=args.max_time,
                            message_loss=args.message_loss, faults=tuple(args.fault),
-                           exploration=with_strategy(ExplorationParams(), args.strategy))
+                           exploration=exploration_params(ExploreOptions(args.strategy)))
     result = run_mission(world, start, params, record=log_path)
     written = write_outputs(out, result, world)
     print(result.text())

@@ -17,17 +17,19 @@ import numpy as np
 
 from explore.explorer import TERMINAL
 from explore.mission import aligned_mapping
-from explore.node import ExplorationNode
 from explore.patrol import PatrolNode, PatrolParams
 from mbot.geometry import Pose
 from mbot.headless import HeadlessParams, HeadlessRobot
 from mbot.runtime import SimRunner
 from mbot.sim.world import World
-from planner.astar import AStarParams
-from planner.node import PlannerNode, PlannerParams
-from slam.node import SlamNode, SlamNodeParams
+from mbot.stack.nodes import exploration_node, planner_node, slam_node
+from mbot.stack.processes import ExploreOptions, PlannerOptions, SlamOptions
+from slam.node import SlamNodeParams
 from slam.particle_filter import ParticleFilterParams
 from slam.slam import SlamParams
+
+# The planner plans the patrol's goals with the patrol's own clearance (wider than a click's).
+PLANNER = PlannerOptions(robot_radius_m=PatrolParams.astar.robot_radius_m)
 
 _PAGE_BYTES = os.sysconf("SC_PAGE_SIZE")
 
@@ -79,14 +81,15 @@ class SoakResult:
     exploration: str             # the exploration's final state
     patrol_goals: int
     patrol_reached: int
+    processes: tuple[str, ...] = ()   # the stack's processes it ran (`mbot.stack`)
 
 
 def run_soak(world: World, start: Pose, sim_s: float, sample_every_s: float = 60.0, seed: int = 0,
              particles: int | None = ParticleFilterParams.num_particles, trace: bool = True,
              progress: Callable[[SoakSample], None] | None = None) -> SoakResult:
     """Explore `world`, then patrol it, for `sim_s` simulated seconds; a sample every `sample_every_s`."""
-    slam_params = SlamParams(mapping=aligned_mapping(world, 1.0), filter=ParticleFilterParams(num_particles=particles))
-    exploration = ExplorationNode()
+    slam_base = SlamNodeParams(slam=SlamParams(mapping=aligned_mapping(world, 1.0)))
+    exploration = exploration_node(ExploreOptions())
     patrol = PatrolNode(PatrolParams(seed=seed), active=False)
     samples: list[SoakSample] = []
     if trace:
@@ -96,10 +99,12 @@ def run_soak(world: World, start: Pose, sim_s: float, sample_every_s: float = 60
         with tempfile.TemporaryDirectory(prefix="mbot-soak-") as tmp, \
                 HeadlessRobot(world, start, HeadlessParams(seed=seed)) as robot:
             runner = robot.runner
-            slam = SlamNode(SlamNodeParams(slam=slam_params, seed=seed, autosave_prefix=str(Path(tmp) / "slam")))
-            for node in (slam, exploration, PlannerNode(PlannerParams(astar=AStarParams(robot_radius_m=0.14))),
-                         patrol):
-                runner.add(node)
+            slam = SlamOptions(particles=particles, seed=seed, autosave=str(Path(tmp) / "slam"))
+            robot.add_process("slam", slam_node(slam, slam_base))
+            robot.add_process("explore", exploration)
+            robot.add_process("planner", planner_node(PLANNER))
+            robot.check_needs()
+            runner.add(patrol)   # the soak's own driver once exploration is done: no process of the live stack
             t0 = runner.now_us()
             for k in range(math.floor(sim_s / sample_every_s) + 1):
                 runner.run_until_us(t0 + round(k * sample_every_s * 1e6))
@@ -110,7 +115,7 @@ def run_soak(world: World, start: Pose, sim_s: float, sample_every_s: float = 60
                 if progress is not None:
                     progress(sample)
             return SoakResult(samples, robot.robot.collisions, exploration.explorer.state.name,
-                              patrol.stats.goals, patrol.stats.reached)
+                              patrol.stats.goals, patrol.stats.reached, tuple(robot.processes))
     finally:
         if trace:
             tracemalloc.stop()

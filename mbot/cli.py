@@ -13,6 +13,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from types import ModuleType
 
 from mbot.errors import UserError
 
@@ -193,8 +194,20 @@ def _kernels_deferred(defer: bool):
             sys.meta_path.remove(finder)
 
 
-def _run_command(name: str, rest: list[str]) -> int:
+def command_parser(name: str, module: ModuleType | None = None) -> ArgumentParser:
+    """The argument parser of `mbot NAME` (its module imported unless given): what the command parses."""
     module_name, summary = COMMANDS[name]
+    module = importlib.import_module(module_name) if module is None else module
+    parser = ArgumentParser(prog=f"mbot {name}", description=summary)
+    module.add_arguments(parser)
+    noise = parser.add_mutually_exclusive_group()
+    noise.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    noise.add_argument("-q", "--quiet", action="store_true", help="log only warnings and errors")
+    return parser
+
+
+def _run_command(name: str, rest: list[str]) -> int:
+    module_name = COMMANDS[name][0]
     try:
         with _kernels_deferred("-h" in rest or "--help" in rest):
             module = importlib.import_module(module_name)
@@ -203,12 +216,7 @@ def _run_command(name: str, rest: list[str]) -> int:
             print(f"mbot {name}: error: not available in this build", file=sys.stderr)
             return 2
         raise
-    parser = ArgumentParser(prog=f"mbot {name}", description=summary)
-    module.add_arguments(parser)
-    noise = parser.add_mutually_exclusive_group()
-    noise.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
-    noise.add_argument("-q", "--quiet", action="store_true", help="log only warnings and errors")
-    args = parser.parse_args(rest)
+    args = command_parser(name, module).parse_args(rest)
     _configure_logging(args.verbose, args.quiet)
     try:
         return int(module.run(args) or 0)

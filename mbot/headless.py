@@ -21,6 +21,7 @@ from mbot.sim.lidar import LidarParams
 from mbot.sim.nodes import SimLidarNode, SimRobotNode
 from mbot.sim.robot import SimRobot, SimRobotParams
 from mbot.sim.world import World
+from mbot.stack.processes import PARTS, unmet_needs
 from mbot.timesync import TimesyncNode
 
 
@@ -63,7 +64,9 @@ def true_odometry(robot: SimRobot) -> OdometryCalibration:
 
 class HeadlessRobot:
     """The assembled robot. `runner` hosts every node; add more with `add(node)` (they see the same bus:
-    LIDAR, ODOMETRY, TRUE_POSE, ...). Use as a context manager so the log is closed."""
+    LIDAR, ODOMETRY, TRUE_POSE, ...), or as a process of the stack with `add_process(name, node)`.
+    `processes`: the nodes of each process of the stack (`mbot.stack.processes.PARTS`) it runs, by name.
+    Use as a context manager so the log is closed."""
 
     def __init__(self, world: World, start_pose: Pose, params: HeadlessParams = HeadlessParams(),
                  record: str | Path | None = None, extra_nodes: Sequence[Node] = ()) -> None:
@@ -83,19 +86,36 @@ class HeadlessRobot:
         controller = make_controller(params.controller, motors, firmware_params.odometry.robot)
         self.robot_node = SimRobotNode(self.robot, physics_rate_hz=params.physics_rate_hz)
         self.firmware = FirmwareNode(self.board, controller, firmware_params)
+        # The Pi's clock (`mbot motion` publishes it live) runs with or without the controller.
         nodes: list[Node] = [self.robot_node, self.firmware, TimesyncNode()]
+        self.processes: dict[str, list[Node]] = {"sim": [self.robot_node], "firmware": [self.firmware]}
         self.lidar = None
         if params.lidar is not None:
             self.lidar = SimLidarNode(self.robot, params.lidar, seed=params.seed)
             nodes.append(self.lidar)
+            self.processes["lidar"] = [self.lidar]
         self.motion = None
         if params.motion is not None:
             self.motion = MotionNode(params.motion)
             nodes.append(self.motion)
+            self.processes["motion"] = [self.motion]
         self.runner = SimRunner([*nodes, *extra_nodes], record=record, seed=params.seed)
 
     def add(self, node: Node) -> Node:
         return self.runner.add(node)
+
+    def add_process(self, name: str, node: Node) -> Node:
+        """Host `node` as the stack's process `name`; a process restarted adds its new life (the last)."""
+        if name not in PARTS:
+            raise ValueError(f"'{name}' is no process of the stack ({', '.join(PARTS)})")
+        self.processes.setdefault(name, []).append(node)
+        return self.runner.add(node)
+
+    def check_needs(self) -> None:
+        """ValueError when a process it runs needs what none gives (the world is given)."""
+        unmet = unmet_needs(self.processes, inputs=("world",))
+        if unmet:
+            raise ValueError("; ".join(f"{name} needs {', '.join(needs)}" for name, needs in unmet.items()))
 
     @property
     def true_pose(self) -> Pose:

@@ -12,33 +12,24 @@ import sys
 import tempfile
 import threading
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 from mbot.cli import add_lcm_arguments, positive_float
 from mbot.errors import UserError
 from mbot.maps import load_map
+from mbot.stack.processes import (BOARDS, PARTS, PROFILE_INPUTS, LcmOptions, Process, StackOptions, WorldOptions,
+                                  live_stack, simulator)
 
 log = logging.getLogger("mbot.launch")
 
-BOARDS = ("serial", "beaglebone", "pico")
-DEFAULT_BOARD_PORTS = {"serial": "/dev/ttyS1", "pico": "/dev/ttyACM0"}
 PORTS_TIMEOUT_S = 60.0   # how long the simulator may take to announce its pseudo-terminals
 STOP_GRACE_S = 8.0       # how long children get to stop after SIGTERM before they are killed
-PROCESS_NAMES = ("sim", "firmware", "bridge", "lidar", "slam", "planner", "motion", "explore", "localize", "botgui")
-
-
-@dataclass(frozen=True)
-class ProcessSpec:
-    """One child: its name (the prefix of its output lines) and its `mbot` subcommand with options."""
-
-    name: str
-    command: tuple[str, ...]
+PROCESS_NAMES = tuple(PARTS)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_lcm_arguments(parser)
-    parser.add_argument("--profile", choices=("sim", "robot", "external"), default="sim",
+    parser.add_argument("--profile", choices=tuple(PROFILE_INPUTS), default="sim",
                         help="sim: a simulated MBot stands in (default); robot: a real one on serial ports; "
                              "external: another program publishes LIDAR and ODOMETRY and takes MBOT_MOTOR_COMMAND "
                              "(the course's simulator): no simulator, firmware or lidar driver")
@@ -65,49 +56,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-gui", action="store_true", help="same as --without botgui")
 
 
-def plan(args: argparse.Namespace, ports: dict[str, str] | None) -> list[ProcessSpec]:
+def options_from_args(args: argparse.Namespace) -> StackOptions:
+    """The stack the arguments describe."""
+    left_out = {*args.without, *(("botgui",) if args.no_gui else ())}
+    return StackOptions(world=WorldOptions(args.world, args.seed, args.map), profile=args.profile, board=args.board,
+                        board_port=args.board_port, lidar_port=args.lidar_port, calibration=args.calibration,
+                        max_range_m=args.max_range_m, localize_on=args.localize, left_out=frozenset(left_out))
+
+
+def plan(args: argparse.Namespace, ports: dict[str, str] | None) -> list[Process]:
     """The processes after the simulator, in start order, for the chosen profile."""
-    if args.profile == "sim":
-        assert ports is not None
-        board, lidar = ports["board"], ports["lidar"]
-    else:
-        board, lidar = args.board_port or DEFAULT_BOARD_PORTS.get(args.board), args.lidar_port
-    calibration = ("--calibration", args.calibration) if args.calibration else ()
-    if args.board == "pico":
-        board_spec = ProcessSpec("bridge", ("bridge", "--port", board, *calibration))
-    elif args.board == "beaglebone":
-        board_spec = ProcessSpec("firmware", ("firmware", "--board", "beaglebone", *calibration))
-    else:
-        board_spec = ProcessSpec("firmware", ("firmware", "--port", board, *calibration))
-    max_range = ("--max-range-m", str(args.max_range_m)) if args.max_range_m else ()
-    specs = [
-        board_spec,
-        ProcessSpec("lidar", ("lidar", "--port", lidar)),
-        ProcessSpec("slam", ("slam", *max_range, *(("--map", args.localize, "--global") if args.localize else ()))),
-        ProcessSpec("planner", ("planner",)),
-        ProcessSpec("motion", ("motion",)),
-        ProcessSpec("localize", ("localize",)) if args.localize else ProcessSpec("explore", ("explore",)),
-        ProcessSpec("botgui", ("botgui", *max_range)),
-    ]
-    return [s for s in specs if s.name not in _left_out(args)]
-
-
-def _left_out(args: argparse.Namespace) -> set[str]:
-    external = {"sim", "firmware", "bridge", "lidar"} if args.profile == "external" else set()
-    return set(args.without) | ({"botgui"} if args.no_gui else set()) | external
+    return live_stack(options_from_args(args), ports)
 
 
 class Stack:
     """The running children: started in order, their output prefixed with their names, stopped together."""
 
-    def __init__(self, lcm_args: list[str]) -> None:
-        self.lcm_args = lcm_args
-        self.children: list[tuple[ProcessSpec, subprocess.Popen]] = []
+    def __init__(self, lcm: LcmOptions) -> None:
+        self.lcm = lcm
+        self.children: list[tuple[Process, subprocess.Popen]] = []
         self._print_lock = threading.Lock()
         self.width = max(len(n) for n in PROCESS_NAMES)
 
-    def start(self, spec: ProcessSpec) -> subprocess.Popen:
-        command = [sys.executable, "-m", "mbot.cli", *spec.command, *self.lcm_args]
+    def start(self, spec: Process) -> subprocess.Popen:
+        command = spec.argv(self.lcm)
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         # A session of its own: Ctrl-C in the terminal reaches the launcher only, which stops the
         # children in order instead of all of them racing each other.
@@ -125,7 +97,7 @@ class Stack:
                 sys.stdout.write(f"{name:>{self.width}} | {line}")
                 sys.stdout.flush()
 
-    def first_dead(self) -> tuple[ProcessSpec, int] | None:
+    def first_dead(self) -> tuple[Process, int] | None:
         for spec, proc in self.children:
             code = proc.poll()
             if code is not None:
@@ -165,19 +137,18 @@ def _wait_for_ports(path: Path, sim: subprocess.Popen, stop: threading.Event) ->
 
 
 def run(args: argparse.Namespace) -> int:
-    lcm_args = [*(["--lcm-url", args.lcm_url] if args.lcm_url else []),
-                *(["--channel-prefix", args.channel_prefix] if args.channel_prefix else [])]
     if args.localize:
         load_map(args.localize)  # a bad map is one line here, before any process starts
-    stack = Stack(lcm_args)
+    options = options_from_args(args)
+    stack = Stack(LcmOptions(args.lcm_url, args.channel_prefix))
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
-    failed: tuple[ProcessSpec, int] | None = None
+    failed: tuple[Process, int] | None = None
     try:
         with tempfile.TemporaryDirectory(prefix="mbot-launch-") as tmp:
             ports = None
             if args.profile == "sim":
-                if "sim" in _left_out(args):
+                if "sim" not in options.names():
                     raise UserError("the sim profile needs its simulator; use --profile robot without one")
                 if args.board == "beaglebone":
                     raise UserError("the sim profile simulates a serial or a pico board, not a BeagleBone; "
@@ -185,11 +156,9 @@ def run(args: argparse.Namespace) -> int:
                 if args.map:
                     load_map(args.map)  # a bad map is one line here, before any process starts
                 ports_file = Path(tmp) / "ports.json"
-                world = ("--map", args.map) if args.map else ("--world", args.world)
-                sim = stack.start(ProcessSpec("sim", ("sim", *world, "--seed", str(args.seed), "--board",
-                                                      args.board, "--ports-file", str(ports_file))))
+                sim = stack.start(simulator(options, str(ports_file)))
                 ports = _wait_for_ports(ports_file, sim, stop)
-            for spec in plan(args, ports):
+            for spec in live_stack(options, ports):
                 if not stop.is_set():
                     stack.start(spec)
             while not stop.is_set():

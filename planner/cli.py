@@ -44,7 +44,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                           f"(default {PlannerParams.goal_reached_m} m)")
 
 
+def params_from_args(args: argparse.Namespace) -> PlannerParams:
+    return PlannerParams(astar=astar_params_from_args(args), goal_reached_m=args.goal_reached)
+
+
 def run(args: argparse.Namespace) -> int:
-    params = PlannerParams(astar=astar_params_from_args(args), goal_reached_m=args.goal_reached)
+    params = params_from_args(args)
     LiveRunner([PlannerNode(params)], args.lcm_url, args.channel_prefix).run()
     return 0

@@ -17,7 +17,7 @@ import sys
 import tempfile
 import threading
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import lcm
@@ -29,11 +29,15 @@ from mbot.errors import UserError
 from mbot.maps import load_map
 from mbot.messages import exploration_status_names
 from mbot.sim.worlds import GENERATORS
+from mbot.stack.processes import (LcmOptions, SlamOptions, StackOptions, WorldOptions, launch_process,
+                                  slam_process)
 
 NETNS_ENV = "MBOT_DRILL_NETNS"    # set in the copy of the drill that runs inside its network namespace
 STOP_TIMEOUT_S = 30.0
 TRUE_POSE_RATE_HZ = 50.0         # what `mbot sim` publishes
-PAUSABLE = ("sim", "firmware", "lidar", "motion", "explore")   # the processes `mbot launch` starts for the drill
+DEFAULT_WORLD = WorldOptions("maze", 3)
+LAUNCH_LEAVES_OUT = frozenset({"botgui", "slam", "planner"})   # SLAM is the drill's own, to kill and restart
+PAUSABLE = StackOptions(DEFAULT_WORLD, left_out=LAUNCH_LEAVES_OUT).names()   # what `mbot launch` starts for it
 _STARTED = re.compile(r"started (\w+) \(pid (\d+)\)")         # mbot launch's line for each child
 
 
@@ -141,9 +145,10 @@ class _Watch:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_lcm_arguments(parser)
-    parser.add_argument("--world", choices=sorted(GENERATORS), default="maze",
-                        help="built-in world of the simulator (default maze)")
-    parser.add_argument("--seed", type=int, default=3, help="world and robot variation (default 3)")
+    parser.add_argument("--world", choices=sorted(GENERATORS), default=DEFAULT_WORLD.name,
+                        help=f"built-in world of the simulator (default {DEFAULT_WORLD.name})")
+    parser.add_argument("--seed", type=int, default=DEFAULT_WORLD.seed,
+                        help=f"world and robot variation (default {DEFAULT_WORLD.seed})")
     parser.add_argument("--map", help="world from a .map or ROS map_server .yaml file instead")
     parser.add_argument("--kill-slam-at", type=non_negative_float, default=20.0, metavar="S",
                         help="SIGKILL SLAM this many seconds after exploration began (default 20)")
@@ -236,17 +241,16 @@ def _lossy_loopback(probability: float) -> None:
 
 def drill(args: argparse.Namespace) -> DrillReport:
     report = DrillReport(packet_loss=args.packet_loss, pauses=[PauseReport(str(p)) for p in args.pause])
-    lcm_args = [*(["--lcm-url", args.lcm_url] if args.lcm_url else []),
-                *(["--channel-prefix", args.channel_prefix] if args.channel_prefix else [])]
-    world = ["--map", args.map] if args.map else ["--world", args.world]
+    lcm = LcmOptions(args.lcm_url, args.channel_prefix)
+    stack = StackOptions(WorldOptions(args.world, args.seed, args.map), left_out=LAUNCH_LEAVES_OUT)
     watch = _Watch(args.lcm_url, args.channel_prefix)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    mbot = [sys.executable, "-m", "mbot.cli"]
     with tempfile.TemporaryDirectory(prefix="mbot-drill-") as tmp:
         prefix = str(Path(tmp) / "slam")
-        slam_cmd = [*mbot, "slam", "--autosave", prefix, "--autosave-period", str(args.autosave_period), *lcm_args]
-        launch = subprocess.Popen([*mbot, "launch", "--no-gui", "--without", "slam", "--without", "planner", *world,
-                                   "--seed", str(args.seed), *lcm_args],
+        slam_options = SlamOptions(autosave=prefix, autosave_period_s=args.autosave_period)
+        slam_cmd = slam_process(slam_options).argv(lcm)
+        resume_cmd = slam_process(replace(slam_options, resume=prefix)).argv(lcm)
+        launch = subprocess.Popen(launch_process(stack).argv(lcm),
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
                                   start_new_session=True, errors="replace")
         lines: list[str] = []
@@ -256,7 +260,7 @@ def drill(args: argparse.Namespace) -> DrillReport:
         stop = threading.Event()
         previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
         try:
-            _timeline(args, watch, report, launch, lines, slam_cmd, prefix, env, slam, stop)
+            _timeline(args, watch, report, launch, lines, resume_cmd, prefix, env, slam, stop)
         finally:
             _continue_all(args.pause, report, lines)
             for proc in (slam[0], launch):
@@ -273,7 +277,7 @@ def drill(args: argparse.Namespace) -> DrillReport:
 
 
 def _timeline(args, watch: _Watch, report: DrillReport, launch: subprocess.Popen, lines: list[str],
-              slam_cmd: list[str], prefix: str, env: dict, slam: list[subprocess.Popen],
+              resume_cmd: list[str], prefix: str, env: dict, slam: list[subprocess.Popen],
               stop: threading.Event) -> None:
     end = args.max_time
     while watch.now() < end:
@@ -305,8 +309,8 @@ def _timeline(args, watch: _Watch, report: DrillReport, launch: subprocess.Popen
             report.killed_at_s = now
         if not math.isnan(report.killed_at_s) and math.isnan(report.restarted_at_s) \
                 and now >= report.killed_at_s + args.down_for:
-            slam[0] = subprocess.Popen([*slam_cmd, "--resume", prefix], stdout=subprocess.DEVNULL,
-                                              stderr=subprocess.DEVNULL, env=env, start_new_session=True)
+            slam[0] = subprocess.Popen(resume_cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+                                       start_new_session=True)
             report.restarted_at_s = now
         if not math.isnan(report.restarted_at_s) and math.isnan(report.resumed_at_s):
             later = [s for s in watch.slam if s[0] > report.restarted_at_s]

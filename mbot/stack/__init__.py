@@ -1,0 +1,1 @@
+"""The stack's processes described once (`processes`) and put on the simulated bus (`nodes`)."""
