@@ -23,6 +23,7 @@ from pathlib import Path
 import lcm
 
 from lcmtypes import exploration_status_t
+from mbot.stack.processes import LcmOptions, StackOptions, WorldOptions, launch_process
 
 ROOT = Path(__file__).resolve().parents[1]
 TICKS_PER_S = os.sysconf("SC_CLK_TCK")
@@ -60,8 +61,8 @@ def main() -> int:
     env_extra, xvfb, display_note = ({}, None, "viewer left out (--no-gui)") if args.no_gui else start_display()
     gui = not args.no_gui and (env_extra or os.environ.get("DISPLAY"))
     url = f"udpm://239.255.76.67:{30000 + os.getpid() % 20000}?ttl=0"
-    command = [sys.executable, "-m", "mbot.cli", "launch", "--world", args.world, "--seed", str(args.seed),
-               "--lcm-url", url] + ([] if gui else ["--no-gui"])
+    stack = StackOptions(WorldOptions(args.world, args.seed), left_out=frozenset() if gui else frozenset({"botgui"}))
+    command = launch_process(stack).argv(LcmOptions(url))
     launcher = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                 env={**os.environ, **env_extra}, cwd=ROOT)
     pids: dict[str, int] = {}

@@ -47,7 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--board-port", help="robot profile: the board's serial port (default /dev/ttyS1, "
                                              "/dev/ttyACM0 with --board pico)")
     parser.add_argument("--calibration", help="robot profile: calibration file for the firmware or the bridge")
-    parser.add_argument("--lidar-port", default="/dev/ttyUSB0", help="robot profile: the lidar's serial port")
+    parser.add_argument("--lidar-port", help="robot profile: the lidar's serial port (default mbot lidar's, "
+                                             "/dev/ttyUSB0)")
     parser.add_argument("--localize", metavar="FILE",
                         help="instead of exploring, localize from an unknown start on this map (.map or ROS .yaml; SLAM global "
                              "localization and the localization driver); then click goals in the viewer")
@@ -59,7 +60,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def options_from_args(args: argparse.Namespace) -> StackOptions:
     """The stack the arguments describe."""
     left_out = {*args.without, *(("botgui",) if args.no_gui else ())}
-    return StackOptions(world=WorldOptions(args.world, args.seed, args.map), profile=args.profile, board=args.board,
+    world = WorldOptions(args.world, args.seed, args.map) if args.profile == "sim" else None
+    return StackOptions(world=world, profile=args.profile, board=args.board,
                         board_port=args.board_port, lidar_port=args.lidar_port, calibration=args.calibration,
                         max_range_m=args.max_range_m, localize_on=args.localize, left_out=frozenset(left_out))
 

@@ -15,6 +15,7 @@ from lcmtypes import exploration_status_t, pose_xyt_t, slam_status_t
 from livebus import Listener
 from mbot import channels
 from mbot.sim.course_client import read_truth
+from mbot.stack.processes import LcmOptions, Process
 
 class CourseStack:
     """Starts the processes (each its own OS process, output to a file in `folder`), stops them in reverse."""
@@ -30,8 +31,8 @@ class CourseStack:
         self.procs.append((name, proc))
         return proc
 
-    def start_mbot(self, name: str, args: tuple[str, ...]) -> subprocess.Popen:
-        return self.start(name, [sys.executable, "-m", "mbot.cli", *args, "--lcm-url", self.url])
+    def start_mbot(self, process: Process) -> subprocess.Popen:
+        return self.start(process.name, process.argv(LcmOptions(self.url)))
 
     def start_client(self, *options: str) -> subprocess.Popen:
         return self.start("client", [sys.executable, "-m", "mbot.sim.course_client", "--lcm-url", self.url,

@@ -21,6 +21,7 @@ from mbot.mapfile import read_map
 from mbot.messages import grid_from_msg, motor_command_to_msg
 from mbot.sim.course_client import with_slits
 from mbot.sim.worlds import make_world
+from mbot.stack.processes import SlamOptions, StackOptions, launch_process, slam_process
 
 
 @pytest.fixture
@@ -55,7 +56,7 @@ def test_the_client_sends_what_the_course_simulator_sends(lcm_url, tmp_path):
 
 def test_the_external_profile_explores_a_world_and_a_replay_of_it_gives_the_same_map(stack, tmp_path):
     stack.start_logger(tmp_path / "run.log")
-    stack.start_mbot("launch", ("launch", "--profile", "external", "--no-gui", "--max-range-m", "8"))
+    stack.start_mbot(launch_process(StackOptions(profile="external", max_range_m=8.0, left_out=frozenset({"botgui"}))))
     # slam, planner, motion and explore are up (the last two say so) before the robot starts: SLAM sees every scan
     assert stack.listener.spin_until(lambda: stack.listener.on(channels.CONTROLLER_STATUS)
                                      and stack.listener.on(channels.EXPLORATION_STATUS), 60)
@@ -113,7 +114,7 @@ def _cells_off_walls(grid, world, start) -> list[tuple[float, float, int]]:
 
 
 def test_slam_at_1_hz_with_scans_3_s_late_places_every_scan(stack):
-    stack.start_mbot("slam", ("slam", "--max-range-m", "8"))
+    stack.start_mbot(slam_process(SlamOptions(max_range_m=8.0)))
     time.sleep(3.0)
     stack.start_client("--world", "boxes", "--seed", "2", "--scan-hz", "1", "--late", "3")
     drive = stack.listener

@@ -139,7 +139,7 @@ class StackOptions:
     lidar's maximum range (SLAM's and the viewer's), localization on `localize_on` instead of exploration,
     and the processes `left_out`. None: the processes' own defaults."""
 
-    world: WorldOptions
+    world: WorldOptions | None = None     # sim profile
     profile: str = "sim"
     board: str = "serial"
     board_port: str | None = None         # robot profile; None: DEFAULT_BOARD_PORTS[board]
@@ -156,6 +156,8 @@ class StackOptions:
         unknown = set(self.left_out) - set(PARTS)
         if unknown or self.profile not in PROFILE_INPUTS or self.board not in BOARDS:
             raise ValueError(f"no such process, profile or board: {sorted(unknown)}, {self.profile}, {self.board}")
+        if (self.profile == "sim") != (self.world is not None):
+            raise ValueError("the sim profile, and only it, simulates a world")
 
     def slam_options(self) -> SlamOptions:
         """SLAM's options with the stack's lidar range and, to localize, the map and an unknown start."""
@@ -178,6 +180,7 @@ class StackOptions:
 
 def simulator(options: StackOptions, ports_file: str) -> Process:
     """`mbot sim` of the sim profile, announcing its board's and lidar's pseudo-terminals in `ports_file`."""
+    assert options.world is not None
     return Process("sim", ("sim", *options.world.args(), "--board", options.board, "--ports-file", ports_file))
 
 
@@ -216,7 +219,8 @@ def launch_process(options: StackOptions) -> Process:
     if (options.slam, options.planner, options.explore) != (SlamOptions(), PlannerOptions(), ExploreOptions()):
         raise ValueError("mbot launch takes no options of SLAM, the planner or exploration")
     o = options
-    return Process("launch", ("launch", "--profile", o.profile, *o.world.args(), "--board", o.board,
+    world = o.world.args() if o.world else ()
+    return Process("launch", ("launch", "--profile", o.profile, *world, "--board", o.board,
                               *_flag("--board-port", o.board_port), *_flag("--lidar-port", o.lidar_port),
                               *_flag("--calibration", o.calibration), *_flag("--max-range-m", o.max_range_m),
                               *_flag("--localize", o.localize_on),
