@@ -152,3 +152,11 @@ def test_the_runners_on_the_simulated_bus_run_described_processes():
     assert trial.processes == (*robot, "slam", "localize")
     for names in (mission.processes, soak.processes, trial.processes):
         assert not unmet_needs(names, ("world",))
+
+
+def test_the_fault_drills_command_line_for_its_network_namespace_round_trips(tmp_path):
+    parser = command_parser("fault-drill")
+    args = parser.parse_args(["--map", "w.map", "--pause", "lidar:5:3", "--pause", "firmware:9:2", "--packet-loss",
+                              "0.1", "--stop-after-resume", "4", "--json", str(tmp_path / "r.json"),
+                              *LCM.args()])
+    assert parser.parse_args(fault_drill._argv(args)) == args
