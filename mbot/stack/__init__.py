@@ -1,1 +1,2 @@
-"""The whole stack: its processes launched live, in one simulated process, and with faults injected."""
+"""The whole stack: its processes described once (`processes`), put on the simulated bus (`nodes`), launched live
+(`launch`), run in one simulated process (`headless`), and with faults injected (`faults`)."""
