@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 # No MBot gets this far from where its frames start (float32 positions keep millimetres only to ~16 km),
 # nor turns this many times (an unwrapped heading of 16000 turns): a message or file that says so is
 # corrupt, and its numbers would swamp every sum they entered (and cos/sin of a huge angle disagree with
@@ -41,6 +43,14 @@ def relative_pose(base: Pose, other: Pose) -> tuple[float, float, float]:
     c, s = math.cos(base.theta), math.sin(base.theta)
     dx, dy = other.x - base.x, other.y - base.y
     return c * dx + s * dy, -s * dx + c * dy, wrap_angle(other.theta - base.theta)
+
+
+def relative_poses(base: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """`relative_pose` row by row: (n, 3) arrays of x, y, theta in, (n, 3) out (theta wrapped to [-pi, pi))."""
+    c, s = np.cos(base[:, 2]), np.sin(base[:, 2])
+    dx, dy = other[:, 0] - base[:, 0], other[:, 1] - base[:, 1]
+    return np.column_stack((c * dx + s * dy, -s * dx + c * dy,
+                            np.remainder(other[:, 2] - base[:, 2] + np.pi, 2 * np.pi) - np.pi))
 
 
 def compose(base: Pose, delta: Pose | tuple[float, float, float], utime: int | None = None) -> Pose:

@@ -25,6 +25,36 @@ def pool_level(previous, step, out):
 
 
 @njit(cache=True)
+def score_grids(nearest, meters_per_cell, sigma_m, score, distance_sq):
+    """From `nearest` ((h, w, 2) the nearest obstacle point of each cell, cell units, NaN when none within
+    reach): score[j, i] = exp(-d^2 / 2 sigma^2) of the squared distance d^2 (m^2) from the cell's centre to
+    it (0 with none) and distance_sq[j, i] = d^2 (the largest d^2 found, or 1, with none)."""
+    height, width = score.shape
+    inv = 1.0 / (2.0 * sigma_m * sigma_m)
+    largest = -1.0
+    for j in range(height):
+        for i in range(width):
+            nx = nearest[j, i, 0]
+            if np.isnan(nx):
+                score[j, i] = 0.0
+                distance_sq[j, i] = np.nan
+                continue
+            dx = nx - (i + 0.5)
+            dy = nearest[j, i, 1] - (j + 0.5)
+            d_sq = (dx * dx + dy * dy) * meters_per_cell * meters_per_cell
+            score[j, i] = np.exp(-d_sq * inv)
+            distance_sq[j, i] = d_sq
+            if d_sq > largest:
+                largest = d_sq
+    if largest < 0.0:
+        largest = 1.0
+    for j in range(height):
+        for i in range(width):
+            if np.isnan(distance_sq[j, i]):
+                distance_sq[j, i] = largest
+
+
+@njit(cache=True)
 def mean_score(grid, cells, angle, dx, dy):
     """Mean of `grid` at the cells `cells[angle]` ((n, 2) column, row) shifted by (dx, dy); 0 off the grid."""
     height, width = grid.shape

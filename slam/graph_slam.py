@@ -285,11 +285,12 @@ class GraphSlam:
         self._path_since_closure_m += previous.distance_to(pose)
         growth = min(g.loop_growth_per_m * self._path_since_closure_m, g.loop_max_growth_m)
         candidates = []
+        xyt = self.graph.xyt
+        distances = np.hypot(xyt[:, 0] - pose.x, xyt[:, 1] - pose.y)
         for index, submap in enumerate(self.finished):
             if submap.nodes[-1] > node - g.loop_min_node_gap:
                 continue
-            near = min(self.graph.poses[i].distance_to(pose) for i in submap.nodes)
-            if near <= g.loop_search_m + growth:
+            if distances[submap.nodes].min() <= g.loop_search_m + growth:
                 candidates.append((self._tried.get(index, -1), index))
         found = False
         for _, index in sorted(candidates)[:g.loop_submaps_per_node]:
@@ -317,7 +318,7 @@ class GraphSlam:
         if done == 0:
             return False
         old = np.array([(p.x, p.y, p.theta) for p in self._map_poses])
-        new = np.array([(p.x, p.y, p.theta) for p in self.graph.poses[:done]])
+        new = self.graph.xyt[:done]
         turn = np.abs(np.remainder(new[:, 2] - old[:, 2] + np.pi, 2 * np.pi) - np.pi)
         shift = np.hypot(new[:, 0] - old[:, 0], new[:, 1] - old[:, 1]) + turn * self.params.mapping.max_range_m
         return bool(shift.max() > self.params.graph.map_tolerance_m)

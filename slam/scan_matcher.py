@@ -67,12 +67,9 @@ class MatchGrid:
             raise ValueError(f"nearest must be (h, w, 2) float32, got {nearest.dtype} {nearest.shape}")
         self.nearest = nearest
         self.origin_x_m, self.origin_y_m, self.meters_per_cell = float(origin_x_m), float(origin_y_m), meters_per_cell
-        h, w = nearest.shape[:2]
-        cols, rows = np.meshgrid(np.arange(w, dtype=np.float32) + 0.5, np.arange(h, dtype=np.float32) + 0.5)
-        d_sq = ((nearest[..., 0] - cols) ** 2 + (nearest[..., 1] - rows) ** 2) * meters_per_cell ** 2
-        self.score = np.where(np.isnan(d_sq), 0.0, np.exp(-d_sq / (2 * sigma_m ** 2))).astype(np.float32)
-        reach_sq = np.nanmax(d_sq) if np.isfinite(d_sq).any() else 1.0
-        self.distance_sq = np.where(np.isnan(d_sq), reach_sq, d_sq).astype(np.float32)
+        self.score = np.empty(nearest.shape[:2], np.float32)
+        self.distance_sq = np.empty(nearest.shape[:2], np.float32)
+        _match_kernels.score_grids(nearest, float(meters_per_cell), float(sigma_m), self.score, self.distance_sq)
         self._levels = self.score[None]
 
     @property

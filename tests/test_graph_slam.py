@@ -166,8 +166,8 @@ def test_a_false_closure_in_a_symmetric_corridor_is_rejected():
 def test_a_weighed_down_closure_pulls_less_than_a_plain_one():
     """The robust kernel: a closure that disagrees with three others moves the chain much less than it would
     unweighted (the rejection is turned off here: it is weighed down, not taken out)."""
-    def chain() -> PoseGraph:
-        graph = PoseGraph(replace(PoseGraphParams(), reject_sigmas=100.0))
+    def chain(robust: bool) -> PoseGraph:
+        graph = PoseGraph(replace(PoseGraphParams(), reject_sigmas=100.0, robust_loops=robust))
         for k in range(20):
             graph.add_node(Pose(0.1 * k, 0.0, 0.0))
             if k:
@@ -177,8 +177,8 @@ def test_a_weighed_down_closure_pulls_less_than_a_plain_one():
         graph.add_loop(0, 19, (2.5, 0.0, 0.0))      # truth 1.9: 0.6 m off
         return graph
 
-    plain, robust = chain(), chain()
-    plain._solve(robust=False)
+    plain, robust = chain(False), chain(True)
+    plain.optimize()
     robust.optimize()
     plain_shift, robust_shift = plain.poses[19].x - 1.9, robust.poses[19].x - 1.9
     assert plain_shift > 0.1 and abs(robust_shift) < 0.3 * plain_shift and robust.loops == 4

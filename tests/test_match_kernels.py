@@ -51,6 +51,29 @@ def test_pooled_levels_are_window_maxima():
         np.testing.assert_array_equal(levels[k], expected)
 
 
+def score_grids_reference(nearest, mpc, sigma):
+    h, w = nearest.shape[:2]
+    d_sq = [[((nearest[j, i, 0] - i - 0.5) ** 2 + (nearest[j, i, 1] - j - 0.5) ** 2) * mpc ** 2
+             for i in range(w)] for j in range(h)]
+    found = [d for row in d_sq for d in row if not math.isnan(d)]
+    largest = max(found) if found else 1.0
+    score = [[0.0 if math.isnan(d) else math.exp(-d / (2 * sigma ** 2)) for d in row] for row in d_sq]
+    distance = [[largest if math.isnan(d) else d for d in row] for row in d_sq]
+    return np.array(score), np.array(distance)
+
+
+@pytest.mark.parametrize("shape,empty_share", [((9, 7), 0.3), ((4, 5), 1.0), ((1, 1), 0.0), ((6, 6), 0.0)])
+def test_score_grids_match_reference(shape, empty_share):
+    rng = np.random.default_rng(shape[0])
+    nearest = (rng.random(shape + (2,)) * max(shape)).astype(np.float32)
+    nearest[rng.random(shape) < empty_share] = np.nan
+    score, distance = np.empty(shape, np.float32), np.empty(shape, np.float32)
+    _match_kernels.score_grids(nearest, 0.05, 0.05, score, distance)
+    expected_score, expected_distance = score_grids_reference(nearest.astype(np.float64), 0.05, 0.05)
+    np.testing.assert_allclose(score, expected_score, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(distance, expected_distance, rtol=1e-5, atol=1e-9)
+
+
 def test_mean_score_matches_reference_inside_and_off_the_grid():
     rng = np.random.default_rng(2)
     grid = rng.random((10, 12)).astype(np.float32)
