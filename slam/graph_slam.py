@@ -55,15 +55,23 @@ class GraphSlamParams:
     loop_max_growth_m: float = 3.0
     loop_min_score: float = 0.55        # a closure needs this correlative score ...
     loop_min_inliers: float = 0.6       # ... and this share of its points near obstacles after refinement
-    loop_submaps_per_node: int = 2      # candidates tried per new node (those tried longest ago first)
+    loop_submaps_per_node: int = 2      # candidates tried per new node (those tried longest ago first) ...
+    loop_every_nodes: int = 3           # ... on every this many-th node (consecutive nodes see the same)
+    # a closure goes in only once one of another node found at most this many nodes before agrees with it
+    # (0: each alone), placing the two nodes relative to each other within these limits
+    loop_agree_nodes: int = 12
+    loop_agree_m: float = 0.1
+    loop_agree_rad: float = 0.03
     # the global map is rebuilt from every node only once the graph has moved some scan this far from where
     # the map has it (small corrections after each closure would otherwise rebuild it for every scan)
     map_tolerance_m: float = 0.05
     graph: PoseGraphParams = PoseGraphParams()
 
     def __post_init__(self) -> None:
-        if self.scans_per_submap < 2 or self.loop_submaps_per_node < 0 or self.loop_min_node_gap < 0:
-            raise ValueError("scans_per_submap must be >= 2, loop_submaps_per_node and loop_min_node_gap >= 0")
+        if (self.scans_per_submap < 2 or self.loop_submaps_per_node < 0 or self.loop_min_node_gap < 0
+                or self.loop_every_nodes < 1 or self.loop_agree_nodes < 0):
+            raise ValueError("scans_per_submap must be >= 2, loop_every_nodes >= 1, loop_submaps_per_node and "
+                             "loop_min_node_gap >= 0")
         if not (self.submap_size_m > 0 and self.submap_travel_m > 0 and self.node_motion_m >= 0 and self.node_rotation_rad >= 0
                 and self.loop_window_m >= 0 and self.loop_window_rad >= 0 and self.loop_search_m >= 0):
             raise ValueError("submap size must be positive, motion thresholds and loop windows non-negative")
@@ -103,6 +111,7 @@ class GraphSlam:
         self._node_beams: list[Beams] = []
         self._node_odometry: list[Pose] = []
         self._tried: dict[int, int] = {}      # finished submap index -> node at which it was last tried
+        self._recent: list[_Closure] = []     # closures of the last loop_agree_nodes nodes
         self._map_stale = False
         self._map_poses: list[Pose] = []      # the pose each node's scan has in the global map
         self._path_since_closure_m = 0.0      # path length over the nodes since the last accepted closure
@@ -277,12 +286,12 @@ class GraphSlam:
     def _close_loops(self, node: int, beams: Beams) -> bool:
         """Match the node's scan against nearby finished submaps; add the closures found (True if any)."""
         g = self.params.graph
-        points = self._points(beams)
-        if points is None or g.loop_submaps_per_node == 0:
-            return False
         pose = self.graph.poses[node]
         previous = self.graph.poses[node - 1] if node > 0 else pose
         self._path_since_closure_m += previous.distance_to(pose)
+        points = self._points(beams)
+        if points is None or g.loop_submaps_per_node == 0 or node % g.loop_every_nodes:
+            return False
         growth = min(g.loop_growth_per_m * self._path_since_closure_m, g.loop_max_growth_m)
         candidates = []
         xyt = self.graph.xyt
@@ -301,13 +310,43 @@ class GraphSlam:
             result = scan_matcher.match(grid, points, Pose(*relative_pose(anchor, pose)), g.matcher,
                                         g.loop_window_m + growth, g.loop_window_rad, g.loop_min_score,
                                         use_prior=False)
-            grid.drop_levels()
             if result is None or result.inliers < g.loop_min_inliers:
                 continue
-            self.graph.add_loop(submap.anchor_node, node, (result.pose.x, result.pose.y, result.pose.theta))
             self.stats.loop_closures_found += 1
-            found = True
+            found = self._confirm(_Closure(submap.anchor_node, node, result.pose)) or found
         return found
+
+    def _confirm(self, closure: _Closure) -> bool:
+        """Put `closure` into the graph once a closure of another node found at most `loop_agree_nodes`
+        nodes before it agrees with it (that one goes in too); True if any went in. A lone match can be off
+        by metres (a scan that fits a similar place); two of different scans that agree rarely are."""
+        g = self.params.graph
+        if g.loop_agree_nodes == 0:
+            closure.added = True
+            self._add_closure(closure)
+            return True
+        self._recent = [c for c in self._recent if c.node >= closure.node - g.loop_agree_nodes]
+        agreeing = [c for c in self._recent if c.node != closure.node and self._agree(c, closure)]
+        self._recent.append(closure)
+        if not agreeing:
+            return False
+        for c in agreeing + [closure]:
+            if not c.added:
+                c.added = True
+                self._add_closure(c)
+        return True
+
+    def _add_closure(self, closure: _Closure) -> None:
+        self.graph.add_loop(closure.anchor, closure.node, (closure.pose.x, closure.pose.y, closure.pose.theta))
+
+    def _agree(self, a: _Closure, b: _Closure) -> bool:
+        """Whether the closures place their two nodes relative to each other as the graph's estimate does
+        (the nodes are close in the chain, whose short stretches are accurate), within the agreement limits."""
+        poses, g = self.graph.poses, self.params.graph
+        measured = relative_pose(compose(poses[a.anchor], a.pose), compose(poses[b.anchor], b.pose))
+        estimated = relative_pose(poses[a.node], poses[b.node])
+        dx, dy, dtheta = relative_pose(Pose(*estimated), Pose(*measured))
+        return math.hypot(dx, dy) <= g.loop_agree_m and abs(dtheta) <= g.loop_agree_rad
 
     # global map
 
@@ -342,6 +381,16 @@ class GraphSlam:
         grid = self.mapper.grid
         total = sum(s.nbytes for s in self.active + self.finished) + (0 if grid is None else grid.cells.size * 10)
         return total + sum(b.starts.nbytes + b.ends.nbytes + b.ranges.nbytes + b.hits.nbytes for b in self._node_beams)
+
+
+@dataclass
+class _Closure:
+    """A loop-closure match: the pose of `node`'s scan in the frame of the submap anchored at node `anchor`."""
+
+    anchor: int
+    node: int
+    pose: Pose
+    added: bool = False       # in the graph
 
 
 def _at(pose: Pose, utime: int) -> Pose:

@@ -27,6 +27,7 @@ class MatcherParams:
     sigma_m: float = 0.05              # width of the correlative score
     max_points: int = 200              # scan points matched, spread evenly over the scan
     max_levels: int = 7                # at most 2^(levels - 1) cells per side on the coarsest level
+    angle_step_reach_m: float = 8.0    # rotation steps move a point this far (or the farthest) by one cell
     refine_iterations: int = 15
     refine_max_distance_m: float = 0.2 # points farther than this from an obstacle point are outliers ...
     refine_huber_m: float = 0.02       # ... and those farther than this pull less (Huber)
@@ -70,25 +71,20 @@ class MatchGrid:
         self.score = np.empty(nearest.shape[:2], np.float32)
         self.distance_sq = np.empty(nearest.shape[:2], np.float32)
         _match_kernels.score_grids(nearest, float(meters_per_cell), float(sigma_m), self.score, self.distance_sq)
-        self._levels = self.score[None]
 
     @property
     def nbytes(self) -> int:
-        return self.nearest.nbytes + self.score.nbytes + self.distance_sq.nbytes + (self._levels.nbytes if len(self._levels) > 1 else 0)
+        return self.nearest.nbytes + self.score.nbytes + self.distance_sq.nbytes
 
-    def levels(self, depth: int) -> np.ndarray:
-        """(depth, h, w): level k is the max of the score over the 2^k x 2^k window starting at each cell."""
-        if self._levels.shape[0] < depth:
-            levels = np.empty((depth,) + self.score.shape, np.float32)
-            levels[0] = self.score
-            for k in range(1, depth):
-                _match_kernels.pool_level(levels[k - 1], 1 << (k - 1), levels[k])
-            self._levels = levels
-        return self._levels[:depth]
-
-    def drop_levels(self) -> None:
-        """Free the pooled levels (kept only while a search needs them)."""
-        self._levels = self.score[None]
+    def levels(self, depth: int, rows: slice = slice(None), cols: slice = slice(None)) -> np.ndarray:
+        """(depth, h, w) over the crop `rows`, `cols` of the grid: level k is the max of the score over the
+        2^k x 2^k window starting at each cell (0 beyond the crop)."""
+        score = self.score[rows, cols]
+        levels = np.empty((depth,) + score.shape, np.float32)
+        levels[0] = score
+        for k in range(1, depth):
+            _match_kernels.pool_level(levels[k - 1], 1 << (k - 1), levels[k])
+        return levels
 
 
 def scan_points(ends: np.ndarray, max_points: int) -> np.ndarray:
@@ -98,9 +94,10 @@ def scan_points(ends: np.ndarray, max_points: int) -> np.ndarray:
     return np.ascontiguousarray(ends, np.float64)
 
 
-def _angle_step(points: np.ndarray, meters_per_cell: float) -> float:
-    """The rotation that moves the farthest point by about one cell."""
-    reach = max(float(np.max(np.hypot(points[:, 0], points[:, 1]))), 3 * meters_per_cell)
+def _angle_step(points: np.ndarray, meters_per_cell: float, reach_m: float) -> float:
+    """The rotation that moves the farthest point, or one `reach_m` away when that is nearer, by about one
+    cell."""
+    reach = max(min(float(np.max(np.hypot(points[:, 0], points[:, 1]))), reach_m), 3 * meters_per_cell)
     return math.acos(max(-1.0, 1.0 - meters_per_cell ** 2 / (2 * reach ** 2)))
 
 
@@ -128,17 +125,28 @@ def search(grid: MatchGrid, points: np.ndarray, guess: Pose, window_m: float, wi
     if points.ndim != 2 or points.shape[1] != 2 or points.shape[0] == 0:
         raise ValueError(f"points must be (n, 2) with n > 0, got {points.shape}")
     mpc = grid.meters_per_cell
-    step = _angle_step(points, mpc)
+    step = _angle_step(points, mpc, params.angle_step_reach_m)
     n_steps = int(math.ceil(window_rad / step))
     thetas = guess.theta + step * np.arange(-n_steps, n_steps + 1)
     window_cells = int(math.ceil(window_m / mpc))
     depth = max(1, min(params.max_levels, int(math.ceil(math.log2(max(window_cells, 1)))) + 1))
     cells = _cells(points, guess.x, guess.y, thetas, grid)
+    # the levels are pooled only over the cells the search can read: the points' box grown by the window
+    # (and a top-level box's side beyond it), within the grid
+    side = 1 << (depth - 1)
+    h, w = grid.score.shape
+    c0, r0 = (max(0, int(cells[..., k].min()) - window_cells) for k in (0, 1))
+    c1 = min(w, int(cells[..., 0].max()) + window_cells + side)
+    r1 = min(h, int(cells[..., 1].max()) + window_cells + side)
+    if c0 >= c1 or r0 >= r1:
+        return None
+    cells -= np.array([c0, r0], np.int32)
     offsets = thetas - guess.theta
     angle_penalties = params.search_penalty_per_rad2 * offsets ** 2 if use_prior else np.zeros_like(offsets)
     shift_penalty = params.search_penalty_per_m2 * mpc ** 2 if use_prior else 0.0
-    score, a, dx, dy = _match_kernels.branch_and_bound(grid.levels(depth), cells, window_cells, window_cells,
-                                                       float(min_score), angle_penalties, shift_penalty)
+    score, a, dx, dy = _match_kernels.branch_and_bound(grid.levels(depth, slice(r0, r1), slice(c0, c1)), cells,
+                                                       window_cells, window_cells, float(min_score),
+                                                       angle_penalties, shift_penalty)
     if a < 0:
         return None
     return Pose(guess.x + dx * mpc, guess.y + dy * mpc, float(thetas[a])), float(score)
