@@ -59,14 +59,15 @@ class MatchResult:
 
 
 class MatchGrid:
-    """A grid prepared for matching: per cell the nearest obstacle point (cell units, NaN when none within
-    reach), the correlative score of its centre, and the max-pooled levels of that score (made when asked)."""
+    """A grid prepared for matching, made from the nearest obstacle point of each cell (cell units, NaN when
+    none within reach): per cell the correlative score of its centre and its squared distance to that point
+    (the points themselves are not kept: 8 bytes a cell per finished submap); the max-pooled levels of the
+    score are made for each search."""
 
     def __init__(self, nearest: np.ndarray, origin_x_m: float, origin_y_m: float, meters_per_cell: float,
                  sigma_m: float) -> None:
         if nearest.dtype != np.float32 or nearest.ndim != 3 or nearest.shape[2] != 2:
             raise ValueError(f"nearest must be (h, w, 2) float32, got {nearest.dtype} {nearest.shape}")
-        self.nearest = nearest
         self.origin_x_m, self.origin_y_m, self.meters_per_cell = float(origin_x_m), float(origin_y_m), meters_per_cell
         self.score = np.empty(nearest.shape[:2], np.float32)
         self.distance_sq = np.empty(nearest.shape[:2], np.float32)
@@ -74,7 +75,7 @@ class MatchGrid:
 
     @property
     def nbytes(self) -> int:
-        return self.nearest.nbytes + self.score.nbytes + self.distance_sq.nbytes
+        return self.score.nbytes + self.distance_sq.nbytes
 
     def levels(self, depth: int, rows: slice = slice(None), cols: slice = slice(None)) -> np.ndarray:
         """(depth, h, w) over the crop `rows`, `cols` of the grid: level k is the max of the score over the
