@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
-from mbot.geometry import Pose, compose, interpolate, inverse, relative_pose
+from mbot.geometry import Pose, compose, interpolate, inverse, relative_pose, relative_poses
 
 
 def _same(a: Pose, b: Pose) -> bool:
@@ -37,3 +38,14 @@ def test_relative_pose_is_the_delta_of_compose():
 def test_interpolate_at_a_shared_time_is_the_first_pose():
     a, b = Pose(0.0, 0.0, 0.0, 100), Pose(1.0, 1.0, 1.0, 100)
     assert _same(interpolate(a, b, 100), a)
+
+
+def test_relative_poses_is_relative_pose_row_by_row():
+    rng = np.random.default_rng(0)
+    base = rng.uniform(-5, 5, (50, 3))
+    other = rng.uniform(-5, 5, (50, 3))
+    base[0, 2], other[0, 2] = 3.1, -3.1            # a turn across the wrap
+    expected = np.array([relative_pose(Pose(*b), Pose(*o)) for b, o in zip(base, other)])
+    got = relative_poses(base, other)
+    np.testing.assert_allclose(got[:, :2], expected[:, :2], atol=1e-12)
+    np.testing.assert_allclose(np.remainder(got[:, 2] - expected[:, 2] + np.pi, 2 * np.pi) - np.pi, 0, atol=1e-12)

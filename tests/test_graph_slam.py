@@ -15,6 +15,7 @@ from mbot.scan import LidarScan
 from mbot.slam_status import MAPPING, SlamStatus
 from mbot.sim.world import World
 from slam.beams import prepare_beams
+from slam import graph_slam
 from slam.graph_slam import GraphSlam, GraphSlamParams
 from slam.mapping import Mapper, MappingParams
 from slam.node import SlamNode, SlamNodeParams
@@ -182,6 +183,49 @@ def test_a_weighed_down_closure_pulls_less_than_a_plain_one():
     robust.optimize()
     plain_shift, robust_shift = plain.poses[19].x - 1.9, robust.poses[19].x - 1.9
     assert plain_shift > 0.1 and abs(robust_shift) < 0.3 * plain_shift and robust.loops == 4
+
+
+def test_optimizing_as_nodes_come_matches_one_optimization_at_the_end():
+    """iSAM2 takes the graph piece by piece (as graph SLAM hands it over at each closure): the estimate is
+    the one a single optimization of the whole graph gives."""
+    rng = np.random.default_rng(3)
+    truth = [Pose(2.0 * math.cos(k * math.pi / 20), 2.0 * math.sin(k * math.pi / 20), k * math.pi / 20 + math.pi / 2)
+             for k in range(80)]
+
+    def build(graph: PoseGraph, upto: int, start: int = 0) -> None:
+        for k in range(start, upto):
+            noisy = truth[k] if k == 0 else compose(graph.poses[k - 1], (0.32, 0.02, 0.17))   # drifted guesses
+            graph.add_node(noisy)
+            if k:
+                graph.add_match(k - 1, k, tuple(np.array(relative_pose(truth[k - 1], truth[k]))
+                                               + rng.normal(0, [0.01, 0.01, 0.002])))
+            if k >= 40:   # back on the first lap's ground
+                graph.add_loop(k - 40, k, relative_pose(truth[k - 40], truth[k]))
+
+    whole, pieces = PoseGraph(), PoseGraph()
+    build(whole, 80)
+    rng = np.random.default_rng(3)
+    for start, upto in ((0, 45), (45, 60), (60, 80)):
+        build(pieces, upto, start)
+        pieces.optimize()
+    whole.optimize()
+    assert pieces.loops == whole.loops == 40 and pieces.loops_rejected == whole.loops_rejected == 0
+    np.testing.assert_allclose(pieces.xyt, whole.xyt, atol=2e-3)
+    assert max(p.distance_to(t) for p, t in zip(pieces.poses, truth)) < 0.1   # from drifted guesses 1 m off
+
+
+def test_a_closure_goes_in_only_when_a_nearby_one_agrees():
+    """A lone loop-closure match stays out of the graph; one of another node that places the two nodes as
+    the chain does brings both in; one that disagrees with it by 0.3 m does not."""
+    slam = GraphSlam(GRAPH_PARAMS)
+    for k in range(12):
+        slam.graph.add_node(Pose(0.1 * k, 0.0, 0.0))
+    seen_from_0 = [Pose(0.1 * k + 0.02, 0.0, 0.0) for k in range(12)]   # both nodes 2 cm further than thought
+    closure = graph_slam._Closure
+    assert not slam._confirm(closure(0, 9, seen_from_0[9]))
+    assert not slam._confirm(closure(0, 10, Pose(seen_from_0[10].x + 0.3, 0.0, 0.0)))
+    assert slam._confirm(closure(0, 11, seen_from_0[11]))
+    assert [(e.a, e.b) for e in slam.graph.edges if e.loop] == [(0, 9), (0, 11)]
 
 
 def test_make_slam_chooses_graph_only_for_full_slam_without_a_map():
