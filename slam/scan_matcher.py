@@ -27,7 +27,7 @@ class MatcherParams:
     sigma_m: float = 0.05              # width of the correlative score
     max_points: int = 200              # scan points matched, spread evenly over the scan
     max_levels: int = 7                # at most 2^(levels - 1) cells per side on the coarsest level
-    angle_step_reach_m: float = 8.0    # rotation steps move a point this far (or the farthest) by one cell
+    angle_step_reach_m: float = 8.0    # rotation steps move the farthest point, at most this far, by one cell
     refine_iterations: int = 15
     refine_max_distance_m: float = 0.2 # points farther than this from an obstacle point are outliers ...
     refine_huber_m: float = 0.02       # ... and those farther than this pull less (Huber)
