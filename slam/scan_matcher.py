@@ -27,6 +27,7 @@ class MatcherParams:
     sigma_m: float = 0.05              # width of the correlative score
     max_points: int = 200              # scan points matched, spread evenly over the scan
     max_levels: int = 7                # at most 2^(levels - 1) cells per side on the coarsest level
+    angle_step_reach_m: float = 8.0    # rotation steps move the farthest point, at most this far, by one cell
     refine_iterations: int = 15
     refine_max_distance_m: float = 0.2 # points farther than this from an obstacle point are outliers ...
     refine_huber_m: float = 0.02       # ... and those farther than this pull less (Huber)
@@ -58,40 +59,33 @@ class MatchResult:
 
 
 class MatchGrid:
-    """A grid prepared for matching: per cell the nearest obstacle point (cell units, NaN when none within
-    reach), the correlative score of its centre, and the max-pooled levels of that score (made when asked)."""
+    """A grid prepared for matching, made from the nearest obstacle point of each cell (cell units, NaN when
+    none within reach): per cell the correlative score of its centre and its squared distance to that point
+    (the points themselves are not kept: 8 bytes a cell per finished submap); the max-pooled levels of the
+    score are made for each search."""
 
     def __init__(self, nearest: np.ndarray, origin_x_m: float, origin_y_m: float, meters_per_cell: float,
                  sigma_m: float) -> None:
         if nearest.dtype != np.float32 or nearest.ndim != 3 or nearest.shape[2] != 2:
             raise ValueError(f"nearest must be (h, w, 2) float32, got {nearest.dtype} {nearest.shape}")
-        self.nearest = nearest
         self.origin_x_m, self.origin_y_m, self.meters_per_cell = float(origin_x_m), float(origin_y_m), meters_per_cell
-        h, w = nearest.shape[:2]
-        cols, rows = np.meshgrid(np.arange(w, dtype=np.float32) + 0.5, np.arange(h, dtype=np.float32) + 0.5)
-        d_sq = ((nearest[..., 0] - cols) ** 2 + (nearest[..., 1] - rows) ** 2) * meters_per_cell ** 2
-        self.score = np.where(np.isnan(d_sq), 0.0, np.exp(-d_sq / (2 * sigma_m ** 2))).astype(np.float32)
-        reach_sq = np.nanmax(d_sq) if np.isfinite(d_sq).any() else 1.0
-        self.distance_sq = np.where(np.isnan(d_sq), reach_sq, d_sq).astype(np.float32)
-        self._levels = self.score[None]
+        self.score = np.empty(nearest.shape[:2], np.float32)
+        self.distance_sq = np.empty(nearest.shape[:2], np.float32)
+        _match_kernels.score_grids(nearest, float(meters_per_cell), float(sigma_m), self.score, self.distance_sq)
 
     @property
     def nbytes(self) -> int:
-        return self.nearest.nbytes + self.score.nbytes + self.distance_sq.nbytes + (self._levels.nbytes if len(self._levels) > 1 else 0)
+        return self.score.nbytes + self.distance_sq.nbytes
 
-    def levels(self, depth: int) -> np.ndarray:
-        """(depth, h, w): level k is the max of the score over the 2^k x 2^k window starting at each cell."""
-        if self._levels.shape[0] < depth:
-            levels = np.empty((depth,) + self.score.shape, np.float32)
-            levels[0] = self.score
-            for k in range(1, depth):
-                _match_kernels.pool_level(levels[k - 1], 1 << (k - 1), levels[k])
-            self._levels = levels
-        return self._levels[:depth]
-
-    def drop_levels(self) -> None:
-        """Free the pooled levels (kept only while a search needs them)."""
-        self._levels = self.score[None]
+    def levels(self, depth: int, rows: slice = slice(None), cols: slice = slice(None)) -> np.ndarray:
+        """(depth, h, w) over the crop `rows`, `cols` of the grid: level k is the max of the score over the
+        2^k x 2^k window starting at each cell (0 beyond the crop)."""
+        score = self.score[rows, cols]
+        levels = np.empty((depth,) + score.shape, np.float32)
+        levels[0] = score
+        for k in range(1, depth):
+            _match_kernels.pool_level(levels[k - 1], 1 << (k - 1), levels[k])
+        return levels
 
 
 def scan_points(ends: np.ndarray, max_points: int) -> np.ndarray:
@@ -101,9 +95,10 @@ def scan_points(ends: np.ndarray, max_points: int) -> np.ndarray:
     return np.ascontiguousarray(ends, np.float64)
 
 
-def _angle_step(points: np.ndarray, meters_per_cell: float) -> float:
-    """The rotation that moves the farthest point by about one cell."""
-    reach = max(float(np.max(np.hypot(points[:, 0], points[:, 1]))), 3 * meters_per_cell)
+def _angle_step(points: np.ndarray, meters_per_cell: float, reach_m: float) -> float:
+    """The rotation that moves the farthest point, or one `reach_m` away when that is nearer, by about one
+    cell."""
+    reach = max(min(float(np.max(np.hypot(points[:, 0], points[:, 1]))), reach_m), 3 * meters_per_cell)
     return math.acos(max(-1.0, 1.0 - meters_per_cell ** 2 / (2 * reach ** 2)))
 
 
@@ -131,17 +126,28 @@ def search(grid: MatchGrid, points: np.ndarray, guess: Pose, window_m: float, wi
     if points.ndim != 2 or points.shape[1] != 2 or points.shape[0] == 0:
         raise ValueError(f"points must be (n, 2) with n > 0, got {points.shape}")
     mpc = grid.meters_per_cell
-    step = _angle_step(points, mpc)
+    step = _angle_step(points, mpc, params.angle_step_reach_m)
     n_steps = int(math.ceil(window_rad / step))
     thetas = guess.theta + step * np.arange(-n_steps, n_steps + 1)
     window_cells = int(math.ceil(window_m / mpc))
     depth = max(1, min(params.max_levels, int(math.ceil(math.log2(max(window_cells, 1)))) + 1))
     cells = _cells(points, guess.x, guess.y, thetas, grid)
+    # the levels are pooled only over the cells the search can read: the points' box grown by the window
+    # (and a top-level box's side beyond it), within the grid
+    side = 1 << (depth - 1)
+    h, w = grid.score.shape
+    c0, r0 = (max(0, int(cells[..., k].min()) - window_cells) for k in (0, 1))
+    c1 = min(w, int(cells[..., 0].max()) + window_cells + side)
+    r1 = min(h, int(cells[..., 1].max()) + window_cells + side)
+    if c0 >= c1 or r0 >= r1:
+        return None
+    cells -= np.array([c0, r0], np.int32)
     offsets = thetas - guess.theta
     angle_penalties = params.search_penalty_per_rad2 * offsets ** 2 if use_prior else np.zeros_like(offsets)
     shift_penalty = params.search_penalty_per_m2 * mpc ** 2 if use_prior else 0.0
-    score, a, dx, dy = _match_kernels.branch_and_bound(grid.levels(depth), cells, window_cells, window_cells,
-                                                       float(min_score), angle_penalties, shift_penalty)
+    score, a, dx, dy = _match_kernels.branch_and_bound(grid.levels(depth, slice(r0, r1), slice(c0, c1)), cells,
+                                                       window_cells, window_cells, float(min_score),
+                                                       angle_penalties, shift_penalty)
     if a < 0:
         return None
     return Pose(guess.x + dx * mpc, guess.y + dy * mpc, float(thetas[a])), float(score)
