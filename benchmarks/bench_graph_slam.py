@@ -30,7 +30,7 @@ from bench_slam_datasets import logs_to_run  # noqa: E402
 from mbot import channels  # noqa: E402
 from mbot.geometry import Pose, compose, relative_pose  # noqa: E402
 from mbot.scan import RPLIDAR_MAX_RANGE_M, LidarScan  # noqa: E402
-from mbot.sim import worlds  # noqa: E402
+from mbot.robot.sim import worlds  # noqa: E402
 from mbot.runtime import feed_log  # noqa: E402
 from slam.evaluation import track_errors  # noqa: E402
 from slam.node import SlamNode, SlamNodeParams  # noqa: E402
