@@ -19,25 +19,19 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from mbot.mapfile import read_map
+from mbot.testkit.mazes import write_maps
+from mbot.testkit.repo import shared_folder
+from planner.astar import AStarParams, _search, _surface, _workspace, plan_path, prepare, warm_up
+from planner.astar_test import find_map_pairs, read_poses, run_map, time_stats
+from planner.distance import DistanceGrid
 
-from mazes import write_maps  # noqa: E402
-from mbot.mapfile import read_map  # noqa: E402
-from planner.astar import AStarParams, _search, _surface, _workspace, plan_path, prepare, warm_up  # noqa: E402
-from planner.astar_test import find_map_pairs, read_poses, run_map, time_stats  # noqa: E402
-from planner.distance import DistanceGrid  # noqa: E402
-
-# ../shared/botlab beside the repository (or beside the folder of a git worktree), as in tests/conftest.py
-BOTLAB = next((p / "shared" / "botlab" for p in Path(__file__).resolve().parents if (p / "shared" / "botlab").is_dir()),
-              Path("../shared/botlab"))
 # Seed report Table XIV (microseconds): mean, max, median, std dev
 SEED_TABLE_XIV = {"convex": (2891, 5554, 2663, 2663), "empty": (8524.3, 15843, 15843, 5179.7),
                   "maze": (54177.5, 68465, 37380, 11070.9), "narrow": (1.9e6, 5.9e6, 5.9e6, 2.8e6),
@@ -156,14 +150,14 @@ def versus_pyastar2d(maps, repeat: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
-    parser.add_argument("--botlab", type=Path, default=BOTLAB)
+    parser.add_argument("--botlab", type=Path, default=shared_folder("botlab"))
     args = parser.parse_args()
     warm_up()
     with tempfile.TemporaryDirectory() as folder:
         write_maps(Path(folder))
         maps = load_maps(args.botlab, Path(folder))
     names = ", ".join(name for name, _g, _p in maps)
-    print(f"maps: {names} (botlab from {args.botlab}; ours from benchmarks/mazes.py)")
+    print(f"maps: {names} (botlab from {args.botlab}; ours from mbot/testkit/mazes.py)")
     table_xiv(maps, args.repeat)
     failed_searches(maps, args.repeat)
     versus_pyastar2d(maps, args.repeat)

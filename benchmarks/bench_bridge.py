@@ -17,13 +17,10 @@ import os
 import statistics
 import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from mbot.bridge import protocol as p  # noqa: E402
-from mbot.bridge.node import BridgeNode  # noqa: E402
-from mbot.runtime import SimRunner  # noqa: E402
+from mbot.bridge import protocol as p
+from mbot.bridge.node import BridgeNode
+from mbot.runtime import SimRunner
 
 LOOP_HZ = 25.0
 LINE_BYTES_PER_S = 115200 / 10

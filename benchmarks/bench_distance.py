@@ -11,7 +11,6 @@ printed beside (both are exact, so it should be 0 up to rounding).
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -19,14 +18,11 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from bench_astar import BOTLAB  # noqa: E402
-from mazes import write_maps  # noqa: E402
-from mbot.mapfile import read_map  # noqa: E402
-from mbot.grid_distance import distance_transform  # noqa: E402
-from planner.distance import obstacle_mask  # noqa: E402
+from mbot.grid_distance import distance_transform
+from mbot.mapfile import read_map
+from mbot.testkit.mazes import write_maps
+from mbot.testkit.repo import shared_folder
+from planner.distance import obstacle_mask
 
 
 def median_us(fn, repeat: int) -> float:
@@ -58,7 +54,7 @@ def main() -> None:
     distance_transform(np.zeros((4, 4), bool))   # load the compiled kernel
     print(f"distance grid, median of {args.repeat} calls, microseconds")
     print(f"{'grid':<20}{'cells':>10}{'ours':>10}{'scipy':>10}{'scipy / ours':>14}{'max |diff| m':>14}")
-    for name, obstacle, mpc in grids(BOTLAB):
+    for name, obstacle, mpc in grids(shared_folder("botlab")):
         ours = distance_transform(obstacle, mpc)
         free = ~obstacle
         theirs = distance_transform_edt(free, sampling=mpc)

@@ -18,16 +18,11 @@ import time
 import tracemalloc
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parents[0]))
-sys.path.insert(0, str(HERE.parents[0] / "tests"))
-
-import test_fuzz_cli  # noqa: E402
-import test_fuzz_files  # noqa: E402
-from fuzzrig import fuzz_rig  # noqa: E402
-from test_fuzz_lidar import assert_sane, junk  # noqa: E402
-from test_fuzz_nodes import RIGS  # noqa: E402
-from test_lidar_driver import Bench  # noqa: E402
+from mbot.runtime.logfeed import LogReader
+from mbot.testkit import cli_cases, file_fuzz
+from mbot.testkit.fuzzing import file_variants
+from mbot.testkit.fuzzrig import RIGS, fuzz_rig
+from mbot.testkit.lidar_bench import Bench, assert_sane, junk
 
 
 def nodes(per_channel: int, seeds: list[int], memory: bool) -> None:
@@ -69,43 +64,31 @@ def nodes(per_channel: int, seeds: list[int], memory: bool) -> None:
 
 
 FILE_READERS = {
-    ".map (mbot/mapfile.py)": "test_map_files",
-    "calibration JSON (mbot/firmware/calibration.py)": "test_calibration_files",
-    "SLAM autosave .pose and .map (slam/autosave.py)": "test_slam_autosave_files",
-    "astar-test poses (planner/astar_test.py)": "test_astar_test_poses_files",
+    ".map (mbot/mapfile.py)": file_fuzz.map_files,
+    "calibration JSON (mbot/firmware/calibration.py)": file_fuzz.calibration_files,
+    "SLAM autosave .pose and .map (slam/autosave.py)": file_fuzz.slam_autosave_files,
+    "astar-test poses (planner/astar_test.py)": file_fuzz.astar_test_poses_files,
 }
 
 
 def files(per_file: int, tmp: Path) -> None:
-    test_fuzz_files.FILE_CASES = per_file
-    counted: list[tuple[str, int, int]] = []
-    real = test_fuzz_files.check_reader
-
-    def counting(path, good, read, sound, seed):
-        counts = real(path, good, read, sound, seed)
-        counted.append((path.name, counts["variants"], counts["refused"]))
-        return counts
-
-    test_fuzz_files.check_reader = counting
     print("| file type | variants read | refused (one-line error) | read as sound |")
     print("|---|---:|---:|---:|")
-    for label, test_name in FILE_READERS.items():
-        counted.clear()
-        folder = tmp / test_name
+    for label, readers in FILE_READERS.items():
+        folder = tmp / readers.__name__
         folder.mkdir(parents=True)
-        getattr(test_fuzz_files, test_name)(folder)
-        variants, refused = sum(c[1] for c in counted), sum(c[2] for c in counted)
+        counted = readers(folder, per_file)
+        variants, refused = sum(c["variants"] for c in counted), sum(c["refused"] for c in counted)
         print(f"| {label} | {variants} | {refused} | {variants - refused} |")
-    test_fuzz_files.check_reader = real
     log_folder = tmp / "logs"
     log_folder.mkdir()
     good = log_folder / "good.log"
-    events = test_fuzz_files.write_small_log(good)
+    events = file_fuzz.write_small_log(good)
     reader_cases = recovered = damaged = 0
-    for data in test_fuzz_files.file_variants(good.read_bytes(), 7, per_file):
+    for data in file_variants(good.read_bytes(), 7, per_file):
         bad = log_folder / "bad.log"
         bad.write_bytes(data)
-        reader = test_fuzz_files.LogReader(bad)
+        reader = LogReader(bad)
         got = {(e.utime, e.channel, e.data) for e in reader}
         reader_cases += 1
         damaged += reader.damaged
@@ -141,23 +124,21 @@ def lidar_line(seconds: float, seed: int) -> None:
 
 
 def commands(tmp: Path) -> None:
-    (tmp / "folder").mkdir()
-    (tmp / "junk.bin").write_bytes(b"\x00\xff\xfe junk \x89PNG" * 10)
-    (tmp / "text.map").write_text("this is not a map\n")
+    cli_cases.write_bad_files(tmp)
     root = logging.getLogger()
     print("| command | wrong-argument cases | exit 2 with one line |")
     print("|---|---:|---:|")
     total = good = 0
-    for command in sorted(test_fuzz_cli.BAD):
+    for command in sorted(cli_cases.BAD):
         passed = 0
-        cases = test_fuzz_cli.cases(command)
+        cases = cli_cases.cases(command)
         for args in cases:
             handlers, level = list(root.handlers), root.level
             capture = Captured()
             with capture:
-                status = test_fuzz_cli.run_main([command, *(a.format(tmp=tmp) for a in args)])
+                status = cli_cases.run_main([command, *(a.format(tmp=tmp) for a in args)])
             root.handlers[:], root.level = handlers, level
-            lines = test_fuzz_cli.error_lines(capture.err)
+            lines = cli_cases.error_lines(capture.err)
             passed += status == 2 and len(lines) == 1 and "Traceback" not in capture.err
         total, good = total + len(cases), good + passed
         print(f"| mbot {command} | {len(cases)} | {passed} |")

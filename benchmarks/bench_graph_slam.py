@@ -21,15 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from bench_slam_datasets import logs_to_run  # noqa: E402
-
-from mbot import channels  # noqa: E402
-from mbot.runtime import feed_log  # noqa: E402
-from slam.evaluation import track_errors  # noqa: E402
-from slam.node import SlamNode, SlamNodeParams  # noqa: E402
-from slam.slam import GRAPH, SlamParams  # noqa: E402
+from bench_slam_datasets import logs_to_run
+from mbot import channels
+from mbot.runtime import feed_log
+from slam.evaluation import track_errors
+from slam.node import SlamNode, SlamNodeParams
+from slam.slam import GRAPH, SlamParams
 
 
 def run(name: str, path: Path) -> str:

@@ -2,7 +2,7 @@
 
     .venv/bin/python scripts/fig16_astar_path.py [OUT.png] [--map X.map --start X Y --goal X Y]
 
-Without a map it plans across the maze of benchmarks/mazes.py (6 x 6 cells of 0.6 m), corner to corner.
+Without a map it plans across the maze of mbot/testkit/mazes.py (6 x 6 cells of 0.6 m), corner to corner.
 The red tint marks cells closer than the robot radius to an obstacle, where A* never goes.
 """
 
@@ -10,18 +10,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-from mazes import maze_map  # noqa: E402
-from mbot.geometry import Pose  # noqa: E402
-from mbot.maps import load_map  # noqa: E402
-from planner.astar import AStarParams, plan_path  # noqa: E402
-from planner.distance import DistanceGrid  # noqa: E402
-from planner.plot import save_path_png  # noqa: E402
+from mbot.geometry import Pose
+from mbot.maps import load_map
+from mbot.testkit.mazes import maze_map
+from planner.astar import AStarParams, plan_path
+from planner.distance import DistanceGrid
+from planner.plot import save_path_png
 
 
 def main() -> int:

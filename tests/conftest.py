@@ -14,14 +14,10 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-# ../shared/botlab beside the repository, or beside a folder holding it (a git worktree under /work/wt/).
-BOTLAB = next((p / "shared" / "botlab" for p in REPO.parents if (p / "shared" / "botlab").is_dir()),
-              REPO.parent / "shared" / "botlab")
+from mbot.testkit.repo import REPO, shared_folder
 
-# ../shared/datasets likewise: the real CARMEN laser logs (Intel, ACES)
-DATASETS = next((p / "shared" / "datasets" for p in REPO.parents if (p / "shared" / "datasets").is_dir()),
-                REPO.parent / "shared" / "datasets")
+BOTLAB = shared_folder("botlab")
+DATASETS = shared_folder("datasets")   # the real CARMEN laser logs (Intel, ACES)
 
 
 @pytest.fixture
@@ -45,7 +41,7 @@ def botlab(request, tmp_path_factory) -> Path:
     """A folder of sample maps and poses in the course's layout: ours, made here (so the test runs anywhere),
     and the original course's (skipped where it is absent)."""
     if request.param == "made":
-        from course_samples import write_course_samples
+        from mbot.testkit.course_samples import write_course_samples
         return write_course_samples(tmp_path_factory.mktemp("botlab"))
     if not BOTLAB.is_dir():
         pytest.skip(f"{BOTLAB} is not present")

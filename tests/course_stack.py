@@ -12,9 +12,9 @@ import numpy as np
 
 from conftest import REPO, subprocess_env, tool
 from lcmtypes import exploration_status_t, pose_xyt_t, slam_status_t
-from livebus import Listener
 from mbot import channels
 from mbot.sim.course_client import read_truth
+from mbot.testkit.livebus import Listener
 
 class CourseStack:
     """Starts the processes (each its own OS process, output to a file in `folder`), stops them in reverse."""

@@ -1,8 +1,9 @@
-"""The fake `rcpy` package (tests/fake_rcpy) on sys.path, and a cape backed by a simulated robot, so the
+"""The fake `rcpy` package (tests/fake_rcpy) imported, and a cape backed by a simulated robot, so the
 BeagleBone backend runs the firmware loop against the same physics as the simulated board."""
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import sys
 import threading
@@ -16,17 +17,20 @@ FAKE_RCPY = Path(__file__).parent / "fake_rcpy"
 
 @contextmanager
 def fake_rcpy():
-    """Import the fake rcpy (fresh: a new cape) for the duration; sys.modules as it was afterwards."""
-    sys.path.insert(0, str(FAKE_RCPY))
+    """Import the fake rcpy (fresh: a new cape) for the duration, loaded from its folder by path rather than
+    through sys.path; sys.modules as it was afterwards."""
+    package = FAKE_RCPY / "rcpy"
+    spec = importlib.util.spec_from_file_location("rcpy", package / "__init__.py",
+                                                  submodule_search_locations=[str(package)])
+    rcpy = importlib.util.module_from_spec(spec)
+    sys.modules["rcpy"] = rcpy
     try:
-        import rcpy
-        import rcpy.encoder  # noqa: F401
-        import rcpy.motor  # noqa: F401
-        import rcpy.mpu9250  # noqa: F401
+        spec.loader.exec_module(rcpy)
+        for name in ("encoder", "motor", "mpu9250"):   # found through the package's own path
+            importlib.import_module(f"rcpy.{name}")
         rcpy.cape = rcpy.ScriptedCape()
         yield rcpy
     finally:
-        sys.path.remove(str(FAKE_RCPY))
         for name in [n for n in sys.modules if n == "rcpy" or n.startswith("rcpy.")]:
             del sys.modules[name]
 

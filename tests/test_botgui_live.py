@@ -13,7 +13,6 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from conftest import subprocess_env
-from livebus import Listener
 from botgui.node import ViewerNode
 from botgui.render import RenderParams
 from botgui.state import ViewerState
@@ -21,6 +20,7 @@ from botgui.viewer import Viewer
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.messages import grid_to_msg, path_to_msg, pose_to_msg
+from mbot.testkit.livebus import Listener
 from test_botgui import world_grid
 
 ROBOT = Pose(0.0, 0.5, 0.0)

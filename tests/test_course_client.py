@@ -15,12 +15,12 @@ import pytest
 from conftest import REPO, subprocess_env
 from course_stack import CourseStack
 from lcmtypes import exploration_status_t, lidar_t, occupancy_grid_t, odometry_t
-from livebus import Listener
 from mbot import channels
 from mbot.mapfile import read_map
 from mbot.messages import grid_from_msg, motor_command_to_msg
 from mbot.sim.course_client import with_slits
 from mbot.sim.worlds import make_world
+from mbot.testkit.livebus import Listener
 
 
 @pytest.fixture

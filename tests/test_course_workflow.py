@@ -7,9 +7,9 @@ import numpy as np
 
 from conftest import REPO
 from lcmtypes import occupancy_grid_t, pose_xyt_t
-from livebus import Listener
 from mbot.mapfile import read_map
 from mbot.messages import grid_from_msg
+from mbot.testkit.livebus import Listener
 
 LOG = REPO / "logs" / "obstacle_slam_10mx10m_5cm.log"
 WORLD = REPO / "logs" / "obstacle_slam_10mx10m_5cm.map"

@@ -16,7 +16,6 @@ from explore.evaluation import agreement, map_on_world, reachable_floor, unexplo
 from explore.explorer import ExplorerStats
 from explore.mission import MissionParams, MissionResult, aligned_mapping, run_mission
 from lcmtypes import exploration_status_t, robot_path_t
-from livebus import Listener
 from mbot import channels
 from mbot.cli import main
 from mbot.geometry import Pose
@@ -24,6 +23,7 @@ from mbot.grid import OccupancyGrid
 from mbot.mapfile import read_map, write_map
 from mbot.messages import grid_to_msg, pose_to_msg
 from mbot.sim.worlds import maze
+from mbot.testkit.livebus import Listener
 
 
 def small_maze():

@@ -13,7 +13,6 @@ import pytest
 
 from conftest import subprocess_env
 from lcmtypes import mbot_imu_t, odometry_t
-from livebus import Listener
 from mbot import channels
 from mbot.errors import UserError
 from mbot.firmware.beaglebone_board import RCPY_MISSING, BeagleboneBoard, BeagleboneParams
@@ -27,6 +26,7 @@ from mbot.runtime import SimRunner
 from mbot.sim.nodes import SimRobotNode
 from mbot.sim.robot import SimRobot
 from mbot.sim.worlds import make_world
+from mbot.testkit.livebus import Listener
 from rcpy_rig import FAKE_RCPY, fake_rcpy, make_sim_cape
 
 CROSSED = BoardWiring(left_motor_channel=3, right_motor_channel=1, left_encoder_channel=4, right_encoder_channel=2,

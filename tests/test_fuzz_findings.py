@@ -9,7 +9,6 @@ import math
 import numpy as np
 import pytest
 
-from fuzzrig import FirmwareRig, MotionRig, SlamRig, ViewerRig, room_grid
 from lcmtypes import occupancy_grid_t, odometry_t, pose_xyt_t, robot_path_t, timestamp_t
 from mbot import channels
 from mbot.errors import UserError
@@ -19,6 +18,7 @@ from mbot.mapfile import read_map
 from mbot.messages import (MessageError, goal_to_msg, grid_from_msg, grid_to_msg, motor_command_to_msg,
                            path_to_msg, pose_from_msg, pose_to_msg)
 from mbot.runtime import Node, SimRunner
+from mbot.testkit.fuzzrig import FirmwareRig, MotionRig, SlamRig, ViewerRig, room_grid
 from planner.node import PlannerNode
 from mbot.pose_track import PoseTrack, PoseTrackParams
 from mbot.time_order import Order, TimeOrder

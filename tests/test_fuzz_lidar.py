@@ -4,48 +4,13 @@ line is clean again, and a head that never comes round cannot grow a rotation wi
 
 from __future__ import annotations
 
-import math
 import random
 
 import numpy as np
 
 from mbot.lidar import protocol as rp
 from mbot.lidar.driver import RplidarDriverParams, State
-from test_lidar_driver import Bench
-
-MAX_RANGE_M = 0xFFFF / 4 / 1000   # the protocol's largest distance
-
-
-def junk(rng: random.Random) -> bytes:
-    """One piece of bad input for the line, of a kind chosen at random."""
-    kind = rng.randrange(6)
-    if kind == 0:                      # noise
-        return bytes(rng.randrange(256) for _ in range(rng.randrange(1, 200)))
-    if kind == 1:                      # descriptors, known and unknown, with any length
-        word = rng.randrange(2**32)
-        return bytes((rp.SYNC, rp.SYNC2)) + word.to_bytes(4, "little") + bytes((rng.choice([0x81, 0x04, 0x06, 0x00]),))
-    if kind == 2:                      # nodes that pass the check bits, at angles and ranges of any value
-        n = rng.randrange(1, 40)
-        return rp.encode_nodes(np.array([rng.uniform(0, 360) for _ in range(n)]),
-                               np.array([rng.choice([0.0, 1.0, 65535 / 4, rng.uniform(0, 16000)]) for _ in range(n)]),
-                               np.array([rng.randrange(64) for _ in range(n)]),
-                               np.array([rng.random() < 0.3 for _ in range(n)]))
-    if kind == 3:                      # a health or info answer nobody asked for
-        return rng.choice([rp.HEALTH_DESCRIPTOR.encode() + rp.Health(2, 7).encode(),
-                           rp.INFO_DESCRIPTOR.encode() + rp.DeviceInfo().encode()])
-    if kind == 4:                      # runs of sync bytes
-        return bytes([rp.SYNC]) * rng.randrange(1, 30)
-    return bytes([0x00] * rng.randrange(1, 50))
-
-
-def assert_sane(scan) -> None:
-    n = len(scan)
-    assert scan.ranges_m.shape == scan.thetas_rad.shape == scan.times_us.shape == scan.intensities.shape == (n,)
-    assert 100 <= n <= RplidarDriverParams().max_beams
-    assert np.isfinite(scan.ranges_m).all() and (scan.ranges_m >= 0).all() and (scan.ranges_m <= MAX_RANGE_M).all()
-    assert np.isfinite(scan.thetas_rad).all() and (scan.thetas_rad >= 0).all() and (scan.thetas_rad < 2 * math.pi).all()
-    # one rotation's span (a junk node that passed for a beam may put its time a little out of order)
-    assert scan.times_us.max() - scan.times_us.min() < 1_000_000 and scan.utime == scan.times_us[-1]
+from mbot.testkit.lidar_bench import Bench, assert_sane, junk
 
 
 def test_every_scan_stays_sane_under_a_fuzzed_line_and_the_driver_recovers():

@@ -6,26 +6,9 @@ from __future__ import annotations
 
 import pytest
 
-from fuzzrig import (ExplorationRig, FirmwareRig, LocalizeDriveRig, MotionRig, PlannerRig, SlamRig, SquareRunRig,
-                     ViewerRig, fuzz_rig)
-from mbot import channels
+from mbot.testkit.fuzzrig import RIGS, ExplorationRig, fuzz_rig
 
-# payloads per channel (deterministic seeds); enough runtime time that an unbounded buffer outgrows its bound
-RIGS = {
-    "firmware": (FirmwareRig, 200),
-    "motion": (MotionRig, 200),
-    "motion without slam": (lambda: MotionRig(use_slam=False), 100),
-    "slam full": (SlamRig, 150),
-    "slam mapping-only from TRUE_POSE": (lambda: SlamRig("mapping_only", channels.TRUE_POSE), 100),
-    "slam mapping-only from SLAM_POSE": (lambda: SlamRig("mapping_only", channels.SLAM_POSE), 100),
-    "slam localization-only": (lambda: SlamRig("localization_only"), 100),
-    "slam action-only": (lambda: SlamRig("action_only"), 100),
-    "planner": (PlannerRig, 200),
-    "botgui": (ViewerRig, 150),
-    "drive-square": (SquareRunRig, 150),
-    "explore": (ExplorationRig, 100),
-    "localize": (LocalizeDriveRig, 100),
-}
+
 # Found by the fuzz in code another helper owns (explore/), reported there; anything else must not happen.
 @pytest.mark.parametrize("name", RIGS)
 def test_fuzz_every_channel(name):

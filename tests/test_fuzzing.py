@@ -6,10 +6,10 @@ import math
 
 import pytest
 
-from fuzzing import fuzz_payloads
 from lcmtypes import lidar_t, robot_path_t
 from mbot.runtime import Node, SimRunner, Subscription
 from mbot.runtime.validate import first_nonfinite_field
+from mbot.testkit.fuzzing import fuzz_payloads
 
 
 def test_payloads_are_deterministic_per_seed():

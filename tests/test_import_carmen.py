@@ -11,13 +11,13 @@ import lcm
 import numpy as np
 import pytest
 
-from boxworld import cast, room
 from conftest import DATASETS, subprocess_env, tool
 from lcmtypes import lidar_t, odometry_t, pose_xyt_t
-from livebus import Listener
 from mbot.cli import main
 from mbot.geometry import Pose, compose
 from mbot.runtime.logfeed import LogReader
+from mbot.testkit.boxworld import cast, room
+from mbot.testkit.livebus import Listener
 from mbot.tools.carmen_log import CarmenLaser, CarmenLog, CarmenParams, between_anchors, distinct_stamps
 from mbot.tools.import_carmen import convert as convert_log
 

@@ -10,7 +10,7 @@ import sys
 
 from conftest import subprocess_env
 from lcmtypes import exploration_status_t
-from livebus import Listener
+from mbot.testkit.livebus import Listener
 
 
 def _launch(lcm_url, *args):

@@ -18,9 +18,9 @@ import pytest
 
 from conftest import subprocess_env
 from lcmtypes import exploration_status_t, pose_xyt_t
-from livebus import Listener
 from mbot.errors import UserError
 from mbot.launch import add_arguments, plan, run
+from mbot.testkit.livebus import Listener
 
 
 def _mbot(*args):

@@ -11,12 +11,12 @@ import numpy as np
 
 from conftest import subprocess_env
 from lcmtypes import lidar_t
-from livebus import Listener
 from mbot.messages import scan_from_msg
 from mbot.ptyport import PtyPort
 from mbot.sim.robot import SimRobot
 from mbot.sim.rplidar_device import RplidarDevice
 from mbot.sim.worlds import make_world
+from mbot.testkit.livebus import Listener
 
 
 def test_lidar_process_publishes_one_scan_per_rotation(lcm_url, children):

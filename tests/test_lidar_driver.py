@@ -17,87 +17,8 @@ import serial
 
 from mbot.lidar import protocol as rp
 from mbot.lidar.driver import RplidarDriver, RplidarDriverParams, State
-from mbot.ptyport import PtyPort
-from mbot.sim.lidar import LidarParams
-from mbot.sim.robot import SimRobot
-from mbot.sim.rplidar_device import RplidarDevice, RplidarDeviceParams
-from mbot.sim.worlds import make_world
-
-STEP_US = 10_000
-
-
-class CountingSerial:
-    """A pyserial port that counts what it has read, so the test knows when the line has drained; `unplug`
-    makes it fail as pyserial does when a USB adapter is pulled out."""
-
-    def __init__(self, path: str) -> None:
-        self.serial = serial.Serial(path, rp.BAUD, timeout=0)
-        self.bytes_read = 0
-        self.unplugged = False
-
-    def unplug(self) -> None:
-        self.unplugged = True
-
-    def read(self, n: int) -> bytes:
-        if self.unplugged:
-            raise serial.SerialException("device reports readiness to read but returned no data")
-        data = self.serial.read(n)
-        self.bytes_read += len(data)
-        return data
-
-    def __getattr__(self, name):
-        return getattr(self.serial, name)
-
-    def __setattr__(self, name, value):
-        if name in ("serial", "bytes_read", "unplugged"):
-            object.__setattr__(self, name, value)
-        else:
-            setattr(self.serial, name, value)
-
-
-class Bench:
-    """A simulated robot with its lidar on a pty and the driver on the other end, on one clock."""
-
-    def __init__(self, device_params=RplidarDeviceParams(), driver_params=RplidarDriverParams(), robot_duty=(0.0, 0.0),
-                 lidar_params=LidarParams()):
-        world, start = make_world("boxes", 3)
-        self.robot = SimRobot(world, start_pose=start, seed=0)
-        self.robot.set_duty(*robot_duty)
-        self.pty = PtyPort()
-        self.device = RplidarDevice(self.pty, self.robot, lidar_params, device_params, seed=1)
-        self.ports: list[CountingSerial] = []
-        self._written_at_open = 0
-        self.driver = RplidarDriver(self._open, driver_params)
-        self.now_us = 0
-        self.scans = []
-        self.driver.start(self.now_us)
-
-    def _open(self):
-        self.ports.append(CountingSerial(self.pty.path))
-        self._written_at_open = self.device.bytes_sent       # pyserial flushes what came before it opened
-        return self.ports[-1]
-
-    def _line_drained(self) -> bool:
-        """Everything the device wrote since the port opened has reached the driver's side."""
-        port = self.driver.port
-        return port.bytes_read + port.in_waiting >= self.device.bytes_sent - self._written_at_open
-
-    def run(self, seconds: float) -> list:
-        new = []
-        for _ in range(round(seconds * 1e6 / STEP_US)):
-            self.now_us += STEP_US
-            self.robot.step(STEP_US * 1e-6)
-            self.device.service(self.now_us)
-            deadline = time.monotonic() + 2.0
-            while self.driver.port is not None and not self._line_drained() and time.monotonic() < deadline:
-                time.sleep(0.0002)
-            new += self.driver.poll(self.now_us)
-        self.scans += new
-        return new
-
-    def close(self):
-        self.driver.close()
-        self.pty.close()
+from mbot.sim.rplidar_device import RplidarDeviceParams
+from mbot.testkit.lidar_bench import STEP_US, Bench
 
 
 @pytest.fixture

@@ -11,7 +11,6 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from boxworld import cast, room
 from lcmtypes import mbot_motor_command_t, odometry_t, robot_path_t
 from mbot import channels
 from mbot.geometry import Pose, wrap_angle
@@ -24,6 +23,7 @@ from mbot.sim.worlds import make_world
 from mbot.slam_status import GLOBAL, TRACKING, SlamStatus
 from explore.free_travel import free_travel, scan_points
 from explore.localize import LocalizeDriveNode, LocalizeDriveParams, Phase, plan_leg
+from mbot.testkit.boxworld import cast, room
 from slam.global_localization import GlobalLocalizationParams
 from slam.node import SlamNode, SlamNodeParams
 from slam.slam import LOCALIZATION_ONLY, SlamParams

@@ -14,10 +14,10 @@ import lcm
 import pytest
 
 from conftest import subprocess_env, tool
-from livebus import Listener
 from lcmtypes import timestamp_t
 from mbot.errors import UserError
 from mbot.logplayer import KeySource, PlaybackParams, Player
+from mbot.testkit.livebus import Listener
 
 T0 = 1_700_000_000_000_000
 

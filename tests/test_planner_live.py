@@ -10,11 +10,11 @@ import numpy as np
 
 from conftest import subprocess_env
 from lcmtypes import robot_path_t
-from livebus import Listener
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
 from mbot.messages import goal_to_msg, grid_to_msg, path_from_msg, pose_to_msg
+from mbot.testkit.livebus import Listener
 from planner.astar import is_path_safe
 from planner.distance import DistanceGrid
 

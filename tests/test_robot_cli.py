@@ -11,9 +11,9 @@ import pytest
 
 from conftest import subprocess_env
 from lcmtypes import mbot_motor_command_t, message_received_t, odometry_t
-from livebus import Listener
 from mbot.geometry import Pose
 from mbot.messages import path_to_msg, pose_to_msg
+from mbot.testkit.livebus import Listener
 
 
 def _mbot(*args):

@@ -12,8 +12,8 @@ import time
 import pytest
 
 from lcmtypes import lidar_t, mbot_encoder_t, mbot_imu_t, odometry_t, pose_xyt_t
-from livebus import Listener
 from mbot.messages import motor_command_to_msg
+from mbot.testkit.livebus import Listener
 
 
 @pytest.fixture

@@ -11,9 +11,9 @@ import pytest
 
 from conftest import tool
 from lcmtypes import pose_xyt_t, timestamp_t
-from livebus import Listener
 from mbot.runtime import SimRunner
 from mbot.runtime.live import DEFAULT_LCM_URL, resolve_lcm_url
+from mbot.testkit.livebus import Listener
 
 ECHO = str(Path(__file__).parent / "procs" / "echo_process.py")
 

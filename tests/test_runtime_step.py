@@ -5,8 +5,8 @@ from __future__ import annotations
 import time
 
 from lcmtypes import timestamp_t
-from livebus import Listener
 from mbot.runtime import LiveRunner, Node, Subscription, Timer
+from mbot.testkit.livebus import Listener
 
 
 class Counter(Node):

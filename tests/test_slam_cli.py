@@ -9,14 +9,14 @@ import lcm
 import numpy as np
 import pytest
 
-from boxworld import Drive, room, write_log
 from conftest import subprocess_env
 from lcmtypes import occupancy_grid_t, pose_xyt_t
-from livebus import Listener
 from mbot.cli import main
 from mbot.geometry import Pose
 from mbot.mapfile import read_map
 from mbot.maps import load_map
+from mbot.testkit.boxworld import Drive, room, write_log
+from mbot.testkit.livebus import Listener
 
 ROOM = room(4.0, 3.0, x0=-1.0, y0=-1.0) + [(1.5, 0.5, 1.8, 0.8)]
 DRIVE = Drive(Pose(0.0, 0.0, 0.0), [(0.3, 0.0, 2.0), (0.0, 1.2, 1.3), (0.3, 0.0, 2.0)])

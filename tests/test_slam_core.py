@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from boxworld import Drive, odometry_at, room, scan_at, square_drive, true_pose_at
 from mbot.geometry import Pose
+from mbot.testkit.boxworld import Drive, odometry_at, room, scan_at, square_drive, true_pose_at
 from slam.particle_filter import ParticleFilterParams
 from slam.slam import ACTION_ONLY, LOCALIZATION_ONLY, MAPPING_ONLY, Slam, SlamParams
 

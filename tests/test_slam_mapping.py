@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from boxworld import Drive, room, scan_at
 from mbot.geometry import Pose
+from mbot.testkit.boxworld import Drive, room, scan_at
 from slam.beams import prepare_beams
 from slam.mapping import Mapper, MappingParams
 from slam.sensor_model import LikelihoodField

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from boxworld import Drive, room, scan_at
 from mbot.geometry import Pose
 from mbot.scan import LidarScan
+from mbot.testkit.boxworld import Drive, room, scan_at
 from slam.action_model import ActionModel, ActionModelParams, Motion, decompose
 from slam.beams import prepare_beams, reference_time_us
 from slam.mapping import Mapper, MappingParams

@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from boxworld import Drive, odometry_at, room, scan_at, square_drive, true_pose_at
 from lcmtypes import lidar_t, occupancy_grid_t, odometry_t, particles_t, pose_xyt_t
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.messages import MessageError, grid_from_msg, pose_from_msg, pose_to_msg, scan_to_msg
 from mbot.runtime import SimRunner
+from mbot.testkit.boxworld import Drive, odometry_at, room, scan_at, square_drive, true_pose_at
 from slam import autosave
 from slam.node import SlamNode, SlamNodeParams
 from slam.particle_filter import ParticleFilterParams

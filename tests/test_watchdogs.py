@@ -9,11 +9,11 @@ import logging
 import re
 
 from conftest import REPO
-from fuzzrig import MotionRig, SlamRig
 from lcmtypes import controller_status_t
 from mbot import channels
 from mbot.geometry import Pose
 from mbot.messages import path_to_msg, pose_to_msg
+from mbot.testkit.fuzzrig import MotionRig, SlamRig
 
 
 def _drive(rig: MotionRig, seconds: float, slam: bool = True) -> None:

@@ -1,6 +1,6 @@
 """A stand-in for librobotcontrol's `rcpy` package, for tests on machines without a BeagleBone: the same
 modules (`rcpy.motor`, `rcpy.encoder`, `rcpy.mpu9250`), calls and units, on a `cape` object that records
-what is set and returns scripted readings. Put this folder on sys.path (or PYTHONPATH) to use it; set
+what is set and returns scripted readings. Put this folder on PYTHONPATH (or load it by path, as tests/rcpy_rig.py does) to use it; set
 `rcpy.cape` to a `ScriptedCape` (or a subclass backed by a simulated robot) before the board opens."""
 
 IDLE = 0

@@ -2,8 +2,9 @@
 
 A rig holds one node in a realistic state: `feed()` publishes one round of the valid traffic the node sees
 in the stack and runs the clock, `template(channel)` makes a valid message that the fuzzer mutates, and
-`check_healthy()` asserts that the node still does its job. `fuzz_rig` drives the fuzz and counts it;
-tests (tests/test_fuzz_nodes.py) and the benchmark (benchmarks/bench_fuzz.py) share it.
+`check_healthy()` asserts that the node still does its job. `fuzz_rig` drives the fuzz and counts it, and
+`RIGS` names every rig with its payloads per channel; tests (tests/test_fuzz_nodes.py) and the benchmark
+(benchmarks/bench_fuzz.py) share them.
 """
 
 from __future__ import annotations
@@ -15,10 +16,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-import pytest
 
-from boxworld import Drive, cast, odometry_at, room, true_pose_at
-from fuzzing import counts_disagree, fuzz_payloads
+from mbot.testkit.boxworld import Drive, cast, odometry_at, room, true_pose_at
+from mbot.testkit.fuzzing import counts_disagree, fuzz_payloads
 from lcmtypes import (controller_status_t, exploration_status_t, mbot_encoder_t, mbot_motor_command_t,
                       message_received_t, odometry_t, pose_xyt_t, reset_odometry_t, robot_path_t)
 from mbot import channels
@@ -306,7 +306,7 @@ class FirmwareRig(Rig):
         assert len(new) >= 45, f"firmware published {len(new)} odometry messages in 1 s"
         assert 0.05 < travelled < 0.15, f"a 0.1 m/s command for 1 s moved the robot {travelled:.3f} m"
         assert all(abs(m.utime - sim.now_us()) < 1_100_000 for m in new), "odometry not on the Pi's clock"
-        assert math.hypot(new[-1].x - new[0].x, new[-1].y - new[0].y) == pytest.approx(travelled, abs=0.03)
+        assert abs(math.hypot(new[-1].x - new[0].x, new[-1].y - new[0].y) - travelled) <= 0.03
         sim.run_for(1.0)  # no more commands: the watchdog stops the wheels
         assert self.robot.duty == (0.0, 0.0)
 
@@ -603,7 +603,7 @@ class ViewerRig(Rig):
         now, state = self.now(), self.state
         for channel in (channels.SLAM_POSE, channels.TRUE_POSE, channels.ODOMETRY):
             expected = self.valid(channel, now - round((self.feed_period_s - 0.001) * 1e6))
-            assert (state.poses[channel].x, state.poses[channel].y) == pytest.approx((expected.x, expected.y), abs=1e-6)
+            assert math.dist((state.poses[channel].x, state.poses[channel].y), (expected.x, expected.y)) <= 1e-6
             assert not state.is_stale(channel, now)
         assert np.array_equal(state.grid.cells, self.grid.cells)
         assert len(state.scan) == 180 and len(state.particles) == 50 and len(state.path) == 2
@@ -664,7 +664,7 @@ class SquareRunRig(Rig):
         assert len(self.paths) <= 1
         if not node.done:  # the fuzz may have ended the run with a valid-looking status; else end it now
             self.feed()
-            assert node.trace.odometry[-1][1:3] == (0.1, 0.0) and node.trace.commands[-1][1] == pytest.approx(0.2)
+            assert node.trace.odometry[-1][1:3] == (0.1, 0.0) and math.isclose(node.trace.commands[-1][1], 0.2, rel_tol=1e-6)
             self.publish(channels.CONTROLLER_STATUS, self.status(controller_status_t.STATE_REACHED, self.now()))
             self.sim.run_for(0.1)
             assert node.done and node.trace.reached
@@ -802,3 +802,22 @@ class LocalizeDriveRig(Rig):
         node = self.node
         return {"visited leg ends": (len(node._visited), node.params.visited_memory),
                 "legs": (len(node.legs), node.params.legs_kept)}
+
+
+# Every rig by name, with the payloads per channel the tests send (deterministic seeds): enough runtime time
+# that an unbounded buffer outgrows its bound. The benchmark sends more.
+RIGS: dict[str, tuple[Callable[[], Rig], int]] = {
+    "firmware": (FirmwareRig, 200),
+    "motion": (MotionRig, 200),
+    "motion without slam": (lambda: MotionRig(use_slam=False), 100),
+    "slam full": (SlamRig, 150),
+    "slam mapping-only from TRUE_POSE": (lambda: SlamRig("mapping_only", channels.TRUE_POSE), 100),
+    "slam mapping-only from SLAM_POSE": (lambda: SlamRig("mapping_only", channels.SLAM_POSE), 100),
+    "slam localization-only": (lambda: SlamRig("localization_only"), 100),
+    "slam action-only": (lambda: SlamRig("action_only"), 100),
+    "planner": (PlannerRig, 200),
+    "botgui": (ViewerRig, 150),
+    "drive-square": (SquareRunRig, 150),
+    "explore": (ExplorationRig, 100),
+    "localize": (LocalizeDriveRig, 100),
+}

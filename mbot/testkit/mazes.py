@@ -1,6 +1,6 @@
 """Test maps of our own for the A* benchmarks, in the course's formats (X.map and X_poses.txt).
 
-    python benchmarks/mazes.py OUT_DIR      # writes the maps below, then: mbot astar-test OUT_DIR
+    python -m mbot.testkit.mazes OUT_DIR      # writes the maps below, then: mbot astar-test OUT_DIR
 
 - maze: a lab-sized perfect maze (6 x 6 cells of 0.6 m, walls 0.05 m) in the middle of a 300 x 300 map
   whose rest is unknown, as a SLAM map of the BotLab maze would be; pairs between random maze cells.
