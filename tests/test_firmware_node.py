@@ -4,7 +4,12 @@ board, and the BeagleBone backend on the fake rcpy package whose cape is the sam
 
 from __future__ import annotations
 
+import array
+import fcntl
 import logging
+import os
+import termios
+import time
 from contextlib import nullcontext
 
 import pytest
@@ -142,10 +147,62 @@ def test_silent_board_stops_the_motors_and_is_logged_once(rig, caplog):
     assert any("board answers again" in r.message for r in caplog.records)
 
 
+class _ClockedLine:
+    """The pty between the board server (its master end) and the SerialBoard (pyserial on its slave) served
+    on the simulated clock: before either end reads, wait (in real time, at most `patience_s`) until every
+    byte the other end has written so far has reached it. A pty hands bytes over through a kernel worker
+    that lags under load; with this, what each step reads depends on the simulated time alone."""
+
+    def __init__(self, pty: PtyPort, link, patience_s: float = 2.0) -> None:
+        self.patience_s = patience_s
+        self.lags = 0                      # reads that had to wait for the kernel
+        self.late = 0                      # reads that waited out `patience_s` (the line lost bytes)
+        self._probe = os.open(pty.path, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)   # counts the slave's input
+        self._sent = {"board": 0, "link": 0}
+        self._read = {"board": 0, "link": 0}
+        pty.read = self._reader("board", pty.read, pty.master_fd)
+        pty.write = self._writer("link", pty.write)
+        link.read = self._reader("link", link.read, self._probe)
+        link.write = self._writer("board", link.write)
+
+    def _reader(self, end: str, read, fd: int):
+        def delivered(*args):
+            def arrived() -> bool:
+                return self._read[end] + _queued(fd) >= self._sent[end]
+            if not arrived():
+                self.lags += 1
+                deadline = time.monotonic() + self.patience_s
+                while not arrived() and time.monotonic() < deadline:
+                    time.sleep(0.0002)
+                self.late += not arrived()
+            data = read(*args)
+            self._read[end] += len(data)
+            return data
+        return delivered
+
+    def _writer(self, end: str, write):
+        def counted(data: bytes) -> int:
+            accepted = write(data)
+            self._sent[end] += accepted
+            return accepted
+        return counted
+
+    def close(self) -> None:
+        os.close(self._probe)
+
+
+def _queued(fd: int) -> int:
+    """Bytes waiting to be read on a tty file descriptor."""
+    count = array.array("i", [0])
+    fcntl.ioctl(fd, termios.FIONREAD, count)
+    return count[0]
+
+
 def test_the_same_loop_drives_the_robot_over_the_serial_protocol_on_a_pty():
     robot = _robot()
     with PtyPort() as pty, SimRunner() as sim:
         board = SerialBoard(pty.path, clock=lambda: sim.now_us() / 1e6)
+        line = _ClockedLine(pty, board.link)
         firmware = FirmwareNode(board, make_controller("ff-pid", MotorCalibration()))
         for node in (SimRobotNode(robot), BoardServerNode(SimBoard(robot), pty), firmware):
             sim.add(node)
@@ -153,8 +210,10 @@ def test_the_same_loop_drives_the_robot_over_the_serial_protocol_on_a_pty():
         start = robot.pose
         _drive(sim, 2.0, 0.3)
         board.close()
-    # a pty hands bytes over through a kernel worker, so how many samples reached each step depends on the
-    # machine's load: assert on what was delivered, never on how much of it arrived in time
+        line.close()
+    # every byte reached the other end before it read (the pty's worker was waited for, never timed out), so
+    # the board never looked silent and the loop ran on every sample the board streamed
+    assert line.late == 0 and firmware.stats.board_losses == 0
     assert 0 < firmware.stats.steps <= board.decoder.stats.frames
     assert odometry[-1].x == pytest.approx(robot.pose.distance_to(start), rel=0.03)
     assert odometry[-1].x > 0.45
