@@ -40,8 +40,9 @@ def _wait_for_ports(path, proc):
 
 
 def test_the_emulated_control_board_through_the_bridge_explores_a_world_completely(lcm_url, tmp_path):
-    robot = _mbot("sim", "--board", "pico", "--world", "boxes", "--ports-file", str(tmp_path / "ports.json"),
-                  "--lcm-url", lcm_url)
+    # boxes seed 2: of the boxes worlds the quickest to explore (37 s simulated, against 55 s for seed 0)
+    robot = _mbot("sim", "--board", "pico", "--world", "boxes", "--seed", "2", "--ports-file",
+                  str(tmp_path / "ports.json"), "--lcm-url", lcm_url)
     launch = None
     try:
         ports = _wait_for_ports(tmp_path / "ports.json", robot)
