@@ -23,18 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from bench_slam_datasets import logs_to_run  # noqa: E402
-
-from mbot import channels  # noqa: E402
-from mbot.geometry import Pose, compose, relative_pose  # noqa: E402
-from mbot.scan import RPLIDAR_MAX_RANGE_M, LidarScan  # noqa: E402
-from mbot.robot.sim import worlds  # noqa: E402
-from mbot.runtime import feed_log  # noqa: E402
-from slam.evaluation import track_errors  # noqa: E402
-from slam.node import SlamNode, SlamNodeParams  # noqa: E402
-from slam.slam import GRAPH, SlamParams, make_slam  # noqa: E402
+from bench_slam_datasets import logs_to_run
+from mbot import channels
+from mbot.geometry import Pose, compose, relative_pose
+from mbot.scan import RPLIDAR_MAX_RANGE_M, LidarScan
+from mbot.robot.sim import worlds
+from mbot.runtime import feed_log
+from slam.evaluation import track_errors
+from slam.node import SlamNode, SlamNodeParams
+from slam.slam import GRAPH, SlamParams, make_slam
 
 SCAN_SPACING_M = 0.25      # the generated building's scans: one every this much of path ...
 SCAN_TURN_RAD = 0.3        # ... or of turn on the spot at a corner
