@@ -41,7 +41,8 @@ from slam.evaluation import plot_against_truth, track_errors
 from slam.mapping import MappingParams
 from slam.node import SlamNode, SlamNodeParams
 from slam.particle_filter import ParticleFilterParams
-from slam.slam import SlamParams
+from slam.cli import add_method_argument
+from slam.slam import Method, SlamParams
 
 DEFAULT_WORLD = "maze"
 DEFAULT_SEED = 3
@@ -57,9 +58,10 @@ class MissionParams:
     `map_margin_m`: room the SLAM map leaves around the world (the map's cells are aligned with the world's,
     so that the two compare cell for cell); `message_loss`: probability that the bus drops each message on
     the `LOSSY_CHANNELS` (paths, their acknowledgements, the controller's status, maps); `faults`: faults
-    injected (`mbot.faults`), timed from the mission's start."""
+    injected (`mbot.faults`), timed from the mission's start; `method`: how SLAM does full SLAM (`SlamParams`)."""
 
     seed: int = 0
+    method: Method = SlamParams.method
     particles: int | None = ParticleFilterParams.num_particles   # None: SLAM's adaptive (KLD) count
     max_sim_s: float = 900.0
     map_margin_m: float = 1.0
@@ -178,7 +180,7 @@ def run_mission(world: World, start: Pose, params: MissionParams = MissionParams
 
 def _run_mission(world: World, start: Pose, params: MissionParams, record: str | Path | None,
                  observers: Sequence[Node], autosave_prefix: Path) -> MissionResult:
-    slam_params = SlamParams(mapping=aligned_mapping(world, params.map_margin_m),
+    slam_params = SlamParams(method=params.method, mapping=aligned_mapping(world, params.map_margin_m),
                              filter=ParticleFilterParams(num_particles=params.particles))
     restarts = any(f.kind == "slam-kill" for f in params.faults)
     slam_node_params = SlamNodeParams(slam=slam_params, record_trajectory=True, seed=params.seed,
@@ -270,6 +272,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "the world's; for --map the free place nearest its middle)")
     parser.add_argument("--particles", type=positive_int, default=MissionParams.particles,
                         help="a fixed SLAM particle count (default: SLAM's adaptive count)")
+    add_method_argument(parser)
     parser.add_argument("--max-time", type=positive_float, default=MissionParams.max_sim_s,
                         help=f"simulated seconds allowed (default {MissionParams.max_sim_s:.0f})")
     add_strategy_argument(parser)
@@ -294,7 +297,7 @@ def run(args: argparse.Namespace) -> int:
     log_path = None if args.no_log else out / "mission.log"
     source = args.map or f"{args.world} world, seed {args.seed}"
     print(f"exploring the {source}: {world}", flush=True)
-    params = MissionParams(seed=args.seed, particles=args.particles, max_sim_s=args.max_time,
+    params = MissionParams(seed=args.seed, method=args.method, particles=args.particles, max_sim_s=args.max_time,
                            message_loss=args.message_loss, faults=tuple(args.fault),
                            exploration=with_strategy(ExplorationParams(), args.strategy))
     result = run_mission(world, start, params, record=log_path)

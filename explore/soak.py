@@ -27,7 +27,7 @@ from planner.astar import AStarParams
 from planner.node import PlannerNode, PlannerParams
 from slam.node import SlamNode, SlamNodeParams
 from slam.particle_filter import ParticleFilterParams
-from slam.slam import SlamParams
+from slam.slam import Method, SlamParams
 
 _PAGE_BYTES = os.sysconf("SC_PAGE_SIZE")
 
@@ -83,9 +83,11 @@ class SoakResult:
 
 def run_soak(world: World, start: Pose, sim_s: float, sample_every_s: float = 60.0, seed: int = 0,
              particles: int | None = ParticleFilterParams.num_particles, trace: bool = True,
-             progress: Callable[[SoakSample], None] | None = None) -> SoakResult:
-    """Explore `world`, then patrol it, for `sim_s` simulated seconds; a sample every `sample_every_s`."""
-    slam_params = SlamParams(mapping=aligned_mapping(world, 1.0), filter=ParticleFilterParams(num_particles=particles))
+             progress: Callable[[SoakSample], None] | None = None,
+             method: Method = SlamParams.method) -> SoakResult:
+    """Explore `world`, then patrol it, for `sim_s` simulated seconds; a sample every `sample_every_s`;
+    `method`: how SLAM does full SLAM."""
+    slam_params = SlamParams(method=method, mapping=aligned_mapping(world, 1.0), filter=ParticleFilterParams(num_particles=particles))
     exploration = ExplorationNode()
     patrol = PatrolNode(PatrolParams(seed=seed), active=False)
     samples: list[SoakSample] = []

@@ -18,6 +18,7 @@ from pathlib import Path
 from mbot.cli import add_lcm_arguments, positive_float
 from mbot.errors import UserError
 from mbot.maps import load_map
+from slam.cli import add_method_argument
 
 log = logging.getLogger("mbot.launch")
 
@@ -45,6 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-range-m", type=positive_float, metavar="M",
                         help="the lidar's maximum range, for SLAM and the viewer (default theirs, the RPLidar A1's "
                              "12 m; the course simulator's is 8)")
+    add_method_argument(parser)
     parser.add_argument("--world", default="convex", help="sim profile: built-in world (see mbot sim --help)")
     parser.add_argument("--map", help="sim profile: world from a .map or ROS map_server .yaml file instead")
     parser.add_argument("--seed", type=int, default=0, help="sim profile: world and robot variation")
@@ -83,7 +85,7 @@ def plan(args: argparse.Namespace, ports: dict[str, str] | None) -> list[Process
     specs = [
         board_spec,
         ProcessSpec("lidar", ("lidar", "--port", lidar)),
-        ProcessSpec("slam", ("slam", *max_range, *(("--map", args.localize, "--global") if args.localize else ()))),
+        ProcessSpec("slam", ("slam", "--method", args.method, *max_range, *(("--map", args.localize, "--global") if args.localize else ()))),
         ProcessSpec("planner", ("planner",)),
         ProcessSpec("motion", ("motion",)),
         ProcessSpec("localize", ("localize",)) if args.localize else ProcessSpec("explore", ("explore",)),

@@ -28,6 +28,13 @@ from slam.sensor_model import MODELS, SensorModelParams
 from slam.slam import ACTION_ONLY, FULL, LOCALIZATION_ONLY, MAPPING_ONLY, METHODS, SlamParams
 
 
+def add_method_argument(parser: argparse.ArgumentParser) -> None:
+    """--method: how full SLAM is done (`SlamParams.method`); `mbot slam` and the runners of the stack share it."""
+    parser.add_argument("--method", choices=METHODS, default=SlamParams.method,
+                        help="full SLAM with the particle filter (pf) or on submaps and a GTSAM pose graph (graph) "
+                             f"(default {SlamParams.method})")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--mapping-only", action="store_true",
@@ -50,9 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--record", metavar="FILE", type=output_file(),
                         help="with --log: also write the input and SLAM's output here")
     parser.add_argument("--no-progress", action="store_true", help="with --log: no progress bar")
-    parser.add_argument("--method", choices=METHODS, default=SlamParams.method,
-                        help="full SLAM with the particle filter (pf) or on submaps and a GTSAM pose graph (graph) "
-                             f"(default {SlamParams.method})")
+    add_method_argument(parser)
     parser.add_argument("--particles", type=positive_int, default=ParticleFilterParams.num_particles,
                         help="a fixed particle count (default: adaptive, by KLD sampling between --min-particles "
                              "and --max-particles)")

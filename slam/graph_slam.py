@@ -49,7 +49,10 @@ class GraphSlamParams:
     # path driven since the last accepted closure, the odometry's drift, up to loop_max_growth_m) ...
     loop_search_m: float = 5.0
     loop_min_node_gap: int = 60         # ... when their newest node is at least this many nodes older
-    loop_window_m: float = 1.5          # loop-closure search window around the current estimate ...
+    # loop-closure search window around the current estimate ... (the search keeps the best fit in it, so it
+    # is also the largest correction a closure may make: at 1.5 m a maze's corridors, 0.6 m apart, fitted an
+    # old submap one corridor over and two such closures agreed; the drift is what loop_growth_per_m adds)
+    loop_window_m: float = 0.3
     loop_window_rad: float = 0.4        # ... and in heading
     loop_growth_per_m: float = 0.02     # the search region and window grow this much per metre since the last closure
     loop_max_growth_m: float = 3.0
@@ -120,6 +123,12 @@ class GraphSlam:
         if self._map_stale:
             self._rebuild_map()
         return self.mapper.grid
+
+    @property
+    def map_corrected(self) -> bool:
+        """Whether an optimization has moved the map since `grid` was last read (read it to have the map that
+        goes with the latest pose)."""
+        return self._map_stale
 
     @property
     def last_odometry(self) -> Pose | None:

@@ -242,6 +242,8 @@ class SlamNode(Node):
             first_estimate, first_source = self.trajectory[0], self._first_source or source_pose
             self._first_source = first_source
             self.dead_reckoning.append(compose(first_estimate, relative_pose(first_source, source_pose), pose.utime))
+        if isinstance(self.slam, GraphSlam) and self.slam.map_corrected:
+            self.publish_map()   # a loop closure moved the map: the corrected map goes out with the corrected pose
         if self.params.pose_source is not PoseSource.SLAM_POSE:
             self.publish(channels.SLAM_POSE, pose_to_msg(pose))
         self._publish_status(pose)
