@@ -105,6 +105,7 @@ class GraphSlam:
         self.finished: list[Submap] = []
         self._node_beams: list[Beams] = []
         self._node_odometry: list[Pose] = []
+        self._node_reach: list[float] = []    # each node's longest beam (m): how far a turn of it moves the map
         self._tried: dict[int, int] = {}      # finished submap index -> node at which it was last tried
         self._map_stale = False
         self._map_poses: list[Pose] = []      # the pose each node's scan has in the global map
@@ -255,6 +256,7 @@ class GraphSlam:
         self._last_match = None
         self._node_beams.append(beams)
         self._node_odometry.append(odometry)
+        self._node_reach.append(float(beams.ranges.max()))
         if not self.active or self._filled(self.active[-1], 0.5):
             self.active.append(Submap(node, self.params.mapping, g.matcher.refine_max_distance_m + 0.1,
                                       g.matcher.sigma_m, g.submap_size_m))
@@ -321,14 +323,14 @@ class GraphSlam:
 
     def _map_moved(self) -> bool:
         """Whether the graph moved a node's scan by more than `map_tolerance_m` from where the map has it
-        (a turn counts by the distance it moves a return `max_range_m` away)."""
+        (a turn counts by the distance it moves the end of the node's longest beam)."""
         done = len(self._map_poses)
         if done == 0:
             return False
         old = np.array([(p.x, p.y, p.theta) for p in self._map_poses])
         new = np.array([(p.x, p.y, p.theta) for p in self.graph.poses[:done]])
         turn = np.abs(np.remainder(new[:, 2] - old[:, 2] + np.pi, 2 * np.pi) - np.pi)
-        shift = np.hypot(new[:, 0] - old[:, 0], new[:, 1] - old[:, 1]) + turn * self.params.mapping.max_range_m
+        shift = np.hypot(new[:, 0] - old[:, 0], new[:, 1] - old[:, 1]) + turn * np.array(self._node_reach[:done])
         return bool(shift.max() > self.params.graph.map_tolerance_m)
 
     def _rebuild_map(self) -> None:
