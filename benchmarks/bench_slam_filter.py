@@ -28,7 +28,7 @@ from slam.node import SlamNode, SlamNodeParams
 from slam.particle_filter import ParticleFilter, ParticleFilterParams
 from slam.replay import replay
 from slam.sensor_model import LikelihoodField, SensorModelParams, make_sensor_model
-from slam.slam import MAPPING_ONLY, Slam, SlamParams
+from slam.slam import MAPPING_ONLY, PF, Slam, SlamParams
 
 # seed Table XII (microseconds, C++ on a Raspberry Pi 4); 5000 and 10000 from the seed's own fit, eq. 26
 SEED_US = {100: 24583, 300: 40287, 500: 66212, 1000: 132647}
@@ -90,7 +90,7 @@ def in_situ(log: str, particle_filter: ParticleFilterParams) -> dict:
 
     ParticleFilter.update, Slam.update = timed_update, timed_scan
     try:
-        run = replay(log, SlamNode(SlamNodeParams(slam=SlamParams(filter=particle_filter), record_trajectory=True)))
+        run = replay(log, SlamNode(SlamNodeParams(slam=SlamParams(method=PF, filter=particle_filter), record_trajectory=True)))
     finally:
         ParticleFilter.update, Slam.update = original_update, original_scan
     errors = run.errors()

@@ -22,7 +22,7 @@ from slam.mapping import MappingParams
 from slam.node import SlamNode, SlamNodeParams
 from slam.replay import replay
 from slam.sensor_model import SensorModelParams
-from slam.slam import SlamParams
+from slam.slam import PF, SlamParams
 
 LOGS = Path(__file__).resolve().parents[1] / "logs"
 BUNDLED = ("obstacle_slam_10mx10m_5cm", "drive_square_10mx10m_5cm", "stationary_convex_10mx10m_5cm")
@@ -81,7 +81,7 @@ def main() -> None:
                         help="also shift the map grid against the walls (0 to 37.5 mm) on the obstacle log")
     args = parser.parse_args()
 
-    field = SlamParams()
+    field = SlamParams(method=PF)   # the particle filter's table (seed Table XIII)
     simplified = dataclasses.replace(field, sensor=dataclasses.replace(SensorModelParams(), model="simplified"))
     print("| log, method | RMS x (m) | RMS y (m) | RMS theta (rad) | mean RMS | replay speed |")
     print("|---|---|---|---|---|---|")

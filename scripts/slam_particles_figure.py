@@ -21,7 +21,7 @@ from mbot.mapimage import grey_levels  # noqa: E402
 from mbot.runtime import feed_log  # noqa: E402
 from slam.node import SlamNode, SlamNodeParams  # noqa: E402
 from slam.particle_filter import ParticleFilterParams  # noqa: E402
-from slam.slam import SlamParams  # noqa: E402
+from slam.slam import PF, SlamParams  # noqa: E402
 
 
 class Snapshots(SlamNode):
@@ -29,7 +29,7 @@ class Snapshots(SlamNode):
     half side (0.5 m, 1.5 m, ...) or turned another quarter turn."""
 
     def __init__(self) -> None:
-        params = SlamParams(filter=dataclasses.replace(ParticleFilterParams(), num_particles=300))
+        params = SlamParams(method=PF, filter=dataclasses.replace(ParticleFilterParams(), num_particles=300))
         super().__init__(SlamNodeParams(slam=params, record_trajectory=True))
         self.snapshots: list[tuple[np.ndarray, tuple[float, float, float]]] = []
         self._previous = None

@@ -18,12 +18,12 @@ from slam import autosave
 from slam.node import SlamNode, SlamNodeParams
 from slam.particle_filter import ParticleFilterParams
 from slam.mapping import MappingParams
-from slam.slam import MAPPING_ONLY, SlamParams
+from slam.slam import MAPPING_ONLY, PF, SlamParams
 
 T0 = 1_700_000_000_000_000
 ROOM = room(4.0, 3.0, x0=-1.0, y0=-1.0) + [(1.5, 0.5, 1.8, 0.8)]
 DRIVE = square_drive(1.0, 0.3, 1.2)
-SLAM = SlamParams(filter=ParticleFilterParams(num_particles=200))
+SLAM = SlamParams(method=PF, filter=ParticleFilterParams(num_particles=200))
 
 
 def node_params(**kw) -> SlamNodeParams:
