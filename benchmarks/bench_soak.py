@@ -2,7 +2,7 @@
 through the planner) for an hour of simulated time; memory (RSS and Python's traced allocations) and every
 buffer's size each simulated minute, the curve as a PNG.
 
-Run: nice .venv/bin/python benchmarks/bench_soak.py [--minutes 60] [--warmup 10] [--world boxes] [--seed 0]
+Run: nice .venv/bin/python benchmarks/bench_soak.py [--minutes 60] [--warmup 10] [--world boxes] [--seed 0] [--method pf]
                                  [--png docs/figures/soak_memory.png] [--json out/bench_soak.json]
 """
 
@@ -21,6 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from explore.soak import SoakResult, SoakSample, run_soak  # noqa: E402
+from slam.cli import add_method_argument  # noqa: E402
 from mbot.sim.worlds import make_world  # noqa: E402
 
 MB = 1e6
@@ -33,6 +34,7 @@ def main() -> int:
     parser.add_argument("--warmup", type=float, default=10.0, help="minutes before the reference sample (default 10)")
     parser.add_argument("--world", default="boxes", help="world generator (default boxes)")
     parser.add_argument("--seed", type=int, default=0, help="world and robot seed (default 0)")
+    add_method_argument(parser)
     parser.add_argument("--png", default="docs/figures/soak_memory.png", help="where the memory curve goes")
     parser.add_argument("--no-trace", action="store_true",
                         help="without tracemalloc (it slows the stack and its own tables add to RSS)")
@@ -55,7 +57,8 @@ def main() -> int:
         print(f"{s.sim_s / 60:7.0f} {s.wall_s:7.0f} {s.rss_bytes / MB:7.1f} {s.traced_bytes / MB:9.2f} "
               f"{s.pending_events:6d}", flush=True)
 
-    result = run_soak(world, start, args.minutes * 60, 60.0, seed=args.seed, trace=not args.no_trace, progress=show)
+    result = run_soak(world, start, args.minutes * 60, 60.0, seed=args.seed, trace=not args.no_trace, progress=show,
+                      method=args.method)
     report(result, args.warmup)
     plot(result, args.warmup, Path(args.png))
     if args.json:

@@ -85,7 +85,8 @@ def plan(args: argparse.Namespace, ports: dict[str, str] | None) -> list[Process
     specs = [
         board_spec,
         ProcessSpec("lidar", ("lidar", "--port", lidar)),
-        ProcessSpec("slam", ("slam", "--method", args.method, *max_range, *(("--map", args.localize, "--global") if args.localize else ()))),
+        ProcessSpec("slam", ("slam", *max_range, *(("--map", args.localize, "--global") if args.localize else ()),
+                             "--method", args.method)),
         ProcessSpec("planner", ("planner",)),
         ProcessSpec("motion", ("motion",)),
         ProcessSpec("localize", ("localize",)) if args.localize else ProcessSpec("explore", ("explore",)),

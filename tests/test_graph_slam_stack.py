@@ -109,4 +109,4 @@ def test_mission_and_launch_take_the_method_with_slam_s_default():
     launch.add_arguments(parser)
     args = parser.parse_args(["--profile", "robot", "--method", "graph"])
     slam = next(spec for spec in launch.plan(args, None) if spec.name == "slam")
-    assert slam.command[:3] == ("slam", "--method", "graph")
+    assert slam.command[0] == "slam" and slam.command[-2:] == ("--method", "graph")
