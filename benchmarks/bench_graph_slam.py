@@ -5,8 +5,9 @@ against the reference, loop closures, CPU per scan and memory.
     .venv/bin/python benchmarks/bench_graph_slam.py [--only NAME] [--out DIR]
 
 The datasets are converted with `mbot import carmen` into DIR once (see benchmarks/bench_slam_datasets.py,
-whose conversion this reuses). The map is not published during the replay (map period 1e5 s), so the CPU
-figure is SLAM's own; `bench_slam_datasets.py --method graph` times the whole `mbot slam --log`.
+whose conversion this reuses). The map is published only when a loop closure moved it (map period 1e5 s;
+the node sends the corrected map with the corrected pose), so the CPU figure is SLAM's own and those maps';
+`bench_slam_datasets.py --method graph` times the whole `mbot slam --log`.
 """
 
 from __future__ import annotations
