@@ -26,7 +26,7 @@ from mbot.stack.nodes import exploration_node, planner_node, slam_node
 from mbot.stack.processes import ExploreOptions, PlannerOptions, SlamOptions
 from slam.node import SlamNodeParams
 from slam.particle_filter import ParticleFilterParams
-from slam.slam import SlamParams
+from slam.slam import Method, SlamParams
 
 # The planner plans the patrol's goals with the patrol's own clearance (wider than a click's).
 PLANNER = PlannerOptions(robot_radius_m=PatrolParams.astar.robot_radius_m)
@@ -86,8 +86,10 @@ class SoakResult:
 
 def run_soak(world: World, start: Pose, sim_s: float, sample_every_s: float = 60.0, seed: int = 0,
              particles: int | None = ParticleFilterParams.num_particles, trace: bool = True,
-             progress: Callable[[SoakSample], None] | None = None) -> SoakResult:
-    """Explore `world`, then patrol it, for `sim_s` simulated seconds; a sample every `sample_every_s`."""
+             progress: Callable[[SoakSample], None] | None = None,
+             method: Method = SlamParams.method) -> SoakResult:
+    """Explore `world`, then patrol it, for `sim_s` simulated seconds; a sample every `sample_every_s`;
+    `method`: how SLAM does full SLAM."""
     slam_base = SlamNodeParams(slam=SlamParams(mapping=aligned_mapping(world, 1.0)))
     exploration = exploration_node(ExploreOptions())
     patrol = PatrolNode(PatrolParams(seed=seed), active=False)
@@ -99,7 +101,7 @@ def run_soak(world: World, start: Pose, sim_s: float, sample_every_s: float = 60
         with tempfile.TemporaryDirectory(prefix="mbot-soak-") as tmp, \
                 HeadlessRobot(world, start, HeadlessParams(seed=seed)) as robot:
             runner = robot.runner
-            slam = SlamOptions(particles=particles, seed=seed, autosave=str(Path(tmp) / "slam"))
+            slam = SlamOptions(method=method, particles=particles, seed=seed, autosave=str(Path(tmp) / "slam"))
             robot.add_process("slam", slam_node(slam, slam_base))
             robot.add_process("explore", exploration)
             robot.add_process("planner", planner_node(PLANNER))

@@ -49,7 +49,10 @@ class GraphSlamParams:
     # path driven since the last accepted closure, the odometry's drift, up to loop_max_growth_m) ...
     loop_search_m: float = 5.0
     loop_min_node_gap: int = 60         # ... when their newest node is at least this many nodes older
-    loop_window_m: float = 1.5          # loop-closure search window around the current estimate ...
+    # loop-closure search window around the current estimate ... (the search keeps the best fit in it, so it
+    # is also the largest correction a closure may make: at 1.5 m a maze's corridors, 0.6 m apart, fitted an
+    # old submap one corridor over and two such closures agreed; the drift is what loop_growth_per_m adds)
+    loop_window_m: float = 0.3
     loop_window_rad: float = 0.4        # ... and in heading
     loop_growth_per_m: float = 0.02     # the search region and window grow this much per metre since the last closure
     loop_max_growth_m: float = 3.0
@@ -110,6 +113,7 @@ class GraphSlam:
         self.finished: list[Submap] = []
         self._node_beams: list[Beams] = []
         self._node_odometry: list[Pose] = []
+        self._node_reach: list[float] = []    # each node's longest beam (m): how far a turn of it moves the map
         self._tried: dict[int, int] = {}      # finished submap index -> node at which it was last tried
         self._recent: list[_Closure] = []     # closures of the last loop_agree_nodes nodes
         self._map_stale = False
@@ -129,6 +133,12 @@ class GraphSlam:
         if self._map_stale:
             self._rebuild_map()
         return self.mapper.grid
+
+    @property
+    def map_corrected(self) -> bool:
+        """Whether an optimization has moved the map since `grid` was last read (read it to have the map that
+        goes with the latest pose)."""
+        return self._map_stale
 
     @property
     def last_odometry(self) -> Pose | None:
@@ -255,6 +265,7 @@ class GraphSlam:
         self._last_match = None
         self._node_beams.append(beams)
         self._node_odometry.append(odometry)
+        self._node_reach.append(float(beams.ranges.max()))
         if not self.active or self._filled(self.active[-1], 0.5):
             self.active.append(Submap(node, self.params.mapping, g.matcher.refine_max_distance_m + 0.1,
                                       g.matcher.sigma_m, g.submap_size_m))
@@ -352,14 +363,14 @@ class GraphSlam:
 
     def _map_moved(self) -> bool:
         """Whether the graph moved a node's scan by more than `map_tolerance_m` from where the map has it
-        (a turn counts by the distance it moves a return `max_range_m` away)."""
+        (a turn counts by the distance it moves the end of the node's longest beam)."""
         done = len(self._map_poses)
         if done == 0:
             return False
         old = np.array([(p.x, p.y, p.theta) for p in self._map_poses])
         new = self.graph.xyt[:done]
         turn = np.abs(np.remainder(new[:, 2] - old[:, 2] + np.pi, 2 * np.pi) - np.pi)
-        shift = np.hypot(new[:, 0] - old[:, 0], new[:, 1] - old[:, 1]) + turn * self.params.mapping.max_range_m
+        shift = np.hypot(new[:, 0] - old[:, 0], new[:, 1] - old[:, 1]) + turn * np.array(self._node_reach[:done])
         return bool(shift.max() > self.params.graph.map_tolerance_m)
 
     def _rebuild_map(self) -> None:

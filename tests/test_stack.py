@@ -114,8 +114,12 @@ def test_launch_takes_its_plan_from_the_description_and_its_command_line_round_t
         ports = PORTS if options.profile == "sim" else None
         assert launch.plan(args, ports) == live_stack(options, ports)
         assert not unmet_needs(options.names(), options.inputs())
-    with pytest.raises(ValueError, match="no options of SLAM"):
-        launch_process(StackOptions(WorldOptions("maze", 3), slam=SlamOptions(method="graph")))
+    graph = StackOptions(WorldOptions("maze", 3), slam=SlamOptions(method="graph"))   # SLAM's method passes on
+    assert launch.options_from_args(parser.parse_args(list(launch_process(graph).command[1:]))) == graph
+    assert "graph" in next(p for p in launch.plan(parser.parse_args(list(launch_process(graph).command[1:])), PORTS)
+                           if p.name == "slam").command
+    with pytest.raises(ValueError, match="no options of SLAM but its method"):
+        launch_process(StackOptions(WorldOptions("maze", 3), slam=SlamOptions(particles=100)))
 
 
 def test_the_fault_drill_launches_every_process_it_may_pause_and_runs_slam_itself():

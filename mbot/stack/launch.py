@@ -17,8 +17,9 @@ from pathlib import Path
 from mbot.cli import add_lcm_arguments, positive_float
 from mbot.errors import UserError
 from mbot.maps.load import load_map
-from mbot.stack.processes import (BOARDS, PARTS, PROFILE_INPUTS, LcmOptions, Process, StackOptions, WorldOptions,
-                                  live_stack, simulator)
+from mbot.stack.processes import (BOARDS, PARTS, PROFILE_INPUTS, LcmOptions, Process, SlamOptions, StackOptions,
+                                  WorldOptions, live_stack, simulator)
+from slam.cli import add_method_argument
 
 log = logging.getLogger("mbot.launch")
 
@@ -36,6 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-range-m", type=positive_float, metavar="M",
                         help="the lidar's maximum range, for SLAM and the viewer (default theirs, the RPLidar A1's "
                              "12 m; the course simulator's is 8)")
+    add_method_argument(parser)
+    parser.set_defaults(method=None)   # not given: mbot slam's own default, so the command line stays as typed
     parser.add_argument("--world", default="convex", help="sim profile: built-in world (see mbot sim --help)")
     parser.add_argument("--map", help="sim profile: world from a .map or ROS map_server .yaml file instead")
     parser.add_argument("--seed", type=int, default=0, help="sim profile: world and robot variation")
@@ -63,7 +66,8 @@ def options_from_args(args: argparse.Namespace) -> StackOptions:
     world = WorldOptions(args.world, args.seed, args.map) if args.profile == "sim" else None
     return StackOptions(world=world, profile=args.profile, board=args.board,
                         board_port=args.board_port, lidar_port=args.lidar_port, calibration=args.calibration,
-                        max_range_m=args.max_range_m, localize_on=args.localize, left_out=frozenset(left_out))
+                        max_range_m=args.max_range_m, localize_on=args.localize, slam=SlamOptions(method=args.method),
+                        left_out=frozenset(left_out))
 
 
 def plan(args: argparse.Namespace, ports: dict[str, str] | None) -> list[Process]:

@@ -216,12 +216,14 @@ def live_stack(options: StackOptions, ports: dict[str, str] | None) -> list[Proc
 
 def launch_process(options: StackOptions) -> Process:
     """`mbot launch` starting the stack of `options`."""
-    if (options.slam, options.planner, options.explore) != (SlamOptions(), PlannerOptions(), ExploreOptions()):
-        raise ValueError("mbot launch takes no options of SLAM, the planner or exploration")
+    if (replace(options.slam, method=None), options.planner, options.explore) \
+            != (SlamOptions(), PlannerOptions(), ExploreOptions()):
+        raise ValueError("mbot launch takes no options of SLAM but its method, none of the planner or exploration")
     o = options
     world = o.world.args() if o.world else ()
     return Process("launch", ("launch", "--profile", o.profile, *world, "--board", o.board,
                               *_flag("--board-port", o.board_port), *_flag("--lidar-port", o.lidar_port),
                               *_flag("--calibration", o.calibration), *_flag("--max-range-m", o.max_range_m),
                               *_flag("--localize", o.localize_on),
+                              *_flag("--method", o.slam.method),
                               *(arg for name in sorted(o.left_out) for arg in ("--without", name))))
