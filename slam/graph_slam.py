@@ -21,6 +21,7 @@ from mbot.scan import LidarScan
 from mbot.slam_status import MAPPING, SlamStatus
 from slam import scan_matcher
 from slam.beams import Beams, BeamCounts, beams_at_rest, prepare_beams, reference_time_us
+from slam.loop_closure import LoopCloser
 from slam.mapping import Mapper
 from slam.pose_graph import PoseGraph, PoseGraphParams
 from slam.scan_matcher import MatcherParams
@@ -114,11 +115,9 @@ class GraphSlam:
         self._node_beams: list[Beams] = []
         self._node_odometry: list[Pose] = []
         self._node_reach: list[float] = []    # each node's longest beam (m): how far a turn of it moves the map
-        self._tried: dict[int, int] = {}      # finished submap index -> node at which it was last tried
-        self._recent: list[_Closure] = []     # closures of the last loop_agree_nodes nodes
+        self.loops = LoopCloser(params.graph, self.graph)
         self._map_stale = False
         self._map_poses: list[Pose] = []      # the pose each node's scan has in the global map
-        self._path_since_closure_m = 0.0      # path length over the nodes since the last accepted closure
         self._odometry: Pose | None = None
         self._time_us: int | None = None
         self._driven = False
@@ -279,11 +278,13 @@ class GraphSlam:
         if not self._map_stale:
             self.mapper.update(beams, pose)
             self._map_poses.append(pose)
-        if self._close_loops(node, beams):
+        closed = self.loops.close(node, self._points(beams), self.finished)
+        self.stats.loop_closures_found = self.loops.found
+        if closed:
             graph.optimize()
             self.stats.optimizations += 1
             if graph.loops > self.stats.loop_closures_accepted:
-                self._path_since_closure_m = 0.0
+                self.loops.accepted()
             self.stats.loop_closures_accepted = graph.loops
             self._map_stale = self._map_stale or self._map_moved()
         return _at(graph.poses[node], pose.utime)
@@ -291,73 +292,6 @@ class GraphSlam:
     def _filled(self, submap: Submap, share: float) -> bool:
         g = self.params.graph
         return len(submap) >= max(1, int(g.scans_per_submap * share)) or submap.travel_m >= g.submap_travel_m * share
-
-    # loop closure
-
-    def _close_loops(self, node: int, beams: Beams) -> bool:
-        """Match the node's scan against nearby finished submaps; add the closures found (True if any)."""
-        g = self.params.graph
-        pose = self.graph.poses[node]
-        previous = self.graph.poses[node - 1] if node > 0 else pose
-        self._path_since_closure_m += previous.distance_to(pose)
-        points = self._points(beams)
-        if points is None or g.loop_submaps_per_node == 0 or node % g.loop_every_nodes:
-            return False
-        growth = min(g.loop_growth_per_m * self._path_since_closure_m, g.loop_max_growth_m)
-        candidates = []
-        xyt = self.graph.xyt
-        distances = np.hypot(xyt[:, 0] - pose.x, xyt[:, 1] - pose.y)
-        for index, submap in enumerate(self.finished):
-            if submap.nodes[-1] > node - g.loop_min_node_gap:
-                continue
-            if distances[submap.nodes].min() <= g.loop_search_m + growth:
-                candidates.append((self._tried.get(index, -1), index))
-        found = False
-        for _, index in sorted(candidates)[:g.loop_submaps_per_node]:
-            self._tried[index] = node
-            submap = self.finished[index]
-            anchor = self.graph.poses[submap.anchor_node]
-            grid = submap.match_grid()
-            result = scan_matcher.match(grid, points, Pose(*relative_pose(anchor, pose)), g.matcher,
-                                        g.loop_window_m + growth, g.loop_window_rad, g.loop_min_score,
-                                        use_prior=False)
-            if result is None or result.inliers < g.loop_min_inliers:
-                continue
-            self.stats.loop_closures_found += 1
-            found = self._confirm(_Closure(submap.anchor_node, node, result.pose)) or found
-        return found
-
-    def _confirm(self, closure: _Closure) -> bool:
-        """Put `closure` into the graph once a closure of another node found at most `loop_agree_nodes`
-        nodes before it agrees with it (that one goes in too); True if any went in. A lone match can be off
-        by metres (a scan that fits a similar place); two of different scans that agree rarely are."""
-        g = self.params.graph
-        if g.loop_agree_nodes == 0:
-            closure.added = True
-            self._add_closure(closure)
-            return True
-        self._recent = [c for c in self._recent if c.node >= closure.node - g.loop_agree_nodes]
-        agreeing = [c for c in self._recent if c.node != closure.node and self._agree(c, closure)]
-        self._recent.append(closure)
-        if not agreeing:
-            return False
-        for c in agreeing + [closure]:
-            if not c.added:
-                c.added = True
-                self._add_closure(c)
-        return True
-
-    def _add_closure(self, closure: _Closure) -> None:
-        self.graph.add_loop(closure.anchor, closure.node, (closure.pose.x, closure.pose.y, closure.pose.theta))
-
-    def _agree(self, a: _Closure, b: _Closure) -> bool:
-        """Whether the closures place their two nodes relative to each other as the graph's estimate does
-        (the nodes are close in the chain, whose short stretches are accurate), within the agreement limits."""
-        poses, g = self.graph.poses, self.params.graph
-        measured = relative_pose(compose(poses[a.anchor], a.pose), compose(poses[b.anchor], b.pose))
-        estimated = relative_pose(poses[a.node], poses[b.node])
-        dx, dy, dtheta = relative_pose(Pose(*estimated), Pose(*measured))
-        return math.hypot(dx, dy) <= g.loop_agree_m and abs(dtheta) <= g.loop_agree_rad
 
     # global map
 
@@ -392,16 +326,6 @@ class GraphSlam:
         grid = self.mapper.grid
         total = sum(s.nbytes for s in self.active + self.finished) + (0 if grid is None else grid.cells.size * 10)
         return total + sum(b.starts.nbytes + b.ends.nbytes + b.ranges.nbytes + b.hits.nbytes for b in self._node_beams)
-
-
-@dataclass
-class _Closure:
-    """A loop-closure match: the pose of `node`'s scan in the frame of the submap anchored at node `anchor`."""
-
-    anchor: int
-    node: int
-    pose: Pose
-    added: bool = False       # in the graph
 
 
 def _at(pose: Pose, utime: int) -> Pose:

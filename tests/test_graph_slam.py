@@ -15,8 +15,8 @@ from mbot.scan import LidarScan
 from mbot.slam_status import MAPPING, SlamStatus
 from mbot.robot.sim.world import World
 from slam.beams import prepare_beams
-from slam import graph_slam
 from slam.graph_slam import GraphSlam, GraphSlamParams
+from slam.loop_closure import Closure
 from slam.mapping import Mapper, MappingParams
 from slam.node import SlamNode, SlamNodeParams
 from slam.pose_graph import PoseGraph, PoseGraphParams
@@ -221,10 +221,9 @@ def test_a_closure_goes_in_only_when_a_nearby_one_agrees():
     for k in range(12):
         slam.graph.add_node(Pose(0.1 * k, 0.0, 0.0))
     seen_from_0 = [Pose(0.1 * k + 0.02, 0.0, 0.0) for k in range(12)]   # both nodes 2 cm further than thought
-    closure = graph_slam._Closure
-    assert not slam._confirm(closure(0, 9, seen_from_0[9]))
-    assert not slam._confirm(closure(0, 10, Pose(seen_from_0[10].x + 0.3, 0.0, 0.0)))
-    assert slam._confirm(closure(0, 11, seen_from_0[11]))
+    assert not slam.loops._confirm(Closure(0, 9, seen_from_0[9]))
+    assert not slam.loops._confirm(Closure(0, 10, Pose(seen_from_0[10].x + 0.3, 0.0, 0.0)))
+    assert slam.loops._confirm(Closure(0, 11, seen_from_0[11]))
     assert [(e.a, e.b) for e in slam.graph.edges if e.loop] == [(0, 9), (0, 11)]
 
 
