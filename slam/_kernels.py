@@ -106,6 +106,34 @@ def _beam_end(px, py, c, s, bx, by):
 
 
 @njit(cache=True)
+def spread_picks(hits, max_picks, out):
+    """Of the n indices k with hits[k], at most `max_picks` spread evenly into `out` (room for max_picks);
+    returns how many: all n when n <= max_picks, else the ones at positions rint(q (n - 1) / (max_picks - 1))
+    for q = 0 .. max_picks - 1 (the first and the last among them), distinct and increasing."""
+    n = 0
+    for k in range(hits.shape[0]):
+        if hits[k]:
+            n += 1
+    chosen = np.empty(n, np.int64)
+    n = 0
+    for k in range(hits.shape[0]):
+        if hits[k]:
+            chosen[n] = k
+            n += 1
+    if n <= max_picks:
+        out[:n] = chosen
+        return n
+    step = (n - 1) / (max_picks - 1) if max_picks > 1 else 0.0
+    count = 0
+    for q in range(max_picks):
+        position = n - 1 if q == max_picks - 1 and max_picks > 1 else int(np.rint(q * step))
+        if count == 0 or chosen[position] != out[count - 1]:
+            out[count] = chosen[position]
+            count += 1
+    return count
+
+
+@njit(cache=True)
 def score_simplified(poses, ends_cells, steps_cells, cells, origin_x_m, origin_y_m, meters_per_cell,
                      neighbour_fraction, out):
     """The seed's simplified likelihood field score of each particle into out[n].
@@ -145,6 +173,40 @@ def score_simplified(poses, ends_cells, steps_cells, cells, origin_x_m, origin_y
 
 
 @njit(cache=True)
+def _add_beam_scores(px, py, cs, sn, count, ends_cells, k0, k1, points_flat, width, height, table,
+                     table_per_cell_sq, outside_value, xs, ys, cell, total):
+    """total[j] += the scores of beams k0..k1-1 (`score_nearest_points`) for the particles j < count, whose grid
+    frames (`_grid_frame`) are px, py, cs, sn; xs, ys, cell: room for `count` (scratch).
+
+    Beam by beam over the particles: the ends of one beam from a converged cloud fall in the same few cells
+    (the loads hit the cache). A first pass places the ends and finds their cells branch-free, converting
+    to int32 (AVX2 converts packed doubles to int32, not to int64), so that it runs in SIMD lanes; a second
+    reads the cells' points and the table (loads, which SIMD does not help)."""
+    fw = float(width)
+    fh = float(height)
+    last = float(table.shape[0] - 1)
+    for k in range(k0, k1):
+        bx = ends_cells[k, 0]
+        by = ends_cells[k, 1]
+        for j in range(count):
+            ex, ey = _beam_end(px[j], py[j], cs[j], sn[j], bx, by)
+            xs[j] = ex
+            ys[j] = ey
+            inside = (ex >= 0.0) & (ex < fw) & (ey >= 0.0) & (ey < fh)
+            cell[j] = np.int64(np.int32(ey)) * width + np.int64(np.int32(ex)) if inside else np.int64(-1)
+        for j in range(count):
+            value = outside_value
+            if cell[j] >= 0:
+                q = np.uint64(cell[j])  # unsigned: no negative-index wrap-around in the loads
+                qx = points_flat[q, 0]
+                if qx == qx:
+                    dx = xs[j] - qx
+                    dy = ys[j] - points_flat[q, 1]
+                    value = table[np.uint64(np.int64(min((dx * dx + dy * dy) * table_per_cell_sq, last)))]
+            total[j] += value
+
+
+@njit(cache=True)
 def score_nearest_points(poses, ends_cells, points, origin_x_m, origin_y_m, meters_per_cell, table, table_per_cell_sq,
                          outside_value, negligible, out):
     """Sum over beams of table[distance^2 from the beam's end to the nearest obstacle point] for each particle.
@@ -154,72 +216,109 @@ def score_nearest_points(poses, ends_cells, points, origin_x_m, origin_y_m, mete
     the score of a squared distance d2 (cells^2) at index int(d2 * table_per_cell_sq), its last entry for
     anything beyond. An end off the grid or far from every obstacle scores `outside_value`.
 
-    A particle whose score can no longer come within `negligible` of the best score so far stops there and
+    A particle whose score can no longer come within `negligible` of the best particle's stops there and
     gets the most it could still have scored (every remaining beam at the best value the table and
     `outside_value` hold): above its true score and still more than `negligible` below the best, so that
     only particles of negligible weight are cut short (`inf`: every particle scored in full).
 
-    The beams go in blocks: a first pass places a block's ends and finds their cells (branch-free, so it runs
-    in SIMD lanes), a second reads the cells' points and the table (the loads, which SIMD does not help).
+    The beams go in blocks over all particles still scored (`_add_beam_scores`). After each block the
+    particle leading so far is scored in full, once: the best score is at least its score, and at least
+    the leader's so far plus the worst the remaining beams can add; the particles whose bound falls more
+    than `negligible` below that are dropped.
     """
+    n = poses.shape[0]
+    m = ends_cells.shape[0]
     height = points.shape[0]
     width = points.shape[1]
     flat = points.reshape(height * width, 2)
-    fw = float(width)
-    fh = float(height)
     inv = 1.0 / meters_per_cell
-    last = float(table.shape[0] - 1)
     top = outside_value
+    bottom = outside_value
     for value in table:
         top = max(top, value)
-    m = ends_cells.shape[0]
-    block = 16
-    bx = ends_cells[:, 0].copy()
-    by = ends_cells[:, 1].copy()
-    xs = np.empty(block)
-    ys = np.empty(block)
-    cell = np.empty(block, np.int64)
-    best = -np.inf
-    for p in range(poses.shape[0]):
-        px, py, c, s = _grid_frame(poses[p, 0], poses[p, 1], poses[p, 2], origin_x_m, origin_y_m, inv)
-        total = 0.0
-        for k0 in range(0, m, block):
-            size = min(block, m - k0)
-            for k in range(size):
-                ex, ey = _beam_end(px, py, c, s, bx[k0 + k], by[k0 + k])
-                xs[k] = ex
-                ys[k] = ey
-                inside = (ex >= 0.0) & (ex < fw) & (ey >= 0.0) & (ey < fh)
-                cell[k] = np.int64(ey) * width + np.int64(ex) if inside else -1
-            for k in range(size):
-                value = outside_value
-                if cell[k] >= 0:
-                    q = np.uint64(cell[k])  # unsigned: no negative-index wrap-around in the loads
-                    qx = flat[q, 0]
-                    if qx == qx:
-                        dx = xs[k] - qx
-                        dy = ys[k] - flat[q, 1]
-                        value = table[np.uint64(np.int64(min((dx * dx + dy * dy) * table_per_cell_sq, last)))]
-                total += value
-            bound = total + (m - k0 - size) * top
-            if bound < best - negligible:
-                total = bound
-                break
-        out[p] = total
-        best = max(best, total)
+        bottom = min(bottom, value)
+    px = np.empty(n)
+    py = np.empty(n)
+    cs = np.empty(n)
+    sn = np.empty(n)
+    for p in range(n):
+        px[p], py[p], cs[p], sn[p] = _grid_frame(poses[p, 0], poses[p, 1], poses[p, 2], origin_x_m, origin_y_m, inv)
+    ids = np.arange(n)
+    total = np.zeros(n)
+    xs = np.empty(n)
+    ys = np.empty(n)
+    cell = np.empty(n, np.int64)
+    probed = np.zeros(n, np.bool_)
+    full = np.zeros(1)
+    best = -np.inf        # the full score of a particle: the best one's is at least this
+    alive = n
+    block = 8 if negligible < np.inf else max(m, 1)
+    for k0 in range(0, m, block):
+        k1 = min(m, k0 + block)
+        _add_beam_scores(px, py, cs, sn, alive, ends_cells, k0, k1, flat, width, height, table, table_per_cell_sq,
+                         outside_value, xs, ys, cell, total)
+        remaining = m - k1
+        if remaining == 0 or alive == 0:
+            continue
+        leader = 0
+        worst = 0
+        for j in range(alive):
+            if total[j] > total[leader]:
+                leader = j
+            if total[j] < total[worst]:
+                worst = j
+        if not probed[ids[leader]]:
+            probed[ids[leader]] = True
+            full[0] = 0.0
+            e = leader + 1
+            _add_beam_scores(px[leader:e], py[leader:e], cs[leader:e], sn[leader:e], 1, ends_cells, 0, m, flat, width, height, table,
+                             table_per_cell_sq, outside_value, xs, ys, cell, full)
+            best = max(best, full[0])
+        floor = max(best, total[leader] + remaining * bottom)  # the best final score is at least this
+        if total[worst] + remaining * top >= floor - negligible:
+            continue  # none to drop
+        kept = 0
+        for j in range(alive):
+            bound = total[j] + remaining * top
+            if bound < floor - negligible:
+                out[ids[j]] = bound
+                continue
+            ids[kept], px[kept], py[kept], cs[kept], sn[kept], total[kept] = ids[j], px[j], py[j], cs[j], sn[j], total[j]
+            kept += 1
+        alive = kept
+    for j in range(alive):
+        out[ids[j]] = total[j]
 
 
 @njit(cache=True)
-def surface_points(obstacle, hit_offsets, hit_counts, merge_radius_cells, out):
-    """out[j, i] = the obstacle point of occupied cell (i, j), in grid cell units: the count-weighted mean
-    return position over the occupied cells of its 3 x 3 block whose own mean lies within
-    `merge_radius_cells` of this cell's (a face on a cell boundary splits its returns between two cells;
-    the two faces of a thin wall lie farther apart and stay apart). Free cells are left untouched.
+def flip_obstacles(cells, occupied_above, obstacle, row0, row1, col0, col1, rows_out, cols_out):
+    """obstacle[j, i] = cells[j, i] > occupied_above over rows row0..row1-1 and columns col0..col1-1 (in
+    place); the cells that flipped go to rows_out and cols_out (room for the window's cells), and their
+    number is returned."""
+    count = 0
+    for j in range(row0, row1):
+        for i in range(col0, col1):
+            now = cells[j, i] > occupied_above
+            if now != obstacle[j, i]:
+                obstacle[j, i] = now
+                rows_out[count] = j
+                cols_out[count] = i
+                count += 1
+    return count
+
+
+@njit(cache=True)
+def surface_points(obstacle, hit_offsets, hit_counts, merge_radius_cells, row0, row1, col0, col1, out):
+    """out[j, i] = the obstacle point of occupied cell (i, j), in grid cell units, for the cells of rows
+    row0..row1-1 and columns col0..col1-1 (0, h, 0, w: the whole grid): the count-weighted mean return
+    position over the occupied cells of its 3 x 3 block whose own mean lies within `merge_radius_cells` of
+    this cell's (a face on a cell boundary splits its returns between two cells; the two faces of a thin
+    wall lie farther apart and stay apart). Free cells are left untouched.
     """
     height, width = obstacle.shape
     r_sq = merge_radius_cells * merge_radius_cells
-    for j in range(height):
-        for i in range(width):
+    for j in range(max(0, row0), min(height, row1)):
+        for i in range(max(0, col0), min(width, col1)):
             if not obstacle[j, i]:
                 continue
             cx = i + hit_offsets[j, i, 0]
@@ -244,12 +343,13 @@ def surface_points(obstacle, hit_offsets, hit_counts, merge_radius_cells, out):
 
 
 @njit(cache=True)
-def nearest_point_table(squared, near_col, near_row, obstacle_points, max_squared, out):
-    """out[j, i] = obstacle_points[the nearest obstacle cell of (i, j)]; NaN where that cell is more than
-    sqrt(max_squared) cells away."""
+def nearest_point_table(squared, near_col, near_row, obstacle_points, max_squared, row0, row1, col0, col1, out):
+    """out[j, i] = obstacle_points[the nearest obstacle cell of (i, j)] for the cells of rows row0..row1-1 and
+    columns col0..col1-1 (0, h, 0, w: the whole grid); NaN where that cell is more than sqrt(max_squared)
+    cells away."""
     height, width = squared.shape
-    for j in range(height):
-        for i in range(width):
+    for j in range(max(0, row0), min(height, row1)):
+        for i in range(max(0, col0), min(width, col1)):
             if squared[j, i] > max_squared:
                 out[j, i, 0] = np.nan
                 out[j, i, 1] = np.nan

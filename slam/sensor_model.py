@@ -64,11 +64,8 @@ class SensorModel(Protocol):
 
 def subsample(beams: Beams, max_beams: int) -> np.ndarray:
     """Indices of at most `max_beams` beams with a return, spread evenly over the scan."""
-    hit_indices = np.flatnonzero(beams.hits)
-    if hit_indices.size <= max_beams:
-        return hit_indices
-    picks = np.linspace(0, hit_indices.size - 1, max_beams).round().astype(np.int64)
-    return hit_indices[np.unique(picks)]
+    picked = np.empty(max_beams, np.int64)
+    return picked[:_kernels.spread_picks(np.ascontiguousarray(beams.hits, np.bool_), max_beams, picked)]
 
 
 def _check_poses(poses: np.ndarray) -> None:
@@ -125,17 +122,20 @@ class LikelihoodField:
         """Every array from scratch."""
         grid = world_map.grid
         assert grid is not None
+        h, w = grid.cells.shape
         self._obstacle = grid.cells > self.params.occupied_above_log_odds
         self._transform = nearest_obstacles(self._obstacle)
-        self._surface = np.zeros(grid.cells.shape + (2,), np.float32)
+        self._surface = np.zeros((h, w, 2), np.float32)
         _kernels.surface_points(self._obstacle, world_map.hit_offsets, world_map.hit_counts,
-                                self.params.merge_radius_cells, self._surface)
-        self._points = np.empty(grid.cells.shape + (2,), np.float32)
+                                self.params.merge_radius_cells, 0, h, 0, w, self._surface)
+        self._points = np.empty((h, w, 2), np.float32)
         _kernels.nearest_point_table(*self._transform, self._surface, self._reach_cells(grid.meters_per_cell) ** 2,
-                                     self._points)
+                                     0, h, 0, w, self._points)
 
     def _refresh(self, world_map: Mapper, window: tuple[int, int, int, int]) -> bool:
-        """Bring the arrays up to date for changes inside `window`; False when rebuilding is cheaper."""
+        """Bring the arrays up to date for changes inside `window`, in place; False when rebuilding is cheaper.
+
+        Each kernel works on the whole grid's arrays within its own bounds (no copies of the windows)."""
         grid = world_map.grid
         assert grid is not None and self._obstacle is not None and self._transform is not None
         assert self._surface is not None and self._points is not None
@@ -143,31 +143,22 @@ class LikelihoodField:
         if r1 <= r0 or c1 <= c0:
             return True
         reach = self._reach_cells(grid.meters_per_cell)
-        changed_window = np.s_[r0:r1, c0:c1]
-        obstacle = grid.cells[changed_window] > self.params.occupied_above_log_odds
-        rows, cols = np.nonzero(obstacle != self._obstacle[changed_window])
+        rows = np.empty((r1 - r0) * (c1 - c0), np.int64)
+        cols = np.empty_like(rows)
+        flipped = _kernels.flip_obstacles(grid.cells, self.params.occupied_above_log_odds, self._obstacle,
+                                          r0, r1, c0, c1, rows, cols)
         # each flipped cell updates the transform over a (2 reach + 1)^2 window: beyond the grid's size, redo it
-        if rows.size * (2 * math.ceil(reach) + 1) ** 2 > grid.cells.size:
+        if flipped * (2 * math.ceil(reach) + 1) ** 2 > grid.cells.size:
             return False
-        self._obstacle[changed_window] = obstacle
-        if rows.size:
-            update_nearest_obstacles(self._obstacle, rows + r0, cols + c0, *self._transform, reach)
-        # obstacle points of the changed cells' 3 x 3 blocks, computed on a block one cell wider (each point
-        # sees its own 3 x 3 block), in the block's cell units, then the grid's
-        s0, s1, t0, t1 = _grown(window, 1, grid.cells.shape)
-        b0, b1, d0, d1 = _grown(window, 2, grid.cells.shape)
-        block = np.s_[b0:b1, d0:d1]
-        points = np.zeros((b1 - b0, d1 - d0, 2), np.float32)
-        _kernels.surface_points(self._obstacle[block], world_map.hit_offsets[block], world_map.hit_counts[block],
-                                self.params.merge_radius_cells, points)
-        inner = np.s_[s0 - b0:s1 - b0, t0 - d0:t1 - d0]
-        self._surface[s0:s1, t0:t1] = points[inner] + np.array([d0, b0], np.float32)
+        if flipped:
+            update_nearest_obstacles(self._obstacle, rows[:flipped], cols[:flipped], *self._transform, reach)
+        # obstacle points of the changed cells' 3 x 3 blocks (each point sees its own 3 x 3 block), then
         # every cell whose nearest obstacle, or that obstacle's point, may have changed
-        u0, u1, v0, v1 = _grown(window, math.ceil(reach) + 1, grid.cells.shape)
-        near = np.s_[u0:u1, v0:v1]
-        squared, near_col, near_row = self._transform
-        _kernels.nearest_point_table(squared[near], near_col[near], near_row[near], self._surface, reach ** 2,
-                                     self._points[near])
+        _kernels.surface_points(self._obstacle, world_map.hit_offsets, world_map.hit_counts,
+                                self.params.merge_radius_cells, r0 - 1, r1 + 1, c0 - 1, c1 + 1, self._surface)
+        grow = math.ceil(reach) + 1
+        _kernels.nearest_point_table(*self._transform, self._surface, reach ** 2, r0 - grow, r1 + grow,
+                                     c0 - grow, c1 + grow, self._points)
         return True
 
     def score_table(self, meters_per_cell: float) -> np.ndarray:
@@ -199,12 +190,6 @@ class LikelihoodField:
                                       self.far_log_likelihood(),
                                       self.params.negligible_log_weight / self.params.log_weight_per_score_field, scores)
         return scores * self.params.log_weight_per_score_field
-
-
-def _grown(window: tuple[int, int, int, int], cells: int, shape: tuple[int, ...]) -> tuple[int, int, int, int]:
-    """`window` (row0, row1, col0, col1, ends excluded) grown by `cells` on every side, within `shape`."""
-    r0, r1, c0, c1 = window
-    return max(0, r0 - cells), min(shape[0], r1 + cells), max(0, c0 - cells), min(shape[1], c1 + cells)
 
 
 class SimplifiedLikelihoodField:

@@ -221,10 +221,16 @@ def test_surface_points_match_reference_and_join_a_face_split_over_two_cells():
     offsets = rng.random((15, 15, 2)).astype(np.float32)
     counts = rng.integers(0, 60, (15, 15)).astype(np.uint8)
     out = np.full((15, 15, 2), -1.0, np.float32)
-    K.surface_points(obstacle, offsets, counts, 0.75, out)
+    K.surface_points(obstacle, offsets, counts, 0.75, 0, 15, 0, 15, out)
     for (j, i), p in surface_points_reference(obstacle, offsets, counts, 0.75).items():
         assert out[j, i].tolist() == pytest.approx(p.tolist(), abs=1e-5)
     assert (out[~obstacle] == -1.0).all()
+    # within bounds (clipped to the grid): the same points there, nothing outside
+    part = np.full((15, 15, 2), -1.0, np.float32)
+    K.surface_points(obstacle, offsets, counts, 0.75, 4, 9, -3, 6, part)
+    inside = np.zeros((15, 15), bool)
+    inside[4:9, 0:6] = True
+    assert (part[inside & obstacle] == out[inside & obstacle]).all() and (part[~(inside & obstacle)] == -1.0).all()
     # a wall face at y = 1.0 whose returns landed just below (row 0) and just above (row 1) the boundary
     wall = np.zeros((2, 3), bool)
     wall[:, :] = True
@@ -232,7 +238,7 @@ def test_surface_points_match_reference_and_join_a_face_split_over_two_cells():
     offs[0, :, 1], offs[1, :, 1] = 0.9, 0.1
     offs[:, :, 0] = 0.5
     pts = np.zeros((2, 3, 2), np.float32)
-    K.surface_points(wall, offs, np.full((2, 3), 10, np.uint8), 0.75, pts)
+    K.surface_points(wall, offs, np.full((2, 3), 10, np.uint8), 0.75, 0, 2, 0, 3, pts)
     assert pts[:, :, 1] == pytest.approx(np.ones((2, 3)))
 
 
@@ -243,10 +249,50 @@ def test_nearest_point_table_takes_the_point_of_the_nearest_cell():
     points = np.zeros((6, 6, 2), np.float32)
     points[2, 3] = (3.2, 2.7)
     out = np.empty((6, 6, 2), np.float32)
-    K.nearest_point_table(squared, col, row, points, 4.0, out)
+    K.nearest_point_table(squared, col, row, points, 4.0, 0, 6, 0, 6, out)
     near = squared <= 4.0
     assert (out[near] == np.array([3.2, 2.7], np.float32)).all()
     assert np.isnan(out[~near]).all() and (~near).any()
+    part = np.zeros((6, 6, 2), np.float32)
+    K.nearest_point_table(squared, col, row, points, 4.0, -2, 2, 3, 99, part)  # rows 0-1, columns 3-5
+    inside = np.zeros((6, 6), bool)
+    inside[0:2, 3:6] = True
+    np.testing.assert_array_equal(part[inside], out[inside])
+    assert (part[~inside] == 0).all()
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_flip_obstacles_matches_reference(seed):
+    rng = np.random.default_rng(seed)
+    cells = rng.integers(-5, 6, (12, 17)).astype(np.int8)
+    obstacle = rng.random((12, 17)) < 0.5
+    expected = obstacle.copy()
+    expected[3:10, 2:11] = cells[3:10, 2:11] > 1
+    flips = [(j, i) for j in range(3, 10) for i in range(2, 11) if expected[j, i] != obstacle[j, i]]
+    rows, cols = np.full(63, -1, np.int64), np.full(63, -1, np.int64)
+    count = K.flip_obstacles(cells, 1, obstacle, 3, 10, 2, 11, rows, cols)
+    np.testing.assert_array_equal(obstacle, expected)
+    assert count == len(flips) > 0 and list(zip(rows[:count], cols[:count])) == flips
+    assert K.flip_obstacles(cells, 1, obstacle, 3, 10, 2, 11, rows, cols) == 0  # nothing left to flip
+
+
+def spread_picks_reference(hits, max_picks):
+    """Evenly spread picks among the hits, as numpy's linspace rounds them."""
+    hit_indices = np.flatnonzero(hits)
+    if hit_indices.size <= max_picks:
+        return hit_indices
+    return hit_indices[np.unique(np.linspace(0, hit_indices.size - 1, max_picks).round().astype(np.int64))]
+
+
+@pytest.mark.parametrize("size, share, max_picks", [
+    (324, 0.99, 120), (324, 0.3, 120), (200, 1.0, 199), (200, 1.0, 200), (200, 1.0, 201), (50, 0.5, 1),
+    (50, 0.5, 2), (0, 1.0, 5), (7, 0.0, 3), (1000, 0.7, 997), (361, 1.0, 120)])
+def test_spread_picks_matches_reference(size, share, max_picks):
+    rng = np.random.default_rng(size + max_picks)
+    hits = rng.random(size) < share
+    out = np.full(max_picks, -1, np.int64)
+    count = K.spread_picks(hits, max_picks, out)
+    np.testing.assert_array_equal(out[:count], spread_picks_reference(hits, max_picks))
 
 
 # --- filter -----------------------------------------------------------------------------------------------

@@ -104,7 +104,11 @@ def test_the_field_refreshed_in_windows_equals_one_built_from_scratch(rule):
         pose = Pose(0.5 * k + rng.normal(0, 0.05), rng.normal(0, 0.1), rng.normal(0, 0.2))
         mapper.update(corridor_beams(pose, beams=120, seed=k), pose)
         incremental = field.nearest_points(mapper).copy()
-        fresh = LikelihoodField().nearest_points(mapper)
+        scratch = LikelihoodField()
+        fresh = scratch.nearest_points(mapper)
+        # the obstacle mask and the obstacle cells' points are kept exactly as a rebuild makes them
+        np.testing.assert_array_equal(field._obstacle, scratch._obstacle)
+        np.testing.assert_array_equal(field._surface[scratch._obstacle], scratch._surface[scratch._obstacle])
         np.testing.assert_array_equal(np.isnan(incremental), np.isnan(fresh))
         known = ~np.isnan(fresh[..., 0])
         same = np.all(np.abs(incremental - fresh) < 1e-4, axis=-1)[known]
