@@ -66,6 +66,39 @@ def best_and_median_us(fn, repeats: int, setup=lambda: None) -> tuple[float, flo
     return min(times) * 1e6, float(np.median(times)) * 1e6, float(np.median(cpu)) * 1e6
 
 
+PARTS = ((ParticleFilter, "resample"), (ParticleFilter, "predict"), (LikelihoodField, "nearest_points"),
+         (ParticleFilter, "weigh"), (ParticleFilter, "estimate"))
+
+
+def in_situ_parts(log: str, particle_filter: ParticleFilterParams) -> dict[str, float]:
+    """Median wall time (microseconds) of each part of the filter update over a replay of `log`: resampling,
+    the action model, the likelihood field's refresh for the scans mapped since, the weighing (sensor model
+    and normalisation, without that refresh) and the estimate."""
+    times: dict[str, list[float]] = {name: [] for _, name in PARTS}
+    refreshing = [0.0]   # seconds spent refreshing the field so far
+    originals = [(owner, name, getattr(owner, name)) for owner, name in PARTS]
+
+    def timed(name, method):
+        def run(*args, **kwargs):
+            start, refreshed = time.perf_counter(), refreshing[0]
+            result = method(*args, **kwargs)
+            elapsed = time.perf_counter() - start
+            if name == "nearest_points":
+                refreshing[0] += elapsed
+            times[name].append(elapsed - (refreshing[0] - refreshed if name == "weigh" else 0.0))
+            return result
+        return run
+
+    for owner, name, method in originals:
+        setattr(owner, name, timed(name, method))
+    try:
+        replay(log, SlamNode(SlamNodeParams(slam=SlamParams(filter=particle_filter))))
+    finally:
+        for owner, name, method in originals:
+            setattr(owner, name, method)
+    return {name: float(np.median(values)) * 1e6 for name, values in times.items()}
+
+
 def in_situ(log: str, particle_filter: ParticleFilterParams) -> dict:
     """Replay `log` through full SLAM as `mbot slam --log` does, timing every filter update and every scan."""
     updates: list[float] = []
@@ -104,21 +137,29 @@ def load() -> str:
     return "load average " + " ".join(f"{v:.1f}" for v in os.getloadavg())
 
 
-def filter_update_us(mapper: Mapper, beams, truth: Pose, n: int, sensor: SensorModelParams
-                     ) -> tuple[float, float, float]:
-    pf = ParticleFilter(ParticleFilterParams(num_particles=n), ActionModel(), make_sensor_model(sensor),
-                        np.random.default_rng(0))
-    pf.initialize_gaussian(truth, Pose(0.0, 0.0, 0.0))
+def filter_update_us(mapper: Mapper, beams, truth: Pose, n: int | None, sensor: SensorModelParams
+                     ) -> tuple[float, float, float, float]:
+    """Best, median and median CPU time (microseconds) of one update of `n` particles (None: the adaptive count,
+    from its largest), and the mean count the updates resampled to."""
+    params = ParticleFilterParams(num_particles=n)
+    pf = ParticleFilter(params, ActionModel(), make_sensor_model(sensor), np.random.default_rng(0))
     rng = np.random.default_rng(1)
     step = [0]
+    counts: list[int] = []
 
     def cloud():  # a converged cloud around the truth, the odometry 3 cm on: every update moves, weighs, resamples
-        pf.poses[:, :] = np.array([truth.x, truth.y, truth.theta]) + rng.normal(0, 0.02, pf.poses.shape)
+        count = params.start_particles
+        pf.poses = np.array([truth.x, truth.y, truth.theta]) + rng.normal(0, 0.02, (count, 3))
+        pf.weights = np.full(count, 1.0 / count)
         pf.odometry = Pose(0.03 * step[0], 0.0, 0.0)
         step[0] += 1
 
-    return best_and_median_us(lambda: pf.update(Pose(0.03 * step[0], 0.0, 0.0), beams, mapper),
-                              200 if n <= 1000 else 20, setup=cloud)
+    def update():
+        pf.update(Pose(0.03 * step[0], 0.0, 0.0), beams, mapper)
+        counts.append(pf.poses.shape[0])
+
+    small = params.start_particles <= 2000
+    return best_and_median_us(update, 200 if small else 20, setup=cloud) + (float(np.mean(counts)),)
 
 
 def main() -> None:
@@ -151,10 +192,12 @@ def main() -> None:
         seed = f"{SEED_US[n]}" if n in SEED_US else f"{SEED_FIT[n]:.0f} (eq. 26 fit)"
         cells = []
         for _, sensor in variants:
-            best, median, cpu = filter_update_us(mapper, beams, truth, n, sensor)
+            best, median, cpu, _ = filter_update_us(mapper, beams, truth, n, sensor)
             cells.append(f"{best:.0f} ({median:.0f}; CPU {cpu:.0f})")
         print(f"| {n} | {seed} | " + " | ".join(cells) + " |")
-
+    best, median, cpu, mean_count = filter_update_us(mapper, beams, truth, None, field)
+    print(f"\nAdaptive count (KLD) from {ParticleFilterParams().kld.max_particles} particles in the same cloud, "
+          f"resampled to {mean_count:.0f} on average: {best:.0f} ({median:.0f}; CPU {cpu:.0f})")
     print(f"({load()})")
     print(f"\nIn situ, full SLAM replaying {args.log} (best / median microseconds over the replay)")
     print("| particle count | filter updates | per filter update (CPU median) | per scan (map, filter, beams) | "
@@ -166,6 +209,11 @@ def main() -> None:
         print(f"| {name} | {r['updates']} | {r['update'][0]:.0f} / {r['update'][1]:.0f} ({r['update'][2]:.0f}) | "
               f"{r['scan'][0]:.0f} / {r['scan'][1]:.0f} | {r['mean_count']:.0f} ({r['counts'][0]}-{r['counts'][1]}) | "
               f"{r['rms'][0]:.4f} / {r['rms'][1]:.4f}, {r['rms'][2]:.4f} | {r['speedup']:.0f}x |", flush=True)
+    parts = in_situ_parts(args.log, ParticleFilterParams(num_particles=1000))
+    print("In situ, fixed 1000, median microseconds of each part (a replay of its own, each part timed): "
+          f"resample {parts['resample']:.0f}, action model {parts['predict']:.0f}, likelihood field refresh "
+          f"{parts['nearest_points']:.0f}, sensor model and normalisation {parts['weigh']:.0f}, "
+          f"estimate {parts['estimate']:.0f}")
     print(f"({load()})")
     if args.quick:
         return
