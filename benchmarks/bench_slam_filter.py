@@ -1,7 +1,8 @@
 """Seed Table XII on this machine: time per particle-filter update (resample + action + sensor + pose estimate)
 for 100 .. 10000 particles on a real ~310-beam scan of the obstacle log, beside the seed's Raspberry Pi 4
-figures; the map update time per scan; and in situ, the time per filter update and per scan while
-`mbot slam --log` replays the log, with a fixed and with the adaptive (KLD) particle count.
+figures, and for the adaptive (KLD) count in the same cloud; the map update time per scan; and in situ, the
+time per filter update and per scan while `mbot slam --log` replays the log, with a fixed and with the
+adaptive particle count, and the time of each part of the fixed count's update.
 
     nice .venv/bin/python benchmarks/bench_slam_filter.py [--log logs/obstacle_slam_10mx10m_5cm.log] [--quick]
 
@@ -165,7 +166,8 @@ def filter_update_us(mapper: Mapper, beams, truth: Pose, n: int | None, sensor: 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--log", default="logs/obstacle_slam_10mx10m_5cm.log")
-    parser.add_argument("--quick", action="store_true", help="only the default model at 1000 and 10000, and in situ")
+    parser.add_argument("--quick", action="store_true",
+                        help="only the default model at 1000, 10000 and the adaptive count, and in situ")
     args = parser.parse_args()
     print(f"{os.cpu_count()} cores, {load()}")
 

@@ -271,8 +271,8 @@ def score_nearest_points(poses, ends_cells, points, origin_x_m, origin_y_m, mete
             probed[ids[leader]] = True
             full[0] = 0.0
             e = leader + 1
-            _add_beam_scores(px[leader:e], py[leader:e], cs[leader:e], sn[leader:e], 1, ends_cells, 0, m, flat, width, height, table,
-                             table_per_cell_sq, outside_value, xs, ys, cell, full)
+            _add_beam_scores(px[leader:e], py[leader:e], cs[leader:e], sn[leader:e], 1, ends_cells, 0, m, flat,
+                             width, height, table, table_per_cell_sq, outside_value, xs, ys, cell, full)
             best = max(best, full[0])
         floor = max(best, total[leader] + remaining * bottom)  # the best final score is at least this
         if total[worst] + remaining * top >= floor - negligible:
@@ -283,7 +283,8 @@ def score_nearest_points(poses, ends_cells, points, origin_x_m, origin_y_m, mete
             if bound < floor - negligible:
                 out[ids[j]] = bound
                 continue
-            ids[kept], px[kept], py[kept], cs[kept], sn[kept], total[kept] = ids[j], px[j], py[j], cs[j], sn[j], total[j]
+            ids[kept], px[kept], py[kept], cs[kept], sn[kept] = ids[j], px[j], py[j], cs[j], sn[j]
+            total[kept] = total[j]
             kept += 1
         alive = kept
     for j in range(alive):
