@@ -364,8 +364,8 @@ def test_weighted_mean_pose_uses_the_circular_mean_of_headings():
     assert theta == pytest.approx(expected) and abs(theta) > 3.0
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_score_nearest_points_cuts_short_only_particles_of_negligible_weight(seed):
+@pytest.mark.parametrize("seed, negligible", [(seed, negligible) for seed in range(4) for negligible in (10.0, 2.0)])
+def test_score_nearest_points_cuts_short_only_particles_of_negligible_weight(seed, negligible):
     rng = np.random.default_rng(seed)
     points = random_points(rng, 30, 30)
     table = np.linspace(0.5, -3.0, 300)  # its best entry above 0: the bound must use it
@@ -373,10 +373,10 @@ def test_score_nearest_points_cuts_short_only_particles_of_negligible_weight(see
     ends = rng.normal(0, 6, (70, 2))
     full = score_points_reference(poses, ends, points, 0.0, 0.0, 0.05, table, 32.0, -4.0)
     out = np.empty(200)
-    K.score_nearest_points(poses, ends, points, 0.0, 0.0, 0.05, table, 32.0, -4.0, 10.0, out)
-    kept = full >= full.max() - 10.0
+    K.score_nearest_points(poses, ends, points, 0.0, 0.0, 0.05, table, 32.0, -4.0, negligible, out)
+    kept = full >= full.max() - negligible
     np.testing.assert_allclose(out[kept], full[kept])
-    assert np.all(out[~kept] >= full[~kept] - 1e-9) and np.all(out[~kept] < full.max() - 10.0)
+    assert np.all(out[~kept] >= full[~kept] - 1e-9) and np.all(out[~kept] < full.max() - negligible)
     assert np.any(out[~kept] > full[~kept] + 1e-6)  # some were cut short (else the test shows nothing)
 
 
