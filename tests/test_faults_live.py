@@ -45,6 +45,7 @@ def test_slam_killed_and_resumed_then_lidar_and_firmware_frozen_in_the_live_stac
     for pause in (lidar, firmware):     # frozen: no scans, or no odometry (SLAM drops its scans) and no duty frames
         assert pause["stopped_at_s"] < pause["continued_at_s"]   # it was made, and undone
         assert pause["slam_poses_while_stopped"] == 0
+        assert pause["stand_from_s"] < pause["continued_at_s"] - 0.2   # the stop was due well inside the freeze
         assert pause["travel_while_stopped_m"] < 0.005    # the robot stood (motion controller; board watchdog)
     assert lidar["travel_after_m"] > 0.2 and firmware["travel_after_m"] > 0.1   # and went on when they woke
     assert "Traceback" not in done.stdout + done.stderr

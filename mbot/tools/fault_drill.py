@@ -28,7 +28,9 @@ from mbot.cli import add_lcm_arguments, non_negative_float, output_file, positiv
 from mbot.errors import UserError
 from mbot.maps.load import load_map
 from mbot.messages import exploration_status_names
+from mbot.motion.node import MotionNodeParams
 from mbot.robot.sim.worlds import GENERATORS
+from mbot.staleness import Staleness
 from mbot.stack.processes import (LcmOptions, SlamOptions, StackOptions, WorldOptions, launch_process,
                                   slam_process)
 
@@ -38,6 +40,7 @@ TRUE_POSE_RATE_HZ = 50.0         # what `mbot sim` publishes
 DEFAULT_WORLD = WorldOptions("maze", 3)
 LAUNCH_LEAVES_OUT = frozenset({"botgui", "slam", "planner"})   # SLAM is the drill's own, to kill and restart
 PAUSABLE = StackOptions(DEFAULT_WORLD, left_out=LAUNCH_LEAVES_OUT).names()   # what `mbot launch` starts for it
+BRAKING_S = 0.5                  # from the controller's stop to a standing robot (the wheels ramp down)
 _STARTED = re.compile(r"started (\w+) \(pid (\d+)\)")         # mbot launch's line for each child
 
 
@@ -61,7 +64,9 @@ class PauseReport:
     stopped_at_s: float = math.nan
     continued_at_s: float = math.nan
     slam_poses_while_stopped: int = 0     # from 1.5 s after the stop (what was in flight) to SIGCONT
-    travel_while_stopped_m: float = math.nan   # likewise: the robot must stand
+    stand_from_s: float = math.nan        # when the robot must stand: 1.5 s after the stop, or later when the
+    #                                       motion controller's own rule has the last SLAM pose stale later
+    travel_while_stopped_m: float = math.nan   # from then to SIGCONT: the robot must stand
     travel_after_m: float = math.nan      # from SIGCONT to the end of the drill: it goes on
 
 
@@ -135,6 +140,16 @@ class _Watch:
         if not inside:
             return math.nan
         return max(math.hypot(x - inside[0][0], y - inside[0][1]) for x, y in inside)
+
+    def slam_stale_at(self, before_s: float) -> float:
+        """When the motion controller's rule (`MotionNodeParams.slam_timeout`: a limit that follows the rate
+        poses come at) has the last SLAM pose heard before `before_s` stale, judged on the arrivals seen here
+        (drill seconds; -inf with none). On a loaded machine poses come slower, and the limit grows with them."""
+        staleness = Staleness(MotionNodeParams().slam_timeout)
+        heard = [t for t, *_ in self.slam if t < before_s]
+        for t in heard:
+            staleness.heard(round(t * 1e6))
+        return heard[-1] + staleness.limit_s if heard else -math.inf
 
     def true_at(self, utime: int) -> tuple[float, float] | None:
         if not self.truth:
@@ -336,7 +351,8 @@ def _timeline(args, watch: _Watch, report: DrillReport, launch: subprocess.Popen
             continue
         end = pause.continued_at_s if not math.isnan(pause.continued_at_s) else watch.now()
         pause.slam_poses_while_stopped = sum(pause.stopped_at_s + 1.5 < t < end for t, *_ in watch.slam)
-        pause.travel_while_stopped_m = watch.travel_m(pause.stopped_at_s + 1.5, end)
+        pause.stand_from_s = max(pause.stopped_at_s + 1.5, watch.slam_stale_at(end) + BRAKING_S)
+        pause.travel_while_stopped_m = watch.travel_m(pause.stand_from_s, end)
         if not math.isnan(pause.continued_at_s):
             pause.travel_after_m = watch.travel_m(pause.continued_at_s, watch.now())
 
