@@ -75,6 +75,11 @@ class CourseStack:
     def last_status(self) -> slam_status_t:
         return slam_status_t.decode(self.listener.on(channels.SLAM_STATUS)[-1])
 
+    def driven_m(self) -> float:
+        """How far the client's robot drove (m, along its true path)."""
+        truth = read_truth(self.folder / "truth.txt")
+        return float(np.hypot(np.diff(truth[:, 1]), np.diff(truth[:, 2])).sum())
+
     def slam_errors(self) -> tuple[float, float, int]:
         """RMS position (m) and heading (rad) error of every SLAM_POSE against the client's truth, and the count."""
         truth = read_truth(self.folder / "truth.txt")

@@ -25,6 +25,7 @@ from mbot.testkit.livebus import Listener
 
 
 SLITS = 1   # slits in the left wall of the exploration's world
+EXPLORED = ("convex", 0)   # the world the external profile explores
 
 
 @pytest.fixture
@@ -64,12 +65,14 @@ def test_the_external_profile_explores_a_world_and_a_replay_of_it_gives_the_same
     assert stack.listener.spin_until(lambda: stack.listener.on(channels.CONTROLLER_STATUS)
                                      and stack.listener.on(channels.EXPLORATION_STATUS), 60)
     stack.listener.spin(2.0)
-    # the boxes world quickest to explore, one slit for the no-returns: the frontiers seen through a slit are
-    # tried three times and given up, and a second slit made the run ~30 s longer (157 s against 125 s)
-    stack.start_client("--world", "boxes", "--seed", "2", "--slits", str(SLITS))
+    # one slit for the no-returns: the frontiers seen through a slit are tried three times and given up (a
+    # second slit made the run ~30 s longer); a convex room, as a whole exploration of boxes seed 2 (the
+    # quickest boxes world) took 129 s of the suite's time against 55 s
+    stack.start_client("--world", EXPLORED[0], "--seed", str(EXPLORED[1]), "--slits", str(SLITS))
     assert stack.listener.spin_until(stack.finished, 400), stack.output("launch")[-3000:]
     assert stack.states()[-1] == exploration_status_t.STATE_COMPLETED_EXPLORATION
     stack.stop("client")
+    assert stack.driven_m() > 1.0           # it explored: toward the slit's frontiers, and home
     stack.listener.spin(4.0)              # the last late scans arrive and are processed, a map is published
     status = stack.last_status()
     rms_m, rms_rad, poses = stack.slam_errors()
@@ -80,7 +83,7 @@ def test_the_external_profile_explores_a_world_and_a_replay_of_it_gives_the_same
     assert f"{poses} scans, {poses} processed, 0 dropped" in stack.output("launch")
     live = grid_from_msg(occupancy_grid_t.decode(stack.listener.on(channels.SLAM_MAP)[-1]))
     # no phantom walls from the 8.0 m no-returns through the slits: every occupied cell is near a real wall
-    world, start = make_world("boxes", 2)
+    world, start = make_world(*EXPLORED)
     assert live.occupied().sum() > 100 and _cells_off_walls(live, with_slits(world, SLITS), start) == []
 
     replay = subprocess.run([sys.executable, "-m", "mbot.cli", "slam", "--log", str(tmp_path / "run.log"),
