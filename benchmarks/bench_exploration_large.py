@@ -6,7 +6,7 @@ baseline's.
 
 Run: nice .venv/bin/python benchmarks/bench_exploration_large.py [--worlds office warehouse building home]
          [--seeds 5] [--scale 1.0] [--strategies nearest cost] [--particles 300] [--max-time 3600]
-         [--json out/bench_exploration_large.json]
+         [--seed-first] [--stop-after S] [--json out/bench_exploration_large.json]
 `--scale 0.5` halves every side of every world (a quarter of the area) for a shorter run.
 """
 
@@ -78,6 +78,12 @@ def summarize(rows: list[dict], names: list[str], strategies: list[str]) -> None
           "vs base: medians of the per-seed ratios to the first strategy's)")
 
 
+def write_json(path: str, rows: list[dict], args: argparse.Namespace) -> None:
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps({"rows": rows, "args": vars(args), "time": time.strftime("%Y-%m-%d %H:%M")},
+                                     indent=1) + "\n")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--worlds", nargs="+", choices=list(WORLDS), default=list(WORLDS))
@@ -89,6 +95,10 @@ def main() -> int:
                         help="the first is the baseline (default: nearest and the default strategy)")
     parser.add_argument("--particles", type=int, default=MissionParams.particles)
     parser.add_argument("--max-time", type=float, default=3600.0, help="simulated s per mission (default 3600)")
+    parser.add_argument("--seed-first", action="store_true",
+                        help="run seed by seed over every world (default: world by world)")
+    parser.add_argument("--stop-after", type=float, metavar="S",
+                        help="start no further world and seed after S s of wall time (a time box)")
     parser.add_argument("--json", help="also write every mission's figures to this file")
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f} at the start; "
@@ -96,17 +106,23 @@ def main() -> int:
     print(f"{'world':9} {'seed':>4} {'strategy':8} {'result':10} {'explored':>8} {'coll':>4} {'home m':>7} "
           f"{'driven m':>8} {'sim s':>8} {'x rt':>6} {'cpu/sim':>7} {'gave':>5}")
     rows = []
-    for name in args.worlds:
-        for seed in range(args.first_seed, args.first_seed + args.seeds):
-            for strategy in args.strategies:
-                rows.append(mission_row(name, seed, args.scale, strategy, args.particles, args.max_time))
-                print_row(rows[-1])
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    # seed by seed over every world (so a time-boxed run covers every world), or world by world
+    order = ([(name, seed) for seed in seeds for name in args.worlds] if args.seed_first else
+             [(name, seed) for name in args.worlds for seed in seeds])
+    began = time.monotonic()
+    for name, seed in order:
+        if args.stop_after is not None and time.monotonic() - began > args.stop_after:
+            print(f"stopped after {time.monotonic() - began:.0f} s of wall time (--stop-after): the missions "
+                  f"from {name} seed {seed} on were not run", flush=True)
+            break
+        for strategy in args.strategies:
+            rows.append(mission_row(name, seed, args.scale, strategy, args.particles, args.max_time))
+            print_row(rows[-1])
+            if args.json:                   # after every mission: a run cut short keeps what it measured
+                write_json(args.json, rows, args)
     summarize(rows, args.worlds, args.strategies)
     print(f"load {os.getloadavg()[0]:.1f} at the end; targets: {TARGETS}")
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps({"rows": rows, "args": vars(args),
-                                               "time": time.strftime("%Y-%m-%d %H:%M")}, indent=1) + "\n")
     return 0
 
 

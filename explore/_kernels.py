@@ -97,3 +97,55 @@ def nearest_cell_to_point(mask, x_cells, y_cells, radius_cells):
             if d2 < best_d2:
                 best_d2, best_i, best_j = d2, i, j
     return best_i, best_j
+
+
+@njit(cache=True)
+def nearest_cell_to_cells(mask, cols, rows, radius_cells):
+    """The True cell of `mask` nearest (by squared distance in cells) to one of the cells (cols[k], rows[k]),
+    among those within `radius_cells` of it; ties go to the lower row, then column. (-1, -1) if there is none."""
+    h, w = mask.shape
+    best_d2, best_i, best_j = radius_cells * radius_cells + 1, -1, -1
+    for k in range(cols.size):
+        ci, cj = cols[k], rows[k]
+        for j in range(max(cj - radius_cells, 0), min(cj + radius_cells + 1, h)):
+            for i in range(max(ci - radius_cells, 0), min(ci + radius_cells + 1, w)):
+                if mask[j, i]:
+                    d2 = (i - ci) ** 2 + (j - cj) ** 2
+                    if d2 < best_d2 or (d2 == best_d2 and (j < best_j or (j == best_j and i < best_i))):
+                        best_d2, best_i, best_j = d2, i, j
+    return best_i, best_j
+
+
+@njit(cache=True)
+def sees_reachable(cells, reachable, start, seen):
+    """Whether a path of free cells (log-odds < 0, 8-connected) leads from the free cell `start` (a flat
+    row-major index) to a cell that is, or has an eight-neighbour that is, `reachable`. `seen` (int8, the
+    grid's shape, 0 at first) carries what earlier calls on the same grid learned: the free cells searched
+    are marked 1 (their component sees no reachable cell) or 2 (it does), and are not searched again."""
+    h, w = cells.shape
+    r0, c0 = divmod(start, w)
+    if seen[r0, c0] != 0:
+        return seen[r0, c0] == 2
+    stack = np.empty(64, np.int64)      # cells to visit, then (below `top`) every cell queued so far
+    stack[0] = start
+    seen[r0, c0] = 3                    # queued in this search
+    queued, top = 1, 0
+    found = False
+    while top < queued and not found:
+        r, c = divmod(stack[top], w)
+        top += 1
+        for rr in range(max(r - 1, 0), min(r + 2, h)):
+            for cc in range(max(c - 1, 0), min(c + 2, w)):
+                if reachable[rr, cc] or seen[rr, cc] == 2:
+                    found = True
+                elif seen[rr, cc] == 0 and cells[rr, cc] < 0:
+                    seen[rr, cc] = 3
+                    if queued == stack.size:
+                        stack = np.concatenate((stack, np.empty(stack.size, np.int64)))
+                    stack[queued] = rr * w + cc
+                    queued += 1
+    mark = 2 if found else 1            # every cell queued is in the start's component
+    for k in range(queued):
+        r, c = divmod(stack[k], w)
+        seen[r, c] = mark
+    return found

@@ -12,8 +12,15 @@ that grazing rays leave inside or behind a wall, the two ends of a doorway) look
 group counts as a frontier when its open cells span at least `min_span_m`: the diagonal of the rectangle
 they cover (so a straight run of n cells spans about n cells). Its centroid is that of its open cells; its
 goal is the reachable cell (a safe cell the robot can drive to, from the planner) whose centre is nearest
-to the centroid, searching up to `goal_search_cells` cells from the centroid's cell; a frontier without
-one is blacklisted.
+to the centroid, searching up to `goal_search_cells` cells from the centroid's cell, else (a long or bent
+frontier whose centroid lies behind a wall) the reachable cell nearest one of its cells, as far; a frontier
+without one is blacklisted.
+
+A group that no path of free cells (8-connected) joins to a reachable cell is no frontier at all: it is
+walled off from every place the robot can reach, so no lidar ray from there can look into its unknown
+side (free cells a noisy map left behind a wall or inside a solid block, facing the block's never-seen
+interior or the outside of the world; they hold no floor the robot could reach). Exploration that ignores
+them is still complete: completed only when no reachable frontier is left.
 
 Frontiers change shape from map to map; `shared_fraction` tells whether two are the same one.
 """
@@ -148,18 +155,24 @@ def _centres(grid: OccupancyGrid, cells: np.ndarray) -> np.ndarray:
 
 
 def find_frontiers(grid: OccupancyGrid, reachable: np.ndarray, params: FrontierParams = FrontierParams()) -> list[Frontier]:
-    """Every frontier of `grid` whose open cells span at least `min_span_m`, with its goal among the
-    `reachable` cells ((height, width) bool: where `planner.astar.path_costs` is finite); see the module
-    docstring."""
+    """Every frontier of `grid` whose open cells span at least `min_span_m` and that a path of free cells
+    joins to the `reachable` cells ((height, width) bool: where `planner.astar.path_costs` is finite), with
+    its goal among them; see the module docstring."""
     if reachable.shape != grid.cells.shape or reachable.dtype != np.bool_:
         raise ValueError(f"reachable must be a bool mask of the grid's shape {grid.cells.shape}, "
                          f"got {reachable.dtype} {reachable.shape}")
     reachable = np.ascontiguousarray(reachable)
     mpc = grid.meters_per_cell
+    seen = np.zeros(grid.cells.shape, np.int8)      # free components found walled off, or not, so far
     frontiers = []
     for cells, opened in counted_groups(grid, params):
+        if not _kernels.sees_reachable(grid.cells, reachable, int(cells[0, 1] * grid.width + cells[0, 0]), seen):
+            continue                                 # walled off: no place the robot can reach looks into it
         cx, cy = opened.mean(axis=0) + 0.5          # centroid in cell units
         i, j = _kernels.nearest_cell_to_point(reachable, float(cx), float(cy), params.goal_search_cells)
+        if i < 0:                                    # a long or bent frontier, its centroid behind a wall
+            i, j = _kernels.nearest_cell_to_cells(reachable, np.ascontiguousarray(cells[:, 0]),
+                                                  np.ascontiguousarray(cells[:, 1]), params.goal_search_cells)
         goal = None if i < 0 else grid.cell_center(int(i), int(j))
         frontiers.append(Frontier(cells, _centres(grid, cells), (grid.origin_x_m + cx * mpc, grid.origin_y_m + cy * mpc),
                                   span_cells(opened) * mpc, goal))

@@ -5,7 +5,7 @@ chances, and the choice of the next target (`explore.targets`)."""
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -80,30 +80,9 @@ class TargetSelector:
         key = (map_number, pose.x, pose.y)
         if self._key != key:
             self.reachable = reachable_cells(grid, pose, astar, distances)
-            self.frontiers = [f if f.goal_m is not None else self._goal_by_cells(f, grid, self.reachable)
-                              for f in find_frontiers(grid, self.reachable, self.params.frontiers)]
+            self.frontiers = find_frontiers(grid, self.reachable, self.params.frontiers)
             self._key = key
         return self.frontiers
-
-    def _goal_by_cells(self, frontier: Frontier, grid: OccupancyGrid, reachable: np.ndarray) -> Frontier:
-        """`frontier` (no reachable cell near its centroid: a long or bent one, its centroid behind a wall)
-        with the goal the reachable cell nearest to one of its cells, within `goal_search_cells` of it; as
-        it was when there is none. Without this, such a frontier would end exploration unexplored."""
-        reach = self.params.frontiers.goal_search_cells
-        (i0, j0), (i1, j1) = frontier.cells.min(axis=0) - reach, frontier.cells.max(axis=0) + reach + 1
-        i0, j0 = max(i0, 0), max(j0, 0)
-        rows, cols = np.nonzero(reachable[j0:j1, i0:i1])
-        if rows.size == 0:
-            return frontier
-        candidates = np.column_stack((cols + i0, rows + j0))
-        cells = frontier.cells[::max(1, len(frontier.cells) // 64)]       # 64 cells are enough to measure by
-        d2 = np.full(len(candidates), np.inf)
-        for c in cells:
-            d2 = np.minimum(d2, ((candidates - c) ** 2).sum(axis=1))
-        best = int(np.argmin(d2))
-        if d2[best] > reach ** 2:
-            return frontier
-        return replace(frontier, goal_m=grid.cell_center(int(candidates[best, 0]), int(candidates[best, 1])))
 
     @property
     def stranded(self) -> bool:

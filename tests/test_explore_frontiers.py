@@ -46,9 +46,43 @@ def slow_open(cells, c, r):
     return not any(cells[rr, cc] > 0 for rr in range(max(r - 1, 0), min(r + 2, h)) for cc in range(max(c - 1, 0), min(c + 2, w)))
 
 
+def slow_sees_reachable(cells, reachable, group):
+    """Whether the free component (8-connected) of the group's cells has a cell with a reachable cell among
+    itself and its eight neighbours, by breadth-first search over a Python set."""
+    h, w = cells.shape
+    component, todo = {group[0]}, [group[0]]
+    while todo:
+        c, r = todo.pop()
+        for dc in (-1, 0, 1):
+            for dr in (-1, 0, 1):
+                cc, rr = c + dc, r + dr
+                if 0 <= cc < w and 0 <= rr < h:
+                    if reachable[rr, cc]:
+                        return True
+                    if cells[rr, cc] < 0 and (cc, rr) not in component:
+                        component.add((cc, rr))
+                        todo.append((cc, rr))
+    return False
+
+
+def slow_goal(reachable, search_cells, cx, cy, group):
+    """The goal cell by brute force over every reachable cell: nearest the centroid (cell units), within the
+    search radius of its cell; else nearest one of the group's cells, as far; else None."""
+    h, w = reachable.shape
+    ci, cj = math.floor(cx), math.floor(cy)
+    near_centroid = [((i + 0.5 - cx) ** 2 + (j + 0.5 - cy) ** 2, j, i) for j in range(h) for i in range(w)
+                     if reachable[j, i] and (i - ci) ** 2 + (j - cj) ** 2 <= search_cells ** 2]
+    if near_centroid:
+        return min(near_centroid)[2:0:-1]
+    near_cells = [(min((i - c) ** 2 + (j - r) ** 2 for c, r in group), j, i) for j in range(h) for i in range(w)
+                  if reachable[j, i]]
+    near_cells = [d for d in near_cells if d[0] <= search_cells ** 2]
+    return min(near_cells)[2:0:-1] if near_cells else None
+
+
 def slow_frontiers(grid, reachable, min_span_m, search_cells):
-    """(centroid, span, goal) of each counted group (open cells span enough), goal by brute force over every
-    reachable cell."""
+    """(centroid, span, goal) of each counted group (open cells span enough, free cells join it to a
+    reachable one), goal by brute force over every reachable cell."""
     out = []
     mpc = grid.meters_per_cell
     for group in slow_groups(grid.cells):
@@ -58,18 +92,11 @@ def slow_frontiers(grid, reachable, min_span_m, search_cells):
         cols = [c for c, _ in opened]
         rows = [r for _, r in opened]
         span = math.hypot(max(cols) - min(cols) + 1, max(rows) - min(rows) + 1) * mpc
-        if span < min_span_m:
+        if span < min_span_m or not slow_sees_reachable(grid.cells, reachable, group):
             continue
         cx, cy = sum(cols) / len(cols) + 0.5, sum(rows) / len(rows) + 0.5
-        ci, cj = math.floor(cx), math.floor(cy)
-        best = None
-        for j in range(grid.height):
-            for i in range(grid.width):
-                if reachable[j, i] and (i - ci) ** 2 + (j - cj) ** 2 <= search_cells ** 2:
-                    d2 = (i + 0.5 - cx) ** 2 + (j + 0.5 - cy) ** 2
-                    if best is None or d2 < best[0]:
-                        best = (d2, i, j)
-        goal = None if best is None else grid.cell_center(best[1], best[2])
+        best = slow_goal(reachable, search_cells, cx, cy, group)
+        goal = None if best is None else grid.cell_center(*best)
         out.append(((grid.origin_x_m + cx * mpc, grid.origin_y_m + cy * mpc), span, goal))
     return out
 
@@ -148,7 +175,7 @@ def test_span_and_goal_of_a_straight_frontier():
     assert f.centroid_m == pytest.approx((20.5 * 0.05, 20.0 * 0.05))
     assert f.goal_m == pytest.approx(grid.cell_center(14, 19))  # nearest reachable; the tie goes to the lower row
     assert not find_frontiers(grid, reachable, FrontierParams(min_span_m=0.91))
-    assert find_frontiers(grid, np.zeros(cells.shape, bool))[0].blacklisted   # nothing reachable: no goal
+    assert find_frontiers(grid, np.zeros(cells.shape, bool)) == []   # nothing reachable: nothing looks into it
 
 
 def test_cells_hugging_a_wall_do_not_count():
@@ -243,3 +270,57 @@ def test_group_labels_and_open_bounds_match_the_reference(seed):
         if opened:
             cols, rows = zip(*opened)
             assert stats[label, 1:].tolist() == [min(cols), max(cols), min(rows), max(rows)]
+
+
+def test_free_cells_walled_off_from_the_robot_are_no_frontier():
+    """A noisy map's free cells outside a room's two-cell wall, beside the never-seen outside, and a solid
+    block's interior reached by a free strip inside its wall, are joined to no reachable cell by free cells:
+    no frontier. A doorway in the same wall is one, and so are the free cells once a gap joins them."""
+    cells = np.zeros((60, 60), np.int8)
+    cells[10:50, 10:50] = 100                     # the room's walls, two cells thick ...
+    cells[12:48, 12:48] = -50                     # ... around its free floor
+    cells[8, 15:40] = -20                         # free cells left beyond the south wall, beside unknown
+    cells[30:40, 30:40] = 100                     # a solid block in the room ...
+    cells[32:38, 32:38] = 0                       # ... never seen inside ...
+    cells[32:38, 31] = -20                        # ... with a free strip inside its west face
+    grid = OccupancyGrid(cells, 0.0, 0.0, 0.05)
+    reachable = np.zeros(cells.shape, bool)
+    reachable[15:28, 15:45] = True
+    strip = frontier_mask(cells)
+    assert strip[8, 15:40].all() and strip[32:38, 31].all()        # frontier cells, ...
+    assert find_frontiers(grid, reachable) == []                     # ... but walled off
+    door = cells.copy()
+    door[9:12, 20:30] = -50                       # a doorway in the south wall: the free cells beyond join
+    [f] = find_frontiers(OccupancyGrid(door, 0.0, 0.0, 0.05), reachable)
+    assert set(range(15, 40)) <= set(f.cells[f.cells[:, 1] == 8, 0]) and f.goal_m is not None
+
+
+def test_goal_falls_back_to_the_cell_nearest_the_frontiers_cells():
+    """A frontier bent round a wall's end has its centroid behind the wall, far from every reachable cell:
+    its goal is the reachable cell nearest one of its own cells."""
+    cells = np.zeros((60, 60), np.int8)
+    cells[:, :31] = -50                           # free to the west; its east edge (column 30) is frontier ...
+    cells[25:35, 10:31] = 100                     # ... and a wall sticks out from it, hiding its middle
+    grid = OccupancyGrid(cells, 0.0, 0.0, 0.05)
+    reachable = np.zeros(cells.shape, bool)
+    reachable[2:6, 2:24] = True                   # the robot's corner, far from the frontier's centroid
+    fronts = find_frontiers(grid, reachable, FrontierParams(goal_search_cells=10))
+    south = [f for f in fronts if f.cells[:, 1].max() < 25]
+    assert len(south) == 1 and south[0].goal_m == grid.cell_center(23, 5)   # nearest to cell (30, 5)...(30, 0)
+    north = [f for f in fronts if f.cells[:, 1].min() >= 35]
+    assert len(north) == 1 and north[0].goal_m is None    # more than 10 cells from any reachable cell
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_nearest_cell_to_cells_matches_the_reference(seed):
+    from explore import _kernels
+    rng = np.random.default_rng(seed)
+    h, w = rng.integers(1, 30, 2)
+    mask = rng.random((h, w)) < (0.002, 0.02, 0.2)[seed % 3]
+    n = int(rng.integers(1, 8))
+    cols, rows = rng.integers(-3, w + 3, n), rng.integers(-3, h + 3, n)
+    radius = int(rng.integers(0, 12))
+    candidates = [((i - c) ** 2 + (j - r) ** 2, j, i) for j in range(h) for i in range(w) if mask[j, i]
+                  for c, r in zip(cols, rows) if (i - c) ** 2 + (j - r) ** 2 <= radius ** 2]
+    want = min(candidates)[2:0:-1] if candidates else (-1, -1)
+    assert _kernels.nearest_cell_to_cells(mask, cols.astype(np.int64), rows.astype(np.int64), radius) == want

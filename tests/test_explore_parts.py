@@ -275,10 +275,11 @@ def test_a_bent_frontier_with_its_centroid_out_of_reach_gets_a_goal_by_its_cells
     grid = OccupancyGrid(cells, 0.0, 0.0, 0.05)
     pose = Pose(0.3, 0.3, 0.0)
     distances = DistanceGrid.from_grid(grid)
-    [bare] = find_frontiers(grid, np.isfinite(path_costs(grid, pose, ASTAR, distances)))
-    assert bare.goal_m is None                               # nothing reachable within 1 m of its centroid
+    reachable = np.isfinite(path_costs(grid, pose, ASTAR, distances))
     [frontier] = TargetSelector().survey(grid, pose, 1, ASTAR, distances)
-    assert frontier.goal_m is not None and frontier.centroid_m == bare.centroid_m
+    cx, cy = grid.cell_of(*frontier.centroid_m)
+    assert not reachable[max(cy - 20, 0):cy + 21, max(cx - 20, 0):cx + 21].any()   # none within 1 m of its centroid
+    assert frontier.goal_m is not None
     gap = np.hypot(*(frontier.points_m - frontier.goal_m).T).min()
     assert gap <= 20 * 0.05                                  # within goal_search_cells of one of its cells
     assert np.isfinite(path_costs(grid, pose, ASTAR, distances)[grid.cell_of(*frontier.goal_m)[::-1]])
