@@ -105,10 +105,28 @@ def nearest_cell_to_cells(mask, cols, rows, radius_cells):
     among those within `radius_cells` of it; ties go to the lower row, then column. (-1, -1) if there is none."""
     h, w = mask.shape
     best_d2, best_i, best_j = radius_cells * radius_cells + 1, -1, -1
+    if cols.size == 0:
+        return best_i, best_j
+    # no True cell in the box the search covers (a frontier far from every reachable cell): none, at once
+    i0, i1 = max(cols.min() - radius_cells, 0), min(cols.max() + radius_cells + 1, w)
+    j0, j1 = max(rows.min() - radius_cells, 0), min(rows.max() + radius_cells + 1, h)
+    any_true = False
+    for j in range(j0, j1):
+        for i in range(i0, i1):
+            if mask[j, i]:
+                any_true = True
+                break
+        if any_true:
+            break
+    if not any_true:
+        return best_i, best_j
     for k in range(cols.size):
         ci, cj = cols[k], rows[k]
-        for j in range(max(cj - radius_cells, 0), min(cj + radius_cells + 1, h)):
-            for i in range(max(ci - radius_cells, 0), min(ci + radius_cells + 1, w)):
+        r = radius_cells
+        while r > 0 and (r - 1) * (r - 1) >= best_d2:   # nothing farther than the best so far can win
+            r -= 1
+        for j in range(max(cj - r, 0), min(cj + r + 1, h)):
+            for i in range(max(ci - r, 0), min(ci + r + 1, w)):
                 if mask[j, i]:
                     d2 = (i - ci) ** 2 + (j - cj) ** 2
                     if d2 < best_d2 or (d2 == best_d2 and (j < best_j or (j == best_j and i < best_i))):

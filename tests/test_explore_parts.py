@@ -283,3 +283,22 @@ def test_a_bent_frontier_with_its_centroid_out_of_reach_gets_a_goal_by_its_cells
     gap = np.hypot(*(frontier.points_m - frontier.goal_m).T).min()
     assert gap <= 20 * 0.05                                  # within goal_search_cells of one of its cells
     assert np.isfinite(path_costs(grid, pose, ASTAR, distances)[grid.cell_of(*frontier.goal_m)[::-1]])
+
+
+def test_free_cells_beyond_a_thick_wall_leave_nothing_to_explore():
+    """A room known all round, its walls two cells thick, and free cells a noisy map left outside its north
+    wall beside the never-seen outside: they are frontier cells but no frontier the robot can see into, so
+    there is no candidate, nothing given up, and nothing stranded; a gap in the wall makes them one."""
+    cells = np.zeros((50, 70), np.int8)
+    cells[5:45, 5:65] = WALL
+    cells[7:43, 7:63] = FREE
+    cells[45, 10:40] = FREE                                # beyond the north wall
+    grid = OccupancyGrid(cells, 0.0, 0.0, 0.05)
+    selector = TargetSelector()
+    pose = Pose(1.0, 1.0, 0.0)
+    assert selector.survey(grid, pose, 1, ASTAR, DistanceGrid.from_grid(grid)) == []
+    assert selector.candidates(grid, (1.0, 1.0)) == [] and selector.given_up(0.05) == [] and not selector.stranded
+    cells[43:45, 20:30] = FREE                             # a doorway through the wall
+    door = OccupancyGrid(cells, 0.0, 0.0, 0.05)
+    [frontier] = selector.survey(door, pose, 2, ASTAR, DistanceGrid.from_grid(door))
+    assert frontier.goal_m is not None and selector.candidates(door, (1.0, 1.0)) == [frontier]
