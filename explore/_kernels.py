@@ -32,53 +32,43 @@ def open_frontier_mask(cells, frontier, out):
 
 
 @njit(cache=True)
-def label_8_connected(mask, open_mask, labels):
-    """Label the 8-connected groups of True cells of `mask` 0, 1, ... in row-major order of their first cell;
-    other cells get -1. Returns (count, the flat indices of the True cells in row-major order, and per group
-    the count, least and greatest column, least and greatest row of its cells that are True in `open_mask`:
-    an int64 (count, 5) array; a group without such cells has a count of 0 and meaningless bounds)."""
+def label_8_connected(mask, open_mask, flat, labels):
+    """Label the 8-connected groups of True cells of `mask` 0, 1, ... in row-major order of their first cell,
+    given `flat`, the flat indices of its True cells in row-major order; `labels` must hold -1 everywhere
+    (the other cells keep it). Returns (count, and per group the count, least and greatest column, least
+    and greatest row of its cells that are True in `open_mask`: an int64 (count, 5) array; a group without
+    such cells has a count of 0 and meaningless bounds). Only the True cells are visited."""
     h, w = mask.shape
-    labels[:, :] = -1
-    n = 0
-    for r in range(h):
-        for c in range(w):
-            if mask[r, c]:
-                n += 1
-    cells = np.empty(n, np.int64)
+    n = flat.size
     stack = np.empty(n, np.int64)   # each cell is pushed once
     stats = np.empty((n, 5), np.int64)
-    k = 0
     count = 0
-    for r0 in range(h):
-        for c0 in range(w):
-            if not mask[r0, c0]:
-                continue
-            cells[k] = r0 * w + c0
-            k += 1
-            if labels[r0, c0] >= 0:
-                continue
-            stats[count, 0], stats[count, 1], stats[count, 2], stats[count, 3], stats[count, 4] = 0, w, -1, h, -1
-            labels[r0, c0] = count
-            stack[0] = r0 * w + c0
-            top = 1
-            while top > 0:
-                top -= 1
-                r, c = divmod(stack[top], w)
-                if open_mask[r, c]:
-                    stats[count, 0] += 1
-                    stats[count, 1] = min(stats[count, 1], c)
-                    stats[count, 2] = max(stats[count, 2], c)
-                    stats[count, 3] = min(stats[count, 3], r)
-                    stats[count, 4] = max(stats[count, 4], r)
-                for dr in range(-1, 2):
-                    for dc in range(-1, 2):
-                        rr, cc = r + dr, c + dc
-                        if 0 <= rr < h and 0 <= cc < w and mask[rr, cc] and labels[rr, cc] < 0:
-                            labels[rr, cc] = count
-                            stack[top] = rr * w + cc
-                            top += 1
-            count += 1
-    return count, cells, stats[:count]
+    for k in range(n):
+        r0, c0 = divmod(flat[k], w)
+        if labels[r0, c0] >= 0:
+            continue
+        stats[count, 0], stats[count, 1], stats[count, 2], stats[count, 3], stats[count, 4] = 0, w, -1, h, -1
+        labels[r0, c0] = count
+        stack[0] = flat[k]
+        top = 1
+        while top > 0:
+            top -= 1
+            r, c = divmod(stack[top], w)
+            if open_mask[r, c]:
+                stats[count, 0] += 1
+                stats[count, 1] = min(stats[count, 1], c)
+                stats[count, 2] = max(stats[count, 2], c)
+                stats[count, 3] = min(stats[count, 3], r)
+                stats[count, 4] = max(stats[count, 4], r)
+            for dr in range(-1, 2):
+                for dc in range(-1, 2):
+                    rr, cc = r + dr, c + dc
+                    if 0 <= rr < h and 0 <= cc < w and mask[rr, cc] and labels[rr, cc] < 0:
+                        labels[rr, cc] = count
+                        stack[top] = rr * w + cc
+                        top += 1
+        count += 1
+    return count, stats[:count]
 
 
 @njit(cache=True)
@@ -137,13 +127,14 @@ def nearest_cell_to_cells(mask, cols, rows, radius_cells):
 @njit(cache=True)
 def sees_reachable(cells, reachable, start, seen):
     """Whether a path of free cells (log-odds < 0, 8-connected) leads from the free cell `start` (a flat
-    row-major index) to a cell that is, or has an eight-neighbour that is, `reachable`. `seen` (int8, the
-    grid's shape, 0 at first) carries what earlier calls on the same grid learned: the free cells searched
-    are marked 1 (their component sees no reachable cell) or 2 (it does), and are not searched again."""
+    row-major index) to a cell that is, or has an eight-neighbour that is, `reachable`; and the flat indices
+    of the free cells searched (when it does not: all of the start's component; none when `seen` knew).
+    `seen` (int8, the grid's shape) carries what earlier calls on the same grid learned: the free cells
+    searched are marked 1 (their component sees no reachable cell) or 2 (it does), and are not searched again."""
     h, w = cells.shape
     r0, c0 = divmod(start, w)
     if seen[r0, c0] != 0:
-        return seen[r0, c0] == 2
+        return seen[r0, c0] == 2, np.empty(0, np.int64)
     stack = np.empty(64, np.int64)      # cells to visit, then (below `top`) every cell queued so far
     stack[0] = start
     seen[r0, c0] = 3                    # queued in this search
@@ -166,4 +157,4 @@ def sees_reachable(cells, reachable, start, seen):
     for k in range(queued):
         r, c = divmod(stack[k], w)
         seen[r, c] = mark
-    return found
+    return found, stack[:queued].copy()

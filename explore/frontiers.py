@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from explore import _kernels
+from explore.frontier_masks import FrontierMasks, check_cells
 from mbot.grid import OccupancyGrid
 
 
@@ -83,29 +84,25 @@ def shared_fraction(points_m: np.ndarray, other_m: np.ndarray, cell_m: float, re
     return float(np.isin((mine[:, 0] << 32) + mine[:, 1], near.ravel()).mean())
 
 
-def _check_cells(cells: np.ndarray) -> np.ndarray:
-    if not (isinstance(cells, np.ndarray) and cells.ndim == 2 and cells.dtype == np.int8):
-        raise ValueError(f"cells must be a 2-D int8 array, got {getattr(cells, 'dtype', type(cells))} "
-                         f"with shape {getattr(cells, 'shape', None)}")
-    return np.ascontiguousarray(cells)
-
-
 def frontier_mask(cells: np.ndarray) -> np.ndarray:
     """Boolean mask of the frontier cells of an int8 log-odds grid (free, beside unknown, 4-connected)."""
-    cells = _check_cells(cells)
+    cells = check_cells(cells)
     out = np.empty(cells.shape, np.bool_)
     _kernels.frontier_mask(cells, out)
     return out
 
 
-def _labelled(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _labelled(cells: np.ndarray, masks: FrontierMasks | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The frontier groups of `cells` (int8, checked): labels, the frontier cells (flat, row-major), each
-    group's open-cell count and bounds (`_kernels.label_8_connected`), and the open mask."""
-    mask = frontier_mask(cells)
-    open_mask = np.empty(cells.shape, np.bool_)
-    _kernels.open_frontier_mask(cells, mask, open_mask)
-    labels = np.empty(cells.shape, np.int32)
-    _count, flat, stats = _kernels.label_8_connected(mask, open_mask, labels)
+    group's open-cell count and bounds (`_kernels.label_8_connected`), and the open mask; the masks from
+    `masks` (brought up to date with `cells`) when given."""
+    if masks is None:
+        masks = FrontierMasks()
+    mask, open_mask = masks.update(cells)
+    flat = np.flatnonzero(mask)
+    labels = np.full(cells.shape, -1, np.int32)
+    _count, stats = _kernels.label_8_connected(mask, open_mask, flat, labels)
     return labels, flat, stats, open_mask
 
 
@@ -124,7 +121,7 @@ def _groups(labels: np.ndarray, flat: np.ndarray, keep: np.ndarray) -> list[np.n
 def frontier_groups(cells: np.ndarray) -> list[np.ndarray]:
     """The 8-connected groups of frontier cells, each an (n, 2) int array of column, row, in row-major order
     of their cells; groups ordered by their first cell."""
-    labels, flat, stats, _ = _labelled(_check_cells(cells))
+    labels, flat, stats, _ = _labelled(check_cells(cells))
     return _groups(labels, flat, np.ones(len(stats), bool))
 
 
@@ -134,9 +131,11 @@ def span_cells(cells: np.ndarray) -> float:
     return float(math.hypot(hi[0] - lo[0] + 1, hi[1] - lo[1] + 1))
 
 
-def counted_groups(grid: OccupancyGrid, params: FrontierParams = FrontierParams()) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(cells, open cells) of every group of frontier cells whose open cells span at least `min_span_m`."""
-    labels, flat, stats, open_mask = _labelled(_check_cells(grid.cells))
+def counted_groups(grid: OccupancyGrid, params: FrontierParams = FrontierParams(), masks: FrontierMasks | None = None
+                   ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(cells, open cells) of every group of frontier cells whose open cells span at least `min_span_m`
+    (`masks`: see `_labelled`)."""
+    labels, flat, stats, open_mask = _labelled(check_cells(grid.cells), masks)
     # Most groups are specks: the kernel's bounds of their open cells rule them out without a look at their
     # cells (with a margin for rounding: the span of the cells decides).
     spans = np.hypot(stats[:, 2] - stats[:, 1] + 1, stats[:, 4] - stats[:, 3] + 1) * grid.meters_per_cell
@@ -154,20 +153,28 @@ def _centres(grid: OccupancyGrid, cells: np.ndarray) -> np.ndarray:
     return np.column_stack((grid.origin_x_m + (cells[:, 0] + 0.5) * mpc, grid.origin_y_m + (cells[:, 1] + 0.5) * mpc))
 
 
-def find_frontiers(grid: OccupancyGrid, reachable: np.ndarray, params: FrontierParams = FrontierParams()) -> list[Frontier]:
+def find_frontiers(grid: OccupancyGrid, reachable: np.ndarray, params: FrontierParams = FrontierParams(),
+                   masks: FrontierMasks | None = None) -> list[Frontier]:
     """Every frontier of `grid` whose open cells span at least `min_span_m` and that a path of free cells
     joins to the `reachable` cells ((height, width) bool: where `planner.astar.path_costs` is finite), with
-    its goal among them; see the module docstring."""
+    its goal among them; see the module docstring. `masks`: the `FrontierMasks` of the grids before (the
+    masks are then redone only where the grid changed), else they are computed whole."""
     if reachable.shape != grid.cells.shape or reachable.dtype != np.bool_:
         raise ValueError(f"reachable must be a bool mask of the grid's shape {grid.cells.shape}, "
                          f"got {reachable.dtype} {reachable.shape}")
     reachable = np.ascontiguousarray(reachable)
     mpc = grid.meters_per_cell
-    seen = np.zeros(grid.cells.shape, np.int8)      # free components found walled off, or not, so far
+    groups = counted_groups(grid, params, masks)
+    # free components found walled off, or not, so far (walled-off ones kept from the grids before)
+    seen = masks.walled_off_marks(reachable) if masks is not None else np.zeros(grid.cells.shape, np.int8)
     frontiers = []
-    for cells, opened in counted_groups(grid, params):
-        if not _kernels.sees_reachable(grid.cells, reachable, int(cells[0, 1] * grid.width + cells[0, 0]), seen):
-            continue                                 # walled off: no place the robot can reach looks into it
+    for cells, opened in groups:
+        sees, searched = _kernels.sees_reachable(grid.cells, reachable, int(cells[0, 1] * grid.width + cells[0, 0]),
+                                                 seen)
+        if not sees:                                 # walled off: no place the robot can reach looks into it
+            if masks is not None:
+                masks.remember_walled_off(searched, grid.width)
+            continue
         cx, cy = opened.mean(axis=0) + 0.5          # centroid in cell units
         i, j = _kernels.nearest_cell_to_point(reachable, float(cx), float(cy), params.goal_search_cells)
         if i < 0:                                    # a long or bent frontier, its centroid behind a wall

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from explore.blacklist import FailureMemory, RetryParams
-from explore.frontiers import Frontier, FrontierParams, find_frontiers
+from explore.frontiers import Frontier, FrontierMasks, FrontierParams, find_frontiers
 from explore.targets import Choice, Scoring, choose_target
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
@@ -73,6 +73,7 @@ class TargetSelector:
         self.reachable = np.zeros((0, 0), bool)   # cells a path reaches from the surveyed pose on the surveyed map
         self.retries = 0
         self._key: tuple | None = None
+        self._masks = FrontierMasks()             # kept from map to map: redone where the map changed
 
     def survey(self, grid: OccupancyGrid, pose: Pose, map_number: int, astar: AStarParams,
                distances: DistanceGrid) -> list[Frontier]:
@@ -80,7 +81,7 @@ class TargetSelector:
         key = (map_number, pose.x, pose.y)
         if self._key != key:
             self.reachable = reachable_cells(grid, pose, astar, distances)
-            self.frontiers = find_frontiers(grid, self.reachable, self.params.frontiers)
+            self.frontiers = find_frontiers(grid, self.reachable, self.params.frontiers, self._masks)
             self._key = key
         return self.frontiers
 

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from explore.frontier_masks import FrontierMasks
 from explore.frontiers import (FrontierParams, find_frontiers, frontier_groups, frontier_mask, frontier_points,
                                shared_fraction)
 from mbot.grid import OccupancyGrid
@@ -259,10 +260,10 @@ def test_group_labels_and_open_bounds_match_the_reference(seed):
     cells = random_cells(rng, (30, 37))
     mask = slow_mask(cells)
     open_mask = mask & np.array([[slow_open(cells, c, r) for c in range(37)] for r in range(30)], bool)
-    labels = np.empty(cells.shape, np.int32)
-    count, flat, stats = _kernels.label_8_connected(mask, open_mask, labels)
+    labels = np.full(cells.shape, -1, np.int32)
+    count, stats = _kernels.label_8_connected(mask, open_mask, np.flatnonzero(mask), labels)
     groups = slow_groups(cells)
-    assert count == len(groups) and flat.tolist() == np.flatnonzero(mask).tolist()
+    assert count == len(groups) and (labels >= 0).sum() == mask.sum()
     for label, group in enumerate(groups):   # in order of their first cell
         assert {(c, r) for c, r in group} == {(c, r) for r, c in zip(*np.nonzero(labels == label))}
         opened = [(c, r) for c, r in group if open_mask[r, c]]
@@ -324,3 +325,44 @@ def test_nearest_cell_to_cells_matches_the_reference(seed):
                   for c, r in zip(cols, rows) if (i - c) ** 2 + (j - r) ** 2 <= radius ** 2]
     want = min(candidates)[2:0:-1] if candidates else (-1, -1)
     assert _kernels.nearest_cell_to_cells(mask, cols.astype(np.int64), rows.astype(np.int64), radius) == want
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_masks_redone_where_the_grid_changed_match_the_whole_grid(seed):
+    """A sequence of grids, each changing a random patch of the last (and now and then nothing, every cell,
+    or the shape), and of reachable masks changing now and then in a patch: the kept masks equal those of
+    the whole grid, and the frontiers found with them (and the walled-off components kept) are those found
+    afresh."""
+    rng = np.random.default_rng(seed)
+    shape = (int(rng.integers(1, 40)), int(rng.integers(1, 40))) if seed < 2 else (48 + seed, 60)
+    masks = FrontierMasks()
+    cells = random_cells(rng, shape)
+    reachable = np.zeros((0, 0), bool)
+    for step in range(40):
+        if step % 9 == 8:
+            shape = (shape[0] + 1, shape[1])
+            cells = random_cells(rng, shape)
+        elif step % 7 == 6:
+            cells = random_cells(rng, shape)
+        elif step % 5 != 4:
+            cells = cells.copy()
+            r, c = rng.integers(0, shape[0]), rng.integers(0, shape[1])
+            patch = np.s_[r:r + rng.integers(1, 6), c:c + rng.integers(1, 6)]
+            cells[patch] = rng.choice(np.array([-60, -1, 0, 0, 1, 60], np.int8), size=cells[patch].shape)
+        mask, opened = masks.update(cells)
+        want = slow_mask(cells)
+        assert np.array_equal(mask, want)
+        h, w = shape
+        assert np.array_equal(opened, want & np.array([[slow_open(cells, c, r) for c in range(w)] for r in range(h)],
+                                                      bool))
+        grid = OccupancyGrid(cells, 0.0, 0.0, 0.05)
+        if step % 3 == 0 or reachable.shape != shape:      # the reachable cells change now and then, in a patch
+            if reachable.shape != shape:                    # on the larger grids, only in the west third
+                reachable = (rng.random(shape) < 0.1) & (np.arange(shape[1]) < (shape[1] if seed < 2 else 20))
+            else:
+                reachable = reachable.copy()
+            r, c = rng.integers(0, shape[0]), rng.integers(0, shape[1])
+            reachable[r:r + rng.integers(1, 8), c:c + rng.integers(1, 8)] = rng.random() < 0.5
+        fresh = find_frontiers(grid, reachable)
+        kept = find_frontiers(grid, reachable, masks=masks)
+        assert [(f.centroid_m, f.span_m, f.goal_m) for f in kept] == [(f.centroid_m, f.span_m, f.goal_m) for f in fresh]

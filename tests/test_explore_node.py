@@ -243,6 +243,7 @@ def test_a_frontier_given_up_is_tried_again_once_the_map_around_it_changes(rig):
 def test_a_frontier_without_a_reachable_goal_is_skipped(rig):
     grid = room(known_columns=60)
     grid.cells[:, 30] = WALL                               # the far half is walled off ...
+    grid.cells[20, 30] = FREE                              # ... but for a slit that rays, not the robot, pass
     grid.cells[10:30, 52:57] = 0                           # ... and holds the only unknown patch, too far
                                                            # (> 20 cells) from any cell the robot can reach
     rig.slam.grid = grid
