@@ -275,10 +275,30 @@ def test_a_bent_frontier_with_its_centroid_out_of_reach_gets_a_goal_by_its_cells
     grid = OccupancyGrid(cells, 0.0, 0.0, 0.05)
     pose = Pose(0.3, 0.3, 0.0)
     distances = DistanceGrid.from_grid(grid)
-    [bare] = find_frontiers(grid, np.isfinite(path_costs(grid, pose, ASTAR, distances)))
-    assert bare.goal_m is None                               # nothing reachable within 1 m of its centroid
+    reachable = np.isfinite(path_costs(grid, pose, ASTAR, distances))
     [frontier] = TargetSelector().survey(grid, pose, 1, ASTAR, distances)
-    assert frontier.goal_m is not None and frontier.centroid_m == bare.centroid_m
+    cx, cy = grid.cell_of(*frontier.centroid_m)
+    assert not reachable[max(cy - 20, 0):cy + 21, max(cx - 20, 0):cx + 21].any()   # none within 1 m of its centroid
+    assert frontier.goal_m is not None
     gap = np.hypot(*(frontier.points_m - frontier.goal_m).T).min()
     assert gap <= 20 * 0.05                                  # within goal_search_cells of one of its cells
     assert np.isfinite(path_costs(grid, pose, ASTAR, distances)[grid.cell_of(*frontier.goal_m)[::-1]])
+
+
+def test_free_cells_beyond_a_thick_wall_leave_nothing_to_explore():
+    """A room known all round, its walls two cells thick, and free cells a noisy map left outside its north
+    wall beside the never-seen outside: they are frontier cells but no frontier the robot can see into, so
+    there is no candidate, nothing given up, and nothing stranded; a gap in the wall makes them one."""
+    cells = np.zeros((50, 70), np.int8)
+    cells[5:45, 5:65] = WALL
+    cells[7:43, 7:63] = FREE
+    cells[45, 10:40] = FREE                                # beyond the north wall
+    grid = OccupancyGrid(cells, 0.0, 0.0, 0.05)
+    selector = TargetSelector()
+    pose = Pose(1.0, 1.0, 0.0)
+    assert selector.survey(grid, pose, 1, ASTAR, DistanceGrid.from_grid(grid)) == []
+    assert selector.candidates(grid, (1.0, 1.0)) == [] and selector.given_up(0.05) == [] and not selector.stranded
+    cells[43:45, 20:30] = FREE                             # a doorway through the wall
+    door = OccupancyGrid(cells, 0.0, 0.0, 0.05)
+    [frontier] = selector.survey(door, pose, 2, ASTAR, DistanceGrid.from_grid(door))
+    assert frontier.goal_m is not None and selector.candidates(door, (1.0, 1.0)) == [frontier]
