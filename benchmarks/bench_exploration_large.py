@@ -5,7 +5,7 @@ real-time factor and processor time per simulated second, and the default's dist
 baseline's.
 
 Run: nice .venv/bin/python benchmarks/bench_exploration_large.py [--worlds office warehouse building home]
-         [--seeds 5] [--scale 1.0] [--strategies nearest cost] [--particles 300] [--max-time 3600]
+         [--seeds 5] [--scale 1.0] [--strategies nearest cost] [--particles N] [--max-time 3600]
          [--seed-first] [--stop-after S] [--json out/bench_exploration_large.json]
 `--scale 0.5` halves every side of every world (a quarter of the area) for a shorter run.
 """

@@ -109,11 +109,10 @@ class Pursuit:
         if self.state == State.EXPLORING_MAP:
             self._survey()
             mpc = self.grid.meters_per_cell
-            if self._visited is not None:
-                if self.selector.alive(self._visited, mpc):
-                    self.stats.frontier_failures += 1
-                    self.selector.fail(self._visited, OUT_OF_REACH, self.grid, self.pose)
-                self._visited = None
+            if self._visited is not None and self.selector.alive(self._visited, mpc):
+                self.stats.frontier_failures += 1     # reached, and still there: out of reach from here
+                self.selector.fail(self._visited, OUT_OF_REACH, self.grid, self.pose)
+            self._visited = None
             goal = self.nav.goal
             if goal is None or (goal.frontier is not None and not self.selector.alive(goal.frontier, mpc)):
                 self.stats.targets_vanished += goal is not None     # explored on the way
