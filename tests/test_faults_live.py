@@ -1,5 +1,5 @@
 """Faults in the live stack of OS processes on real LCM (`mbot fault-drill`): SLAM killed with SIGKILL and
-restarted with --resume, then the lidar driver and the firmware frozen with SIGSTOP for 2 s each, under real
+restarted with --resume, then the lidar driver frozen with SIGSTOP for 3 s and the firmware for 2 s, under real
 packet loss (10%, on a private network namespace) where this machine allows it."""
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ def drill(tmp_path_factory):
     loss = 0.0 if LOSS_UNAVAILABLE else 0.1
     done = subprocess.run([sys.executable, "-m", "mbot.cli", "fault-drill", "--lcm-url",
                            f"udpm://239.255.76.67:{port}?ttl=0", "--world", "maze",
-                           "--seed", "3", "--kill-slam-at", "4", "--down-for", "3", "--pause", "lidar:12:2",
+                           "--seed", "3", "--kill-slam-at", "4", "--down-for", "3", "--pause", "lidar:12:3",
                            "--pause", "firmware:17:2", "--stop-after-resume", "17",
                            "--packet-loss", str(loss), "--max-time", "240", "--json", str(report_file)],
                           capture_output=True, text=True, env=subprocess_env(), timeout=300)

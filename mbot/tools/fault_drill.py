@@ -41,6 +41,7 @@ DEFAULT_WORLD = WorldOptions("maze", 3)
 LAUNCH_LEAVES_OUT = frozenset({"botgui", "slam", "planner"})   # SLAM is the drill's own, to kill and restart
 PAUSABLE = StackOptions(DEFAULT_WORLD, left_out=LAUNCH_LEAVES_OUT).names()   # what `mbot launch` starts for it
 BRAKING_S = 0.5                  # from the controller's stop to a standing robot (the wheels ramp down)
+WHEEL_DRIVERS = frozenset({"firmware", "bridge"})   # frozen, the board's watchdog stops the wheels
 _STARTED = re.compile(r"started (\w+) \(pid (\d+)\)")         # mbot launch's line for each child
 
 
@@ -64,8 +65,8 @@ class PauseReport:
     stopped_at_s: float = math.nan
     continued_at_s: float = math.nan
     slam_poses_while_stopped: int = 0     # from 1.5 s after the stop (what was in flight) to SIGCONT
-    stand_from_s: float = math.nan        # when the robot must stand: 1.5 s after the stop, or later when the
-    #                                       motion controller's own rule has the last SLAM pose stale later
+    stand_from_s: float = math.nan        # when the robot must stand: 1.5 s after the stop or, for a freeze the
+    #                                       motion controller must stop, when its rule has the SLAM pose stale
     travel_while_stopped_m: float = math.nan   # from then to SIGCONT: the robot must stand
     travel_after_m: float = math.nan      # from SIGCONT to the end of the drill: it goes on
 
@@ -351,7 +352,11 @@ def _timeline(args, watch: _Watch, report: DrillReport, launch: subprocess.Popen
             continue
         end = pause.continued_at_s if not math.isnan(pause.continued_at_s) else watch.now()
         pause.slam_poses_while_stopped = sum(pause.stopped_at_s + 1.5 < t < end for t, *_ in watch.slam)
-        pause.stand_from_s = max(pause.stopped_at_s + 1.5, watch.slam_stale_at(end) + BRAKING_S)
+        # a frozen board process (firmware, bridge) passes no command on: the board's own watchdog stops the
+        # wheels; any other freeze is stopped by the motion controller once its SLAM pose is stale
+        board = pause.pause.split(":")[0] in WHEEL_DRIVERS
+        pause.stand_from_s = pause.stopped_at_s + 1.5 if board else \
+            max(pause.stopped_at_s + 1.5, watch.slam_stale_at(end) + BRAKING_S)
         pause.travel_while_stopped_m = watch.travel_m(pause.stand_from_s, end)
         if not math.isnan(pause.continued_at_s):
             pause.travel_after_m = watch.travel_m(pause.continued_at_s, watch.now())
