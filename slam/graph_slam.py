@@ -115,7 +115,7 @@ class GraphSlam:
         self._node_beams: list[Beams] = []
         self._node_odometry: list[Pose] = []
         self._node_reach: list[float] = []    # each node's longest beam (m): how far a turn of it moves the map
-        self.loops = LoopCloser(params.graph, self.graph)
+        self.loops = LoopCloser(params.graph, self.graph, self.stats)
         self._map_stale = False
         self._map_poses: list[Pose] = []      # the pose each node's scan has in the global map
         self._odometry: Pose | None = None
@@ -279,7 +279,6 @@ class GraphSlam:
             self.mapper.update(beams, pose)
             self._map_poses.append(pose)
         closed = self.loops.close(node, self._points(beams), self.finished)
-        self.stats.loop_closures_found = self.loops.found
         if closed:
             graph.optimize()
             self.stats.optimizations += 1

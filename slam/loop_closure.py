@@ -16,7 +16,7 @@ from slam.pose_graph import PoseGraph
 from slam.submap import Submap
 
 if TYPE_CHECKING:
-    from slam.graph_slam import GraphSlamParams
+    from slam.graph_slam import GraphSlamParams, GraphSlamStats
 
 
 @dataclass
@@ -30,13 +30,13 @@ class Closure:
 
 
 class LoopCloser:
-    """The loop-closure search of `GraphSlamParams` (its `loop_*` fields) on `graph`. `found` counts the
-    matches that passed the score and inlier tests."""
+    """The loop-closure search of `GraphSlamParams` (its `loop_*` fields) on `graph`; the matches that passed
+    the score and inlier tests are counted in `stats.loop_closures_found`."""
 
-    def __init__(self, params: GraphSlamParams, graph: PoseGraph) -> None:
+    def __init__(self, params: GraphSlamParams, graph: PoseGraph, stats: GraphSlamStats) -> None:
         self.params = params
         self.graph = graph
-        self.found = 0
+        self.stats = stats
         self._tried: dict[int, int] = {}      # finished submap index -> node at which it was last tried
         self._recent: list[Closure] = []      # closures of the last loop_agree_nodes nodes
         self._path_since_closure_m = 0.0      # path length over the nodes since the last accepted closure
@@ -70,7 +70,7 @@ class LoopCloser:
                                         use_prior=False)
             if result is None or result.inliers < g.loop_min_inliers:
                 continue
-            self.found += 1
+            self.stats.loop_closures_found += 1
             confirmed = self._confirm(Closure(submap.anchor_node, node, result.pose)) or confirmed
         return confirmed
 

@@ -31,7 +31,7 @@ from mbot.messages import exploration_status_names
 from mbot.motion.node import MotionNodeParams
 from mbot.robot.sim.worlds import GENERATORS
 from mbot.staleness import Staleness
-from mbot.stack.processes import (LcmOptions, SlamOptions, StackOptions, WorldOptions, launch_process,
+from mbot.stack.processes import (PARTS, LcmOptions, SlamOptions, StackOptions, WorldOptions, launch_process,
                                   slam_process)
 
 NETNS_ENV = "MBOT_DRILL_NETNS"    # set in the copy of the drill that runs inside its network namespace
@@ -41,7 +41,6 @@ DEFAULT_WORLD = WorldOptions("maze", 3)
 LAUNCH_LEAVES_OUT = frozenset({"botgui", "slam", "planner"})   # SLAM is the drill's own, to kill and restart
 PAUSABLE = StackOptions(DEFAULT_WORLD, left_out=LAUNCH_LEAVES_OUT).names()   # what `mbot launch` starts for it
 BRAKING_S = 0.5                  # from the controller's stop to a standing robot (the wheels ramp down)
-WHEEL_DRIVERS = frozenset({"firmware", "bridge"})   # frozen, the board's watchdog stops the wheels
 _STARTED = re.compile(r"started (\w+) \(pid (\d+)\)")         # mbot launch's line for each child
 
 
@@ -354,7 +353,7 @@ def _timeline(args, watch: _Watch, report: DrillReport, launch: subprocess.Popen
         pause.slam_poses_while_stopped = sum(pause.stopped_at_s + 1.5 < t < end for t, *_ in watch.slam)
         # a frozen board process (firmware, bridge) passes no command on: the board's own watchdog stops the
         # wheels; any other freeze is stopped by the motion controller once its SLAM pose is stale
-        board = pause.pause.split(":")[0] in WHEEL_DRIVERS
+        board = "wheels" in PARTS[pause.pause.split(":")[0]].gives
         pause.stand_from_s = pause.stopped_at_s + 1.5 if board else \
             max(pause.stopped_at_s + 1.5, watch.slam_stale_at(end) + BRAKING_S)
         pause.travel_while_stopped_m = watch.travel_m(pause.stand_from_s, end)
