@@ -4,7 +4,9 @@
 docs/SLAM.md): each scan is matched to the older of the two active submaps around the odometry prediction;
 scans taken after the robot moved become pose-graph nodes, go into the active submaps, and are matched
 against nearby finished submaps for loop closures; an accepted closure re-optimizes the graph, and the
-global occupancy grid is rebuilt from every node's scan at its corrected pose before it is next read.
+global occupancy grid is rebuilt from every node's scan at its corrected pose before it is next read. Where
+finished submaps already cover the place, a scan is matched against the covering one and makes no node, so
+the graph grows with the ground covered, not with the path driven.
 """
 
 from __future__ import annotations
@@ -42,6 +44,16 @@ class GraphSlamParams:
     submap_size_m: float = 10.0         # a submap's first grid (it grows as beams leave it)
     node_motion_m: float = 0.1          # a scan becomes a node when the robot moved this far ...
     node_rotation_rad: float = 0.1      # ... or turned this much since the last node (always before it first moved)
+    # ... but not where the map is known: a scan matched against the finished submap of a node within cover_m
+    # and cover_rad of it makes no node, while the graph was tied to old ground (an accepted closure, or such
+    # a scan) within the last cover_after_closure_m of the nodes' path (else a drifted estimate would be
+    # matched onto old ground that no closure has checked yet)
+    cover_m: float = 0.2
+    cover_rad: float = math.pi
+    cover_after_closure_m: float = 3.0
+    # a node after more than this much path of such scans starts new submaps (the active ones did not see the
+    # way; a scan or two on known ground, as sparse scans passing a known place, leaves them be)
+    cover_resume_m: float = 2.0
     track_motion_m: float = 0.02        # a scan is matched once the odometry moved this far ...
     track_rotation_rad: float = 0.02    # ... or turned this much since the last match (else carried by it)
     tracking_min_score: float = 0.25    # a tracking match scoring less is not trusted: odometry is followed
@@ -77,8 +89,10 @@ class GraphSlamParams:
             raise ValueError("scans_per_submap must be >= 2, loop_every_nodes >= 1, loop_submaps_per_node and "
                              "loop_min_node_gap >= 0")
         if not (self.submap_size_m > 0 and self.submap_travel_m > 0 and self.node_motion_m >= 0 and self.node_rotation_rad >= 0
-                and self.loop_window_m >= 0 and self.loop_window_rad >= 0 and self.loop_search_m >= 0):
-            raise ValueError("submap size must be positive, motion thresholds and loop windows non-negative")
+                and self.loop_window_m >= 0 and self.loop_window_rad >= 0 and self.loop_search_m >= 0
+                and min(self.cover_m, self.cover_rad, self.cover_after_closure_m, self.cover_resume_m) >= 0):
+            raise ValueError("submap size must be positive, motion thresholds, cover limits and loop windows "
+                             "non-negative")
 
 
 @dataclass
@@ -89,7 +103,8 @@ class GraphSlamStats:
     filter_updates: int = 0
     scans_without_beams: int = 0
     scans_with_bad_pose: int = 0
-    scans_not_mapped: int = 0           # tracked but not made a node (the robot had not moved enough)
+    scans_not_mapped: int = 0           # tracked but not made a node (the robot had not moved enough, or ...
+    scans_localized: int = 0            # ... the scan was matched where finished submaps cover the place)
     beams: BeamCounts = field(default_factory=BeamCounts)
     nodes: int = 0
     submaps: int = 0
@@ -115,6 +130,11 @@ class GraphSlam:
         self._node_beams: list[Beams] = []
         self._node_odometry: list[Pose] = []
         self._node_reach: list[float] = []    # each node's longest beam (m): how far a turn of it moves the map
+        self._finished_of = np.full(64, -1, np.int64)   # per node: index in `finished` of a submap holding it
+        self._cover: Submap | None = None     # the finished submap scans were matched against since the last node
+        self._covered = False                 # whether the latest tracked scan was where `_cover` covers
+        self._localized = False               # ... and matched there (scans carried by the odometry since too)
+        self._since_node = [0.0, 0.0]         # path (m) and turns (rad) of the odometry since the last node
         self.loops = LoopCloser(params.graph, self.graph, self.stats)
         self._map_stale = False
         self._map_poses: list[Pose] = []      # the pose each node's scan has in the global map
@@ -162,9 +182,9 @@ class GraphSlam:
     def agrees_better(self, scan: LidarScan, odometry: Pose, alternative: Pose) -> bool:
         """Whether `scan` fits the submap better from the pose the odometry `alternative` predicts than from
         the one `odometry` predicts (how an odometry jump is judged); False with nothing to judge by."""
-        if self.pose is None or self._odometry is None or not self.active:
+        submap = None if self.pose is None else self._tracking_submap(self.pose)
+        if submap is None or self._odometry is None:
             return False
-        submap = self.active[0]
         points = self._points(beams_at_rest(scan, self.params.mapping.min_range_m,
                                             self.params.mapping.max_range_m, self.params.mapping.max_range_tolerance_m))
         if points is None:
@@ -192,6 +212,10 @@ class GraphSlam:
         self.stats.beams.add(beams.counts)
         if len(beams) == 0:
             self.stats.scans_without_beams += 1
+        if self._odometry is not None:
+            dx, dy, dtheta = relative_pose(self._odometry, odometry)
+            self._since_node[0] += math.hypot(dx, dy)
+            self._since_node[1] += abs(dtheta)
         if self.pose is None:
             pose = _at(self.start_pose, t_ref)
             self._matched = (pose, odometry)
@@ -204,11 +228,13 @@ class GraphSlam:
         else:
             pose = self._track(beams, compose(self.pose, relative_pose(self._odometry, odometry), t_ref))
             self._matched = (pose, odometry)
+            self._localized = self._covered and self._last_match is not None
         self.pose = pose
-        if len(beams) and self._becomes_node(odometry):
+        if len(beams) and self._becomes_node(odometry) and not self._localized:
             self.pose = self._add_node(beams, pose, odometry)
         else:
             self.stats.scans_not_mapped += 1
+            self.stats.scans_localized += self._localized
         self._odometry, self._time_us = odometry, t_ref
         return self.pose
 
@@ -224,9 +250,9 @@ class GraphSlam:
         """The pose of the scan matched to the older active submap around `predicted`."""
         self._last_match = None
         points = self._points(beams)
-        if points is None or not self.active:
+        submap = self._tracking_submap(predicted)
+        if points is None or submap is None:
             return predicted
-        submap = self.active[0]
         anchor = self.graph.poses[submap.anchor_node]
         g = self.params.graph
         result = scan_matcher.match(submap.match_grid(), points, Pose(*relative_pose(anchor, predicted)), g.matcher,
@@ -237,6 +263,29 @@ class GraphSlam:
         self.stats.filter_updates += 1
         self._last_match = (submap.anchor_node, result.pose)
         return compose(anchor, (result.pose.x, result.pose.y, result.pose.theta), predicted.utime)
+
+    def _tracking_submap(self, pose: Pose) -> Submap | None:
+        """The submap to match a scan near `pose` against: the finished one that covers the place
+        (`_covering`), else the one the scans since the last node were matched against, else the older
+        active one."""
+        covering = self._covering(pose)
+        self._covered = covering is not None
+        self._cover = covering or self._cover
+        return self._cover or (self.active[0] if self.active else None)
+
+    def _covering(self, pose: Pose) -> Submap | None:
+        """The finished submap of the nearest node within `cover_m` and `cover_rad` of `pose`, if the graph was
+        tied to old ground within the last `cover_after_closure_m` of path (else None)."""
+        g, n = self.params.graph, self.graph.size
+        if n == 0 or self.loops.path_since_closure_m > g.cover_after_closure_m:
+            return None
+        xyt, home = self.graph.xyt, self._finished_of[:n]
+        distance = np.hypot(xyt[:, 0] - pose.x, xyt[:, 1] - pose.y)
+        turn = np.abs(np.remainder(xyt[:, 2] - pose.theta + np.pi, 2 * np.pi) - np.pi)
+        near = np.flatnonzero((home >= 0) & (distance <= g.cover_m) & (turn <= g.cover_rad))
+        if near.size == 0:
+            return None
+        return self.finished[home[near[np.argmin(distance[near])]]]
 
     @staticmethod
     def _moved(before: Pose, after: Pose, motion_m: float, rotation_rad: float) -> bool:
@@ -254,17 +303,25 @@ class GraphSlam:
     def _add_node(self, beams: Beams, pose: Pose, odometry: Pose) -> Pose:
         """Make the scan a node: its edges, its submaps, loop closures; returns its (re-optimized) pose."""
         graph, g = self.graph, self.params.graph
+        # back on new ground after a way on old ground: the active submaps did not see that way
+        resume = self._cover is not None and self._since_node[0] > g.cover_resume_m
+        # this node's scan was matched on old ground: the graph is tied to it here
+        tied = self._cover is not None and self._last_match is not None and self._last_match[0] == self._cover.anchor_node
         node = graph.add_node(pose)
+        if node == self._finished_of.size:
+            self._finished_of = np.concatenate((self._finished_of, np.full_like(self._finished_of, -1)))
         self.stats.nodes += 1
         if node > 0:
-            graph.add_odometry(node - 1, node, relative_pose(self._node_odometry[-1], odometry))
+            graph.add_odometry(node - 1, node, relative_pose(self._node_odometry[-1], odometry), *self._since_node)
             if self._last_match is not None:
                 anchor_node, local = self._last_match
                 graph.add_match(anchor_node, node, (local.x, local.y, local.theta))
-        self._last_match = None
+        self._last_match, self._cover, self._since_node = None, None, [0.0, 0.0]
         self._node_beams.append(beams)
         self._node_odometry.append(odometry)
         self._node_reach.append(float(beams.ranges.max()))
+        while resume and self.active:
+            self._finish(self.active.pop(0))
         if not self.active or self._filled(self.active[-1], 0.5):
             self.active.append(Submap(node, self.params.mapping, g.matcher.refine_max_distance_m + 0.1,
                                       g.matcher.sigma_m, g.submap_size_m))
@@ -272,13 +329,13 @@ class GraphSlam:
         for submap in self.active:
             submap.insert(node, beams, graph.poses[submap.anchor_node], pose)
         if self._filled(self.active[0], 1.0):
-            done = self.active.pop(0)
-            done.finish()
-            self.finished.append(done)
+            self._finish(self.active.pop(0))
         if not self._map_stale:
             self.mapper.update(beams, pose)
             self._map_poses.append(pose)
         closed = self.loops.close(node, self._points(beams), self.finished)
+        if tied:
+            self.loops.accepted()
         if closed:
             graph.optimize()
             self.stats.optimizations += 1
@@ -287,6 +344,12 @@ class GraphSlam:
             self.stats.loop_closures_accepted = graph.loops
             self._map_stale = self._map_stale or self._map_moved()
         return _at(graph.poses[node], pose.utime)
+
+    def _finish(self, submap: Submap) -> None:
+        """Finish `submap`: it takes no more scans, and its nodes' places count as covered."""
+        submap.finish()
+        self._finished_of[submap.nodes] = len(self.finished)
+        self.finished.append(submap)
 
     def _filled(self, submap: Submap, share: float) -> bool:
         g = self.params.graph

@@ -45,6 +45,11 @@ class LoopCloser:
         """An optimization kept a new closure: the drift the search allows for starts again from nothing."""
         self._path_since_closure_m = 0.0
 
+    @property
+    def path_since_closure_m(self) -> float:
+        """The path (m) over the nodes since the last accepted closure (or since the start): the drift's measure."""
+        return self._path_since_closure_m
+
     def close(self, node: int, points: np.ndarray | None, finished: Sequence[Submap]) -> bool:
         """Match the node's scan `points` against nearby finished submaps; add the closures confirmed to the
         graph (True if any)."""

@@ -130,9 +130,14 @@ class PoseGraph:
         self.size += 1
         return self.size - 1
 
-    def add_odometry(self, a: int, b: int, delta: tuple[float, float, float]) -> None:
+    def add_odometry(self, a: int, b: int, delta: tuple[float, float, float], path_m: float | None = None,
+                     turned_rad: float | None = None) -> None:
+        """The odometry's `delta` from node `a` to `b`; its noise grows with the path driven and the turns made
+        between them (`path_m`, `turned_rad`; by default the straight distance and turn of `delta`, which
+        understate a long way round that came back near `a`)."""
         p = self.params
-        distance, turn = float(np.hypot(delta[0], delta[1])), abs(delta[2])
+        distance = float(np.hypot(delta[0], delta[1])) if path_m is None else path_m
+        turn = abs(delta[2]) if turned_rad is None else turned_rad
         sigma_m = p.odometry_sigma_m + p.odometry_sigma_per_m * distance
         self.edges.append(Edge(a, b, delta, (sigma_m, sigma_m, p.odometry_sigma_rad + p.odometry_sigma_per_rad * turn)))
 

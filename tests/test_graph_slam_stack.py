@@ -97,7 +97,10 @@ def test_a_mission_with_graph_slam_explores_the_default_maze_without_false_closu
     world, start = load_world(mission.WORLD_NAMES[mission.DEFAULT_WORLD], None, mission.DEFAULT_SEED, None)
     result = mission.run_mission(world, start, mission.MissionParams(seed=mission.DEFAULT_SEED, method=GRAPH))
     assert result.result == "completed" and result.collisions == 0
-    assert result.map.explored_fraction > 0.99 and result.slam_counts["loop_closures_accepted"] > 10
+    # back on known ground its scans are matched on the finished submaps there and make no node (180 nodes,
+    # 442 when every 0.1 m made one); the maze's stretches of new ground are short, so closures, which only
+    # new nodes look for, are few or none
+    assert result.map.explored_fraction > 0.99 and result.slam_counts["graph_nodes"] < 300
     assert result.slam_max_m < 0.15
 
 
