@@ -40,7 +40,7 @@ def _floor_cell(coord_cells):
 
 @njit(cache=True)
 def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_per_cell, starts_xy, ends_xy, hits,
-               hit_odds, miss_odds, max_hit_count, guard_cells, lowest, highest):
+               hit_odds, miss_odds, max_hit_count, guard_cells, lowest, highest, row0=0, col0=0):
     """Log-odds update of `cells` (int8, [row, col]) for each beam from starts_xy[k] to ends_xy[k] (metres).
 
     Every cell a Bresenham line passes loses `miss_odds`, except, on a beam with a return (hits[k]), an
@@ -49,19 +49,21 @@ def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_pe
     to there, no obstacle seen). Values stay within [lowest, highest] (and the int8 bounds); cells outside the
     grid are skipped. A hit also moves the end cell's mean return position (hit_offsets[row, col] = x, y
     within the cell, 0..1) towards this return: a running mean over the last `max_hit_count` or so
-    (hit_counts counts up to it). Returns the number of beams ending outside the grid.
+    (hit_counts counts up to it). Returns the number of beams ending outside the grid. The arrays may hold a
+    window of the grid: its cell [0, 0] is the grid's cell [row0, col0] (the origin stays the grid's, so that
+    every ray passes the same cells as on the whole grid, to the last bit).
     """
     height, width = cells.shape
     inv = 1.0 / meters_per_cell
     guard_sq = guard_cells * guard_cells
     outside = 0
     for k in range(starts_xy.shape[0]):
-        x = _floor_cell((starts_xy[k, 0] - origin_x_m) * inv)
-        y = _floor_cell((starts_xy[k, 1] - origin_y_m) * inv)
+        x = _floor_cell((starts_xy[k, 0] - origin_x_m) * inv) - col0
+        y = _floor_cell((starts_xy[k, 1] - origin_y_m) * inv) - row0
         fx = (ends_xy[k, 0] - origin_x_m) * inv
         fy = (ends_xy[k, 1] - origin_y_m) * inv
-        x1 = _floor_cell(fx)
-        y1 = _floor_cell(fy)
+        x1 = _floor_cell(fx) - col0
+        y1 = _floor_cell(fy) - row0
         dx = abs(x1 - x)
         dy = -abs(y1 - y)
         sx = 1 if x < x1 else -1
@@ -85,8 +87,8 @@ def trace_rays(cells, hit_offsets, hit_counts, origin_x_m, origin_y_m, meters_pe
             _add_clamped(cells, x1, y1, hit_odds, lowest, highest)
             n = min(np.int32(hit_counts[y1, x1]) + 1, max_hit_count)
             hit_counts[y1, x1] = n
-            hit_offsets[y1, x1, 0] += (fx - x1 - hit_offsets[y1, x1, 0]) / n
-            hit_offsets[y1, x1, 1] += (fy - y1 - hit_offsets[y1, x1, 1]) / n
+            hit_offsets[y1, x1, 0] += (fx - (x1 + col0) - hit_offsets[y1, x1, 0]) / n
+            hit_offsets[y1, x1, 1] += (fy - (y1 + row0) - hit_offsets[y1, x1, 1]) / n
         else:
             _add_clamped(cells, x1, y1, -miss_odds, lowest, highest)
     return outside

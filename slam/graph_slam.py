@@ -3,8 +3,9 @@
 `GraphSlam(params).update(scan, odometry_pose) -> Pose` is a drop-in for full SLAM's `Slam` (see
 docs/SLAM.md): each scan is matched to the older of the two active submaps around the odometry prediction;
 scans taken after the robot moved become pose-graph nodes, go into the active submaps, and are matched
-against nearby finished submaps for loop closures; an accepted closure re-optimizes the graph, and the
-global occupancy grid is rebuilt from every node's scan at its corrected pose before it is next read. Where
+against nearby finished submaps for loop closures; an accepted closure re-optimizes the graph, and before the
+global occupancy grid (`slam.global_map`) is next read, the scans the graph moved are mapped again at their
+corrected poses, with the cells they touch. Where
 finished submaps already cover the place, a scan is matched against the covering one and makes no node, so
 the graph grows with the ground covered, not with the path driven.
 """
@@ -23,6 +24,7 @@ from mbot.scan import LidarScan
 from mbot.slam_status import MAPPING, SlamStatus
 from slam import scan_matcher
 from slam.beams import Beams, BeamCounts, beams_at_rest, prepare_beams, reference_time_us
+from slam.global_map import GlobalMap
 from slam.loop_closure import LoopCloser
 from slam.mapping import Mapper
 from slam.pose_graph import PoseGraph, PoseGraphParams
@@ -78,8 +80,8 @@ class GraphSlamParams:
     loop_agree_nodes: int = 12
     loop_agree_m: float = 0.1
     loop_agree_rad: float = 0.03
-    # the global map is rebuilt from every node only once the graph has moved some scan this far from where
-    # the map has it (small corrections after each closure would otherwise rebuild it for every scan)
+    # the global map moves a node's scan only once the graph has moved it this far from where the map has it
+    # (small corrections after each closure would otherwise map scans again for every scan)
     map_tolerance_m: float = 0.05
     graph: PoseGraphParams = PoseGraphParams()
 
@@ -112,7 +114,7 @@ class GraphSlamStats:
     loop_closures_found: int = 0        # closures that passed the score and inlier tests
     loop_closures_accepted: int = 0     # of those, kept in the graph after optimization
     optimizations: int = 0
-    map_rebuilds: int = 0
+    map_rebuilds: int = 0               # times the global map followed the graph (`GlobalMap.windows`, `rebuilds`)
 
 
 class GraphSlam:
@@ -121,23 +123,20 @@ class GraphSlam:
     def __init__(self, params: SlamParams, start_pose: Pose = Pose(0.0, 0.0, 0.0)) -> None:
         self.params = params
         self.start_pose = start_pose
-        self.mapper = Mapper(params.mapping)
+        self.global_map = GlobalMap(params.mapping, params.graph.map_tolerance_m)
         self.stats = GraphSlamStats()
         self.pose: Pose | None = None
         self.graph = PoseGraph(params.graph.graph)
         self.active: list[Submap] = []
         self.finished: list[Submap] = []
-        self._node_beams: list[Beams] = []
         self._node_odometry: list[Pose] = []
-        self._node_reach: list[float] = []    # each node's longest beam (m): how far a turn of it moves the map
         self._finished_of = np.full(64, -1, np.int64)   # per node: index in `finished` of a submap holding it
         self._cover: Submap | None = None     # the finished submap scans were matched against since the last node
         self._covered = False                 # whether the latest tracked scan was where `_cover` covers
         self._localized = False               # ... and matched there (scans carried by the odometry since too)
         self._since_node = [0.0, 0.0]         # path (m) and turns (rad) of the odometry since the last node
         self.loops = LoopCloser(params.graph, self.graph, self.stats)
-        self._map_stale = False
-        self._map_poses: list[Pose] = []      # the pose each node's scan has in the global map
+        self._map_stale = False               # the graph moved some scan further than the map's tolerance
         self._odometry: Pose | None = None
         self._time_us: int | None = None
         self._driven = False
@@ -148,10 +147,17 @@ class GraphSlam:
 
     @property
     def grid(self) -> OccupancyGrid | None:
-        """The global map, rebuilt from the nodes' scans at their corrected poses when the graph moved them."""
+        """The global map, with the scans the graph moved mapped again at their corrected poses."""
         if self._map_stale:
-            self._rebuild_map()
-        return self.mapper.grid
+            self.global_map.follow(self.graph.xyt)
+            self._map_stale = False
+            self.stats.map_rebuilds += 1
+        return self.global_map.grid
+
+    @property
+    def mapper(self) -> Mapper:
+        """The global map's `Mapper` (its counts of growth and clipped beams)."""
+        return self.global_map.mapper
 
     @property
     def map_corrected(self) -> bool:
@@ -317,9 +323,7 @@ class GraphSlam:
                 anchor_node, local = self._last_match
                 graph.add_match(anchor_node, node, (local.x, local.y, local.theta))
         self._last_match, self._cover, self._since_node = None, None, [0.0, 0.0]
-        self._node_beams.append(beams)
         self._node_odometry.append(odometry)
-        self._node_reach.append(float(beams.ranges.max()))
         while resume and self.active:
             self._finish(self.active.pop(0))
         if not self.active or self._filled(self.active[-1], 0.5):
@@ -330,9 +334,7 @@ class GraphSlam:
             submap.insert(node, beams, graph.poses[submap.anchor_node], pose)
         if self._filled(self.active[0], 1.0):
             self._finish(self.active.pop(0))
-        if not self._map_stale:
-            self.mapper.update(beams, pose)
-            self._map_poses.append(pose)
+        self.global_map.add(beams, pose)
         closed = self.loops.close(node, self._points(beams), self.finished)
         if tied:
             self.loops.accepted()
@@ -342,7 +344,7 @@ class GraphSlam:
             if graph.loops > self.stats.loop_closures_accepted:
                 self.loops.accepted()
             self.stats.loop_closures_accepted = graph.loops
-            self._map_stale = self._map_stale or self._map_moved()
+            self._map_stale = self._map_stale or self.global_map.moved(graph.xyt).size > 0
         return _at(graph.poses[node], pose.utime)
 
     def _finish(self, submap: Submap) -> None:
@@ -355,39 +357,10 @@ class GraphSlam:
         g = self.params.graph
         return len(submap) >= max(1, int(g.scans_per_submap * share)) or submap.travel_m >= g.submap_travel_m * share
 
-    # global map
-
-    def _map_moved(self) -> bool:
-        """Whether the graph moved a node's scan by more than `map_tolerance_m` from where the map has it
-        (a turn counts by the distance it moves the end of the node's longest beam)."""
-        done = len(self._map_poses)
-        if done == 0:
-            return False
-        old = np.array([(p.x, p.y, p.theta) for p in self._map_poses])
-        new = self.graph.xyt[:done]
-        turn = np.abs(np.remainder(new[:, 2] - old[:, 2] + np.pi, 2 * np.pi) - np.pi)
-        shift = np.hypot(new[:, 0] - old[:, 0], new[:, 1] - old[:, 1]) + turn * np.array(self._node_reach[:done])
-        return bool(shift.max() > self.params.graph.map_tolerance_m)
-
-    def _rebuild_map(self) -> None:
-        """Map every node's scan again at its corrected pose, on a grid of the current one's geometry."""
-        old = self.mapper.grid
-        start = None if old is None else OccupancyGrid.unknown(old.width, old.height, old.meters_per_cell,
-                                                                old.origin_x_m, old.origin_y_m)
-        mapper = Mapper(self.params.mapping, start)
-        mapper.times_grown, mapper.beams_clipped = self.mapper.times_grown, 0
-        for beams, pose in zip(self._node_beams, self.graph.poses):
-            mapper.update(beams, pose)
-        self._map_poses = list(self.graph.poses)
-        self.mapper, self._map_stale = mapper, False
-        self.stats.map_rebuilds += 1
-
     @property
     def nbytes(self) -> int:
         """Memory held by the submaps, the global map and the nodes' scans (bytes)."""
-        grid = self.mapper.grid
-        total = sum(s.nbytes for s in self.active + self.finished) + (0 if grid is None else grid.cells.size * 10)
-        return total + sum(b.starts.nbytes + b.ends.nbytes + b.ranges.nbytes + b.hits.nbytes for b in self._node_beams)
+        return sum(s.nbytes for s in self.active + self.finished) + self.global_map.nbytes
 
 
 def _at(pose: Pose, utime: int) -> Pose:

@@ -127,14 +127,16 @@ def test_loop_closure_corrects_drift_and_the_map_follows():
                          for t, o in zip(truth, odometry))
     closed, without = final_error(truth, estimates), final_error(truth, open_estimates)
     assert closed < without and closed < 0.05 and odometry_error > 0.5
-    # the published map is rebuilt from the corrected nodes: it is the map of their scans at their poses
+    # the published map follows the corrected nodes: it is the map of their scans at their map poses, each
+    # within the map's tolerance of the graph's
     grid = slam.grid
     assert s.map_rebuilds >= 1
     rebuilt = Mapper(MappingParams(), type(grid).unknown(grid.width, grid.height, grid.meters_per_cell,
                                                          grid.origin_x_m, grid.origin_y_m))
-    for beams, pose in zip(slam._node_beams, slam.graph.poses):
-        rebuilt.update(beams, pose)
+    for beams, xyt in zip(slam.global_map.beams, slam.global_map.poses):
+        rebuilt.update(beams, Pose(*xyt))
     assert np.array_equal(rebuilt.grid.cells, grid.cells)
+    assert slam.global_map.moved(slam.graph.xyt).size == 0
     # and it agrees with the world: nearly every occupied cell lies on a wall (within one cell)
     rows, cols = np.nonzero(grid.cells > 0)
     xs = grid.origin_x_m + (cols + 0.5) * CELL_M
