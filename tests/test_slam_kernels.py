@@ -133,6 +133,25 @@ def test_trace_rays_matches_reference(seed, rule):
     assert outside == expected[3]
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_trace_rays_into_a_window_of_the_grid_is_that_window_of_the_whole(seed):
+    rng = np.random.default_rng(seed)
+    h, w, mpc, ox, oy = 40, 50, 0.05, -1.0, -0.85
+    starts = np.column_stack((rng.uniform(ox, ox + w * mpc, 60), rng.uniform(oy, oy + h * mpc, 60)))
+    starts[:10] = np.round(starts[:10] / mpc) * mpc     # on cell boundaries, where rounding would tell
+    ends = starts + rng.normal(0, 0.6, (60, 2))
+    hits = rng.random(60) < 0.7
+    args = (7, 3, 4, 2.5, -40, 100)
+    whole = (np.zeros((h, w), np.int8), np.full((h, w, 2), 0.5, np.float32), np.zeros((h, w), np.uint8))
+    K.trace_rays(*whole, ox, oy, mpc, starts, ends, hits, *args)
+    row0, row1, col0, col1 = 7, 31, 12, 45
+    window = tuple(np.ascontiguousarray(a[row0:row1, col0:col1]) for a in
+                   (np.zeros((h, w), np.int8), np.full((h, w, 2), 0.5, np.float32), np.zeros((h, w), np.uint8)))
+    K.trace_rays(*window, ox, oy, mpc, starts, ends, hits, *args, row0, col0)
+    for part, full in zip(window, whole):
+        np.testing.assert_array_equal(part, full[row0:row1, col0:col1])
+
+
 def test_trace_rays_marks_free_cells_and_the_hit():
     cells = np.zeros((1, 10), np.int8)
     offsets = np.full((1, 10, 2), 0.5, np.float32)
