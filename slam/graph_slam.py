@@ -56,6 +56,11 @@ class GraphSlamParams:
     # a node after more than this much path of such scans starts new submaps (the active ones did not see the
     # way; a scan or two on known ground, as sparse scans passing a known place, leaves them be)
     cover_resume_m: float = 2.0
+    # ... and only while such matches move the pose from the prediction by at most these: a larger move means
+    # the old ground and the graph's chain disagree (drift no closure has corrected), and until a closure is
+    # accepted scans make nodes again, which the closures need
+    cover_agree_m: float = 0.05
+    cover_agree_rad: float = 0.03
     track_motion_m: float = 0.02        # a scan is matched once the odometry moved this far ...
     track_rotation_rad: float = 0.02    # ... or turned this much since the last match (else carried by it)
     tracking_min_score: float = 0.25    # a tracking match scoring less is not trusted: odometry is followed
@@ -92,7 +97,8 @@ class GraphSlamParams:
                              "loop_min_node_gap >= 0")
         if not (self.submap_size_m > 0 and self.submap_travel_m > 0 and self.node_motion_m >= 0 and self.node_rotation_rad >= 0
                 and self.loop_window_m >= 0 and self.loop_window_rad >= 0 and self.loop_search_m >= 0
-                and min(self.cover_m, self.cover_rad, self.cover_after_closure_m, self.cover_resume_m) >= 0):
+                and min(self.cover_m, self.cover_rad, self.cover_after_closure_m, self.cover_resume_m,
+                        self.cover_agree_m, self.cover_agree_rad) >= 0):
             raise ValueError("submap size must be positive, motion thresholds, cover limits and loop windows "
                              "non-negative")
 
@@ -107,6 +113,7 @@ class GraphSlamStats:
     scans_with_bad_pose: int = 0
     scans_not_mapped: int = 0           # tracked but not made a node (the robot had not moved enough, or ...
     scans_localized: int = 0            # ... the scan was matched where finished submaps cover the place)
+    cover_disagreements: int = 0        # matches on known ground too far from the prediction (see cover_agree_m)
     beams: BeamCounts = field(default_factory=BeamCounts)
     nodes: int = 0
     submaps: int = 0
@@ -134,6 +141,7 @@ class GraphSlam:
         self._cover: Submap | None = None     # the finished submap scans were matched against since the last node
         self._covered = False                 # whether the latest tracked scan was where `_cover` covers
         self._localized = False               # ... and matched there (scans carried by the odometry since too)
+        self._cover_blocked = False           # known ground disagreed with the chain: no cover until a closure
         self._since_node = [0.0, 0.0]         # path (m) and turns (rad) of the odometry since the last node
         self.loops = LoopCloser(params.graph, self.graph, self.stats)
         self._map_stale = False               # the graph moved some scan further than the map's tolerance
@@ -232,9 +240,12 @@ class GraphSlam:
             self._last_match = None
             pose = compose(self._matched[0], relative_pose(self._matched[1], odometry), t_ref)
         else:
-            pose = self._track(beams, compose(self.pose, relative_pose(self._odometry, odometry), t_ref))
-            self._matched = (pose, odometry)
+            predicted = compose(self.pose, relative_pose(self._odometry, odometry), t_ref)
+            pose = self._track(beams, predicted)
             self._localized = self._covered and self._last_match is not None
+            if self._localized and not self._agrees(predicted, pose):
+                pose = self._disagree(predicted)
+            self._matched = (pose, odometry)
         self.pose = pose
         if len(beams) and self._becomes_node(odometry) and not self._localized:
             self.pose = self._add_node(beams, pose, odometry)
@@ -283,7 +294,7 @@ class GraphSlam:
         """The finished submap of the nearest node within `cover_m` and `cover_rad` of `pose`, if the graph was
         tied to old ground within the last `cover_after_closure_m` of path (else None)."""
         g, n = self.params.graph, self.graph.size
-        if n == 0 or self.loops.path_since_closure_m > g.cover_after_closure_m:
+        if n == 0 or self._cover_blocked or self.loops.path_since_closure_m > g.cover_after_closure_m:
             return None
         xyt, home = self.graph.xyt, self._finished_of[:n]
         distance = np.hypot(xyt[:, 0] - pose.x, xyt[:, 1] - pose.y)
@@ -292,6 +303,19 @@ class GraphSlam:
         if near.size == 0:
             return None
         return self.finished[home[near[np.argmin(distance[near])]]]
+
+    def _agrees(self, predicted: Pose, matched: Pose) -> bool:
+        """Whether a match on known ground moved the pose from the prediction within the cover agreement limits."""
+        g = self.params.graph
+        dx, dy, dtheta = relative_pose(predicted, matched)
+        return math.hypot(dx, dy) <= g.cover_agree_m and abs(dtheta) <= g.cover_agree_rad
+
+    def _disagree(self, predicted: Pose) -> Pose:
+        """Known ground put the scan too far from the prediction: the scan keeps the prediction, and scans
+        make nodes (matched on the active submap) until a closure is accepted."""
+        self._cover_blocked, self._localized, self._last_match = True, False, None
+        self.stats.cover_disagreements += 1
+        return predicted
 
     @staticmethod
     def _moved(before: Pose, after: Pose, motion_m: float, rotation_rad: float) -> bool:
@@ -343,6 +367,7 @@ class GraphSlam:
             self.stats.optimizations += 1
             if graph.loops > self.stats.loop_closures_accepted:
                 self.loops.accepted()
+                self._cover_blocked = False
             self.stats.loop_closures_accepted = graph.loops
             self._map_stale = self._map_stale or self.global_map.moved(graph.xyt).size > 0
         return _at(graph.poses[node], pose.utime)
