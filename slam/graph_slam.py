@@ -244,7 +244,7 @@ class GraphSlam:
             pose = self._track(beams, predicted)
             self._localized = self._covered and self._last_match is not None
             if self._localized and not self._agrees(predicted, pose):
-                pose = self._disagree(predicted)
+                pose = self._disagree(beams, predicted)
             self._matched = (pose, odometry)
         self.pose = pose
         if len(beams) and self._becomes_node(odometry) and not self._localized:
@@ -283,12 +283,13 @@ class GraphSlam:
 
     def _tracking_submap(self, pose: Pose) -> Submap | None:
         """The submap to match a scan near `pose` against: the finished one that covers the place
-        (`_covering`), else the one the scans since the last node were matched against, else the older
-        active one."""
+        (`_covering`), else the one the scans since the last node were matched against (unless it disagreed),
+        else the older active one."""
         covering = self._covering(pose)
         self._covered = covering is not None
         self._cover = covering or self._cover
-        return self._cover or (self.active[0] if self.active else None)
+        recent = None if self._cover_blocked else self._cover
+        return recent or (self.active[0] if self.active else None)
 
     def _covering(self, pose: Pose) -> Submap | None:
         """The finished submap of the nearest node within `cover_m` and `cover_rad` of `pose`, if the graph was
@@ -310,12 +311,12 @@ class GraphSlam:
         dx, dy, dtheta = relative_pose(predicted, matched)
         return math.hypot(dx, dy) <= g.cover_agree_m and abs(dtheta) <= g.cover_agree_rad
 
-    def _disagree(self, predicted: Pose) -> Pose:
-        """Known ground put the scan too far from the prediction: the scan keeps the prediction, and scans
-        make nodes (matched on the active submap) until a closure is accepted."""
-        self._cover_blocked, self._localized, self._last_match = True, False, None
+    def _disagree(self, beams: Beams, predicted: Pose) -> Pose:
+        """Known ground put the scan too far from the prediction: the scan is matched on the active submap
+        instead, and scans make nodes there until a closure is accepted."""
+        self._cover_blocked, self._localized = True, False
         self.stats.cover_disagreements += 1
-        return predicted
+        return self._track(beams, predicted)
 
     @staticmethod
     def _moved(before: Pose, after: Pose, motion_m: float, rotation_rad: float) -> bool:
