@@ -107,7 +107,8 @@ class GlobalMap:
         # the window is traced into fresh arrays with the grid's origin (a window grid of its own, with an
         # origin of its own, would round some ray ends into the next cell), then copied in
         shape = (row1 - row0, col1 - col0)
-        cells, offsets, counts = np.zeros(shape, np.int8), np.full(shape + (2,), 0.5, np.float32), np.zeros(shape, np.uint8)
+        cells, counts = np.zeros(shape, np.int8), np.zeros(shape, np.uint8)
+        offsets = np.full(shape + (2,), 0.5, np.float32)
         p = self.params
         hit, miss, guard_m, lowest, highest = p.ray_update()
         for k in reach:

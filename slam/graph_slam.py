@@ -5,9 +5,8 @@ docs/SLAM.md): each scan is matched to the older of the two active submaps aroun
 scans taken after the robot moved become pose-graph nodes, go into the active submaps, and are matched
 against nearby finished submaps for loop closures; an accepted closure re-optimizes the graph, and before the
 global occupancy grid (`slam.global_map`) is next read, the scans the graph moved are mapped again at their
-corrected poses, with the cells they touch. Where
-finished submaps already cover the place, a scan is matched against the covering one and makes no node, so
-the graph grows with the ground covered, not with the path driven.
+corrected poses, with the cells they touch. Where finished submaps already cover the place, a scan is matched
+against the covering one and makes no node, so the graph grows with the ground covered, not the path driven.
 """
 
 from __future__ import annotations
@@ -53,14 +52,14 @@ class GraphSlamParams:
     cover_m: float = 0.2
     cover_rad: float = math.pi
     cover_after_closure_m: float = 3.0
-    # a node after more than this much path of such scans starts new submaps (the active ones did not see the
-    # way; a scan or two on known ground, as sparse scans passing a known place, leaves them be)
-    cover_resume_m: float = 2.0
     # ... and only while such matches move the pose from the prediction by at most these: a larger move means
     # the old ground and the graph's chain disagree (drift no closure has corrected), and until a closure is
     # accepted scans make nodes again, which the closures need
     cover_agree_m: float = 0.05
     cover_agree_rad: float = 0.03
+    # a node after more than this much path of such scans starts new submaps (the active ones did not see the
+    # way; a scan or two on known ground, as sparse scans passing a known place, leaves them be)
+    cover_resume_m: float = 2.0
     track_motion_m: float = 0.02        # a scan is matched once the odometry moved this far ...
     track_rotation_rad: float = 0.02    # ... or turned this much since the last match (else carried by it)
     tracking_min_score: float = 0.25    # a tracking match scoring less is not trusted: odometry is followed
@@ -337,7 +336,8 @@ class GraphSlam:
         # back on new ground after a way on old ground: the active submaps did not see that way
         resume = self._cover is not None and self._since_node[0] > g.cover_resume_m
         # this node's scan was matched on old ground: the graph is tied to it here
-        tied = self._cover is not None and self._last_match is not None and self._last_match[0] == self._cover.anchor_node
+        tied = (self._cover is not None and self._last_match is not None
+                and self._last_match[0] == self._cover.anchor_node)
         node = graph.add_node(pose)
         if node == self._finished_of.size:
             self._finished_of = np.concatenate((self._finished_of, np.full_like(self._finished_of, -1)))
