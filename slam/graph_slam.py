@@ -3,8 +3,10 @@
 `GraphSlam(params).update(scan, odometry_pose) -> Pose` is a drop-in for full SLAM's `Slam` (see
 docs/SLAM.md): each scan is matched to the older of the two active submaps around the odometry prediction;
 scans taken after the robot moved become pose-graph nodes, go into the active submaps, and are matched
-against nearby finished submaps for loop closures; an accepted closure re-optimizes the graph, and the
-global occupancy grid is rebuilt from every node's scan at its corrected pose before it is next read.
+against nearby finished submaps for loop closures; an accepted closure re-optimizes the graph, and before the
+global occupancy grid (`slam.global_map`) is next read, the scans the graph moved are mapped again at their
+corrected poses, with the cells they touch. Where finished submaps already cover the place, a scan is matched
+against the covering one and makes no node, so the graph grows with the ground covered, not the path driven.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from mbot.scan import LidarScan
 from mbot.slam_status import MAPPING, SlamStatus
 from slam import scan_matcher
 from slam.beams import Beams, BeamCounts, beams_at_rest, prepare_beams, reference_time_us
+from slam.global_map import GlobalMap
 from slam.loop_closure import LoopCloser
 from slam.mapping import Mapper
 from slam.pose_graph import PoseGraph, PoseGraphParams
@@ -42,6 +45,21 @@ class GraphSlamParams:
     submap_size_m: float = 10.0         # a submap's first grid (it grows as beams leave it)
     node_motion_m: float = 0.1          # a scan becomes a node when the robot moved this far ...
     node_rotation_rad: float = 0.1      # ... or turned this much since the last node (always before it first moved)
+    # ... but not where the map is known: a scan matched against the finished submap of a node within cover_m
+    # and cover_rad of it makes no node, while the graph was tied to old ground (an accepted closure, or such
+    # a scan) within the last cover_after_closure_m of the nodes' path (else a drifted estimate would be
+    # matched onto old ground that no closure has checked yet)
+    cover_m: float = 0.2
+    cover_rad: float = math.pi
+    cover_after_closure_m: float = 3.0
+    # ... and only while such matches move the pose from the prediction by at most these: a larger move means
+    # the old ground and the graph's chain disagree (drift no closure has corrected), and until a closure is
+    # accepted scans make nodes again, which the closures need
+    cover_agree_m: float = 0.05
+    cover_agree_rad: float = 0.03
+    # a node after more than this much path of such scans starts new submaps (the active ones did not see the
+    # way; a scan or two on known ground, as sparse scans passing a known place, leaves them be)
+    cover_resume_m: float = 2.0
     track_motion_m: float = 0.02        # a scan is matched once the odometry moved this far ...
     track_rotation_rad: float = 0.02    # ... or turned this much since the last match (else carried by it)
     tracking_min_score: float = 0.25    # a tracking match scoring less is not trusted: odometry is followed
@@ -66,8 +84,8 @@ class GraphSlamParams:
     loop_agree_nodes: int = 12
     loop_agree_m: float = 0.1
     loop_agree_rad: float = 0.03
-    # the global map is rebuilt from every node only once the graph has moved some scan this far from where
-    # the map has it (small corrections after each closure would otherwise rebuild it for every scan)
+    # the global map moves a node's scan only once the graph has moved it this far from where the map has it
+    # (small corrections after each closure would otherwise map scans again for every scan)
     map_tolerance_m: float = 0.05
     graph: PoseGraphParams = PoseGraphParams()
 
@@ -77,8 +95,11 @@ class GraphSlamParams:
             raise ValueError("scans_per_submap must be >= 2, loop_every_nodes >= 1, loop_submaps_per_node and "
                              "loop_min_node_gap >= 0")
         if not (self.submap_size_m > 0 and self.submap_travel_m > 0 and self.node_motion_m >= 0 and self.node_rotation_rad >= 0
-                and self.loop_window_m >= 0 and self.loop_window_rad >= 0 and self.loop_search_m >= 0):
-            raise ValueError("submap size must be positive, motion thresholds and loop windows non-negative")
+                and self.loop_window_m >= 0 and self.loop_window_rad >= 0 and self.loop_search_m >= 0
+                and min(self.cover_m, self.cover_rad, self.cover_after_closure_m, self.cover_resume_m,
+                        self.cover_agree_m, self.cover_agree_rad) >= 0):
+            raise ValueError("submap size must be positive, motion thresholds, cover limits and loop windows "
+                             "non-negative")
 
 
 @dataclass
@@ -89,7 +110,9 @@ class GraphSlamStats:
     filter_updates: int = 0
     scans_without_beams: int = 0
     scans_with_bad_pose: int = 0
-    scans_not_mapped: int = 0           # tracked but not made a node (the robot had not moved enough)
+    scans_not_mapped: int = 0           # tracked but not made a node (the robot had not moved enough, or ...
+    scans_localized: int = 0            # ... the scan was matched where finished submaps cover the place)
+    cover_disagreements: int = 0        # matches on known ground too far from the prediction (see cover_agree_m)
     beams: BeamCounts = field(default_factory=BeamCounts)
     nodes: int = 0
     submaps: int = 0
@@ -97,7 +120,7 @@ class GraphSlamStats:
     loop_closures_found: int = 0        # closures that passed the score and inlier tests
     loop_closures_accepted: int = 0     # of those, kept in the graph after optimization
     optimizations: int = 0
-    map_rebuilds: int = 0
+    map_rebuilds: int = 0               # times the global map followed the graph (`GlobalMap.windows`, `rebuilds`)
 
 
 class GraphSlam:
@@ -106,18 +129,21 @@ class GraphSlam:
     def __init__(self, params: SlamParams, start_pose: Pose = Pose(0.0, 0.0, 0.0)) -> None:
         self.params = params
         self.start_pose = start_pose
-        self.mapper = Mapper(params.mapping)
+        self.global_map = GlobalMap(params.mapping, params.graph.map_tolerance_m)
         self.stats = GraphSlamStats()
         self.pose: Pose | None = None
         self.graph = PoseGraph(params.graph.graph)
         self.active: list[Submap] = []
         self.finished: list[Submap] = []
-        self._node_beams: list[Beams] = []
         self._node_odometry: list[Pose] = []
-        self._node_reach: list[float] = []    # each node's longest beam (m): how far a turn of it moves the map
+        self._finished_of = np.full(64, -1, np.int64)   # per node: index in `finished` of a submap holding it
+        self._cover: Submap | None = None     # the finished submap scans were matched against since the last node
+        self._covered = False                 # whether the latest tracked scan was where `_cover` covers
+        self._localized = False               # ... and matched there (scans carried by the odometry since too)
+        self._cover_blocked = False           # known ground disagreed with the chain: no cover until a closure
+        self._since_node = [0.0, 0.0]         # path (m) and turns (rad) of the odometry since the last node
         self.loops = LoopCloser(params.graph, self.graph, self.stats)
-        self._map_stale = False
-        self._map_poses: list[Pose] = []      # the pose each node's scan has in the global map
+        self._map_stale = False               # the graph moved some scan further than the map's tolerance
         self._odometry: Pose | None = None
         self._time_us: int | None = None
         self._driven = False
@@ -128,10 +154,17 @@ class GraphSlam:
 
     @property
     def grid(self) -> OccupancyGrid | None:
-        """The global map, rebuilt from the nodes' scans at their corrected poses when the graph moved them."""
+        """The global map, with the scans the graph moved mapped again at their corrected poses."""
         if self._map_stale:
-            self._rebuild_map()
-        return self.mapper.grid
+            self.global_map.follow(self.graph.xyt)
+            self._map_stale = False
+            self.stats.map_rebuilds += 1
+        return self.global_map.grid
+
+    @property
+    def mapper(self) -> Mapper:
+        """The global map's `Mapper` (its counts of growth and clipped beams)."""
+        return self.global_map.mapper
 
     @property
     def map_corrected(self) -> bool:
@@ -162,9 +195,9 @@ class GraphSlam:
     def agrees_better(self, scan: LidarScan, odometry: Pose, alternative: Pose) -> bool:
         """Whether `scan` fits the submap better from the pose the odometry `alternative` predicts than from
         the one `odometry` predicts (how an odometry jump is judged); False with nothing to judge by."""
-        if self.pose is None or self._odometry is None or not self.active:
+        submap = None if self.pose is None else self._tracking_submap(self.pose)
+        if submap is None or self._odometry is None:
             return False
-        submap = self.active[0]
         points = self._points(beams_at_rest(scan, self.params.mapping.min_range_m,
                                             self.params.mapping.max_range_m, self.params.mapping.max_range_tolerance_m))
         if points is None:
@@ -192,6 +225,10 @@ class GraphSlam:
         self.stats.beams.add(beams.counts)
         if len(beams) == 0:
             self.stats.scans_without_beams += 1
+        if self._odometry is not None:
+            dx, dy, dtheta = relative_pose(self._odometry, odometry)
+            self._since_node[0] += math.hypot(dx, dy)
+            self._since_node[1] += abs(dtheta)
         if self.pose is None:
             pose = _at(self.start_pose, t_ref)
             self._matched = (pose, odometry)
@@ -202,13 +239,18 @@ class GraphSlam:
             self._last_match = None
             pose = compose(self._matched[0], relative_pose(self._matched[1], odometry), t_ref)
         else:
-            pose = self._track(beams, compose(self.pose, relative_pose(self._odometry, odometry), t_ref))
+            predicted = compose(self.pose, relative_pose(self._odometry, odometry), t_ref)
+            pose = self._track(beams, predicted)
+            self._localized = self._covered and self._last_match is not None
+            if self._localized and not self._agrees(predicted, pose):
+                pose = self._disagree(beams, predicted)
             self._matched = (pose, odometry)
         self.pose = pose
-        if len(beams) and self._becomes_node(odometry):
+        if len(beams) and self._becomes_node(odometry) and not self._localized:
             self.pose = self._add_node(beams, pose, odometry)
         else:
             self.stats.scans_not_mapped += 1
+            self.stats.scans_localized += self._localized
         self._odometry, self._time_us = odometry, t_ref
         return self.pose
 
@@ -224,9 +266,9 @@ class GraphSlam:
         """The pose of the scan matched to the older active submap around `predicted`."""
         self._last_match = None
         points = self._points(beams)
-        if points is None or not self.active:
+        submap = self._tracking_submap(predicted)
+        if points is None or submap is None:
             return predicted
-        submap = self.active[0]
         anchor = self.graph.poses[submap.anchor_node]
         g = self.params.graph
         result = scan_matcher.match(submap.match_grid(), points, Pose(*relative_pose(anchor, predicted)), g.matcher,
@@ -237,6 +279,43 @@ class GraphSlam:
         self.stats.filter_updates += 1
         self._last_match = (submap.anchor_node, result.pose)
         return compose(anchor, (result.pose.x, result.pose.y, result.pose.theta), predicted.utime)
+
+    def _tracking_submap(self, pose: Pose) -> Submap | None:
+        """The submap to match a scan near `pose` against: the finished one that covers the place
+        (`_covering`), else the one the scans since the last node were matched against (unless it disagreed),
+        else the older active one."""
+        covering = self._covering(pose)
+        self._covered = covering is not None
+        self._cover = covering or self._cover
+        recent = None if self._cover_blocked else self._cover
+        return recent or (self.active[0] if self.active else None)
+
+    def _covering(self, pose: Pose) -> Submap | None:
+        """The finished submap of the nearest node within `cover_m` and `cover_rad` of `pose`, if the graph was
+        tied to old ground within the last `cover_after_closure_m` of path (else None)."""
+        g, n = self.params.graph, self.graph.size
+        if n == 0 or self._cover_blocked or self.loops.path_since_closure_m > g.cover_after_closure_m:
+            return None
+        xyt, home = self.graph.xyt, self._finished_of[:n]
+        distance = np.hypot(xyt[:, 0] - pose.x, xyt[:, 1] - pose.y)
+        turn = np.abs(np.remainder(xyt[:, 2] - pose.theta + np.pi, 2 * np.pi) - np.pi)
+        near = np.flatnonzero((home >= 0) & (distance <= g.cover_m) & (turn <= g.cover_rad))
+        if near.size == 0:
+            return None
+        return self.finished[home[near[np.argmin(distance[near])]]]
+
+    def _agrees(self, predicted: Pose, matched: Pose) -> bool:
+        """Whether a match on known ground moved the pose from the prediction within the cover agreement limits."""
+        g = self.params.graph
+        dx, dy, dtheta = relative_pose(predicted, matched)
+        return math.hypot(dx, dy) <= g.cover_agree_m and abs(dtheta) <= g.cover_agree_rad
+
+    def _disagree(self, beams: Beams, predicted: Pose) -> Pose:
+        """Known ground put the scan too far from the prediction: the scan is matched on the active submap
+        instead, and scans make nodes there until a closure is accepted."""
+        self._cover_blocked, self._localized = True, False
+        self.stats.cover_disagreements += 1
+        return self._track(beams, predicted)
 
     @staticmethod
     def _moved(before: Pose, after: Pose, motion_m: float, rotation_rad: float) -> bool:
@@ -254,17 +333,24 @@ class GraphSlam:
     def _add_node(self, beams: Beams, pose: Pose, odometry: Pose) -> Pose:
         """Make the scan a node: its edges, its submaps, loop closures; returns its (re-optimized) pose."""
         graph, g = self.graph, self.params.graph
+        # back on new ground after a way on old ground: the active submaps did not see that way
+        resume = self._cover is not None and self._since_node[0] > g.cover_resume_m
+        # this node's scan was matched on old ground: the graph is tied to it here
+        tied = (self._cover is not None and self._last_match is not None
+                and self._last_match[0] == self._cover.anchor_node)
         node = graph.add_node(pose)
+        if node == self._finished_of.size:
+            self._finished_of = np.concatenate((self._finished_of, np.full_like(self._finished_of, -1)))
         self.stats.nodes += 1
         if node > 0:
-            graph.add_odometry(node - 1, node, relative_pose(self._node_odometry[-1], odometry))
+            graph.add_odometry(node - 1, node, relative_pose(self._node_odometry[-1], odometry), *self._since_node)
             if self._last_match is not None:
                 anchor_node, local = self._last_match
                 graph.add_match(anchor_node, node, (local.x, local.y, local.theta))
-        self._last_match = None
-        self._node_beams.append(beams)
+        self._last_match, self._cover, self._since_node = None, None, [0.0, 0.0]
         self._node_odometry.append(odometry)
-        self._node_reach.append(float(beams.ranges.max()))
+        while resume and self.active:
+            self._finish(self.active.pop(0))
         if not self.active or self._filled(self.active[-1], 0.5):
             self.active.append(Submap(node, self.params.mapping, g.matcher.refine_max_distance_m + 0.1,
                                       g.matcher.sigma_m, g.submap_size_m))
@@ -272,59 +358,35 @@ class GraphSlam:
         for submap in self.active:
             submap.insert(node, beams, graph.poses[submap.anchor_node], pose)
         if self._filled(self.active[0], 1.0):
-            done = self.active.pop(0)
-            done.finish()
-            self.finished.append(done)
-        if not self._map_stale:
-            self.mapper.update(beams, pose)
-            self._map_poses.append(pose)
+            self._finish(self.active.pop(0))
+        self.global_map.add(beams, pose)
         closed = self.loops.close(node, self._points(beams), self.finished)
+        if tied:
+            self.loops.accepted()
         if closed:
             graph.optimize()
             self.stats.optimizations += 1
             if graph.loops > self.stats.loop_closures_accepted:
                 self.loops.accepted()
+                self._cover_blocked = False
             self.stats.loop_closures_accepted = graph.loops
-            self._map_stale = self._map_stale or self._map_moved()
+            self._map_stale = self._map_stale or self.global_map.moved(graph.xyt).size > 0
         return _at(graph.poses[node], pose.utime)
+
+    def _finish(self, submap: Submap) -> None:
+        """Finish `submap`: it takes no more scans, and its nodes' places count as covered."""
+        submap.finish()
+        self._finished_of[submap.nodes] = len(self.finished)
+        self.finished.append(submap)
 
     def _filled(self, submap: Submap, share: float) -> bool:
         g = self.params.graph
         return len(submap) >= max(1, int(g.scans_per_submap * share)) or submap.travel_m >= g.submap_travel_m * share
 
-    # global map
-
-    def _map_moved(self) -> bool:
-        """Whether the graph moved a node's scan by more than `map_tolerance_m` from where the map has it
-        (a turn counts by the distance it moves the end of the node's longest beam)."""
-        done = len(self._map_poses)
-        if done == 0:
-            return False
-        old = np.array([(p.x, p.y, p.theta) for p in self._map_poses])
-        new = self.graph.xyt[:done]
-        turn = np.abs(np.remainder(new[:, 2] - old[:, 2] + np.pi, 2 * np.pi) - np.pi)
-        shift = np.hypot(new[:, 0] - old[:, 0], new[:, 1] - old[:, 1]) + turn * np.array(self._node_reach[:done])
-        return bool(shift.max() > self.params.graph.map_tolerance_m)
-
-    def _rebuild_map(self) -> None:
-        """Map every node's scan again at its corrected pose, on a grid of the current one's geometry."""
-        old = self.mapper.grid
-        start = None if old is None else OccupancyGrid.unknown(old.width, old.height, old.meters_per_cell,
-                                                                old.origin_x_m, old.origin_y_m)
-        mapper = Mapper(self.params.mapping, start)
-        mapper.times_grown, mapper.beams_clipped = self.mapper.times_grown, 0
-        for beams, pose in zip(self._node_beams, self.graph.poses):
-            mapper.update(beams, pose)
-        self._map_poses = list(self.graph.poses)
-        self.mapper, self._map_stale = mapper, False
-        self.stats.map_rebuilds += 1
-
     @property
     def nbytes(self) -> int:
         """Memory held by the submaps, the global map and the nodes' scans (bytes)."""
-        grid = self.mapper.grid
-        total = sum(s.nbytes for s in self.active + self.finished) + (0 if grid is None else grid.cells.size * 10)
-        return total + sum(b.starts.nbytes + b.ends.nbytes + b.ranges.nbytes + b.hits.nbytes for b in self._node_beams)
+        return sum(s.nbytes for s in self.active + self.finished) + self.global_map.nbytes
 
 
 def _at(pose: Pose, utime: int) -> Pose:
