@@ -36,9 +36,11 @@ class GraphSlamParams:
     """The front end (submaps, tracking), the loop-closure search and the back end (`PoseGraphParams`)."""
 
     # a submap holds this many nodes, or fewer over this much path (sparse scans: a long path inside one
-    # submap bends it); a new one starts when the newest is half full
+    # submap bends it); a new one starts when the newest is half full, so the one scans are matched to holds
+    # at least half this path (at 4 m the datasets' scans, 0.5-0.7 m apart, met submaps of 3-4 scans and
+    # their headings drifted; docs/BENCHMARKS.md "Graph SLAM")
     scans_per_submap: int = 30
-    submap_travel_m: float = 4.0
+    submap_travel_m: float = 8.0
     submap_size_m: float = 10.0         # a submap's first grid (it grows as beams leave it)
     node_motion_m: float = 0.1          # a scan becomes a node when the robot moved this far ...
     node_rotation_rad: float = 0.1      # ... or turned this much since the last node (always before it first moved)
@@ -49,7 +51,8 @@ class GraphSlamParams:
     # finished submaps with a node this near the scan are loop candidates (plus loop_growth_per_m times the
     # path driven since the last accepted closure, the odometry's drift, up to loop_max_growth_m) ...
     loop_search_m: float = 5.0
-    loop_min_node_gap: int = 60         # ... when their newest node is at least this many nodes older
+    loop_min_node_gap: int = 30         # ... when their newest node is at least this many nodes older (at 60,
+                                        # a dataset's corridor driven there and back within 30 m had no closure)
     # loop-closure search window around the current estimate ... (the search keeps the best fit in it, so it
     # is also the largest correction a closure may make: at 1.5 m a maze's corridors, 0.6 m apart, fitted an
     # old submap one corridor over and two such closures agreed; the drift is what loop_growth_per_m adds)
