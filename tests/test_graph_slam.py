@@ -147,6 +147,24 @@ def test_loop_closure_corrects_drift_and_the_map_follows():
     assert near / len(xs) > 0.95
 
 
+def test_sparse_scans_are_matched_to_submaps_of_many_scans():
+    """Scans 0.6 m apart (as the datasets'): once the first submap is finished, the submap each scan is
+    matched to holds at least 7 of them (half of submap_travel_m: at 4 m as few as 3, and their headings
+    drifted), and the tracking stays within 5 cm of the truth."""
+    world, truth = ring_world(), loop_path(step_m=0.6)
+    odometry = drifting_odometry(truth, 0.03, 1.02)
+    slam = GraphSlam(GRAPH_PARAMS, truth[0])
+    rng = np.random.default_rng(5)
+    held, errors = [], []
+    for k, (pose, odo) in enumerate(zip(truth, odometry)):
+        if slam.finished:
+            held.append(len(slam.active[0]))
+        estimate = slam.update(scan_at(world, pose, 1_000_000 + k * 3_000_000, rng), replace(odo, utime=0))
+        errors.append(pose.distance_to(estimate))
+    assert len(held) > 20 and min(held) >= 7
+    assert max(errors) < 0.05
+
+
 def test_a_false_closure_in_a_symmetric_corridor_is_rejected():
     """A straight featureless corridor: a loop edge claiming node 40 is where node 10 was seen 2 m further on
     (what a matcher would find there) disagrees with the scan matches and odometry and is taken out."""
