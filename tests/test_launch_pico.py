@@ -1,7 +1,7 @@
 """`mbot launch --profile robot --board pico`: the whole stack as OS processes on real LCM, the robot being
 `mbot sim --board pico` (the emulated MBot control board on a pty, the simulated RPLidar on another),
-reached only through `mbot bridge` and `mbot lidar`: it explores the boxes world completely and returns
-home, then stops cleanly. And the launcher's plan for each board."""
+reached only through `mbot bridge` and `mbot lidar`: it explores a small maze completely and returns home,
+then stops cleanly. And the launcher's plan for each board."""
 
 from __future__ import annotations
 
@@ -19,6 +19,8 @@ import pytest
 from conftest import subprocess_env
 from lcmtypes import exploration_status_t, pose_xyt_t
 from mbot.errors import UserError
+from mbot.maps.mapfile import write_map
+from mbot.robot.sim.worlds import maze
 from mbot.stack.launch import add_arguments, plan, run
 from mbot.testkit.livebus import Listener
 
@@ -40,9 +42,13 @@ def _wait_for_ports(path, proc):
 
 
 def test_the_emulated_control_board_through_the_bridge_explores_a_world_completely(lcm_url, tmp_path):
-    # boxes seed 2: of the boxes worlds the quickest to explore (37 s simulated, against 55 s for seed 0)
-    robot = _mbot("sim", "--board", "pico", "--world", "boxes", "--seed", "2", "--ports-file",
-                  str(tmp_path / "ports.json"), "--lcm-url", lcm_url)
+    # a maze of 2 x 2 cells whose far cells lie out of sight of the start: 16 s of exploring on the simulated
+    # runner, 1.9 m driven (the quickest boxes world, seed 2, took 37 s)
+    world, start = maze(1, rows=2, cols=2)
+    write_map(world.to_grid(), tmp_path / "maze.map")
+    robot = _mbot("sim", "--board", "pico", "--map", str(tmp_path / "maze.map"), "--start",
+                  f"{start.x},{start.y},{start.theta}", "--seed", "1", "--ports-file", str(tmp_path / "ports.json"),
+                  "--lcm-url", lcm_url)
     launch = None
     try:
         ports = _wait_for_ports(tmp_path / "ports.json", robot)

@@ -33,15 +33,16 @@ CLEARANCE = PARAMS.robot_radius_m + PARAMS.safety_margin_m
 
 
 def _reference_travel(points, heading, clearance, max_travel, step=0.0005):
+    """Brute force: the robot stepped `step` at a time along the heading, stopping before the first step whose
+    disc holds a point ahead (every step's distances at once: the same steps as a loop, 100 times faster)."""
     u = np.array([math.cos(heading), math.sin(heading)])
     ahead = points[points @ u > 0]
-    s = 0.0
-    while s < max_travel:
-        nxt = min(max_travel, s + step)
-        if ahead.size and np.hypot(*(ahead - nxt * u).T).min() < clearance:
-            return s
-        s = nxt
-    return max_travel
+    steps = np.minimum(np.arange(1, math.ceil(max_travel / step) + 1) * step, max_travel)
+    if not ahead.size:
+        return max_travel
+    gaps = np.hypot(ahead[None, :, 0] - steps[:, None] * u[0], ahead[None, :, 1] - steps[:, None] * u[1])
+    blocked = np.flatnonzero(gaps.min(axis=1) < clearance)
+    return max_travel if not blocked.size else (steps[blocked[0] - 1] if blocked[0] else 0.0)
 
 
 @given(st.integers(0, 40), st.integers(0, 10_000))
