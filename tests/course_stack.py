@@ -6,6 +6,7 @@ import math
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -72,17 +73,50 @@ class CourseStack:
                                                exploration_status_t.STATE_FAILED_EXPLORATION,
                                                exploration_status_t.STATE_INCOMPLETE_EXPLORATION)
 
+    def wait_for_poses(self, count: int, timeout_s: float) -> None:
+        """Spin until SLAM has published `count` poses: it is up, subscribed and its kernels compiled (a fresh
+        clone compiles them on the first scan, seconds on a loaded machine); fail with SLAM's output if not."""
+        if not self.listener.spin_until(lambda: len(self.listener.on(channels.SLAM_POSE)) >= count, timeout_s):
+            raise AssertionError(f"SLAM published {len(self.listener.on(channels.SLAM_POSE))} poses of {count} "
+                                 f"in {timeout_s:g} s:\n" + self._tail("slam") + self._tail("launch"))
+
+    def settle(self, quiet_s: float = 1.0, timeout_s: float = 30.0) -> None:
+        """Spin until no SLAM_POSE has come for `quiet_s` (the scans have stopped): SLAM's last poses are all in,
+        and the SLAM_STATUS it sends beside each."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            before = len(self.listener.on(channels.SLAM_POSE))
+            self.listener.spin(quiet_s)
+            if len(self.listener.on(channels.SLAM_POSE)) == before:
+                return
+
     def last_status(self) -> slam_status_t:
-        return slam_status_t.decode(self.listener.on(channels.SLAM_STATUS)[-1])
+        statuses = self.listener.on(channels.SLAM_STATUS)
+        assert statuses, "no SLAM_STATUS heard:\n" + self._tail("slam") + self._tail("launch")
+        return slam_status_t.decode(statuses[-1])
+
+    def truth(self) -> np.ndarray:
+        """The client's truth (utime, x, y, theta rows), written when it exits: stop it first."""
+        client = dict(self.procs)["client"]
+        assert client.poll() is not None, "the client writes its truth at exit: stop it first"
+        path = self.folder / "truth.txt"
+        truth = read_truth(path) if path.exists() and path.stat().st_size else np.zeros((0, 4))
+        assert truth.shape[0] >= 2 and truth.shape[1] == 4, \
+            f"the client (status {client.returncode}) left no truth:\n" + self._tail("client")
+        return truth
+
+    def _tail(self, name: str) -> str:
+        path = self.folder / f"{name}.txt"
+        return f"--- {name}:\n{path.read_text()[-2000:]}\n" if path.exists() else ""
 
     def driven_m(self) -> float:
         """How far the client's robot drove (m, along its true path)."""
-        truth = read_truth(self.folder / "truth.txt")
+        truth = self.truth()
         return float(np.hypot(np.diff(truth[:, 1]), np.diff(truth[:, 2])).sum())
 
     def slam_errors(self) -> tuple[float, float, int]:
         """RMS position (m) and heading (rad) error of every SLAM_POSE against the client's truth, and the count."""
-        truth = read_truth(self.folder / "truth.txt")
+        truth = self.truth()
         poses = [pose_xyt_t.decode(d) for d in self.listener.on(channels.SLAM_POSE)]
         t = np.array([p.utime for p in poses], float)
         inside = (t >= truth[0, 0]) & (t <= truth[-1, 0])

@@ -73,7 +73,9 @@ def test_the_external_profile_explores_a_world_and_a_replay_of_it_gives_the_same
     assert stack.states()[-1] == exploration_status_t.STATE_COMPLETED_EXPLORATION
     stack.stop("client")
     assert stack.driven_m() > 1.0           # it explored: toward the slit's frontiers, and home
-    stack.listener.spin(4.0)              # the last late scans arrive and are processed, a map is published
+    stack.settle()                        # the last late scans are in and processed ...
+    maps = len(stack.listener.on(channels.SLAM_MAP))
+    assert stack.listener.spin_until(lambda: len(stack.listener.on(channels.SLAM_MAP)) > maps, 10)   # ... and mapped
     status = stack.last_status()
     rms_m, rms_rad, poses = stack.slam_errors()
     assert status.scans_processed == poses > 100 and status.scans_dropped == 0 and status.main_drop_reason == ""
@@ -123,8 +125,11 @@ def _cells_off_walls(grid, world, start) -> list[tuple[float, float, int]]:
 
 def test_slam_at_1_hz_with_scans_3_s_late_places_every_scan(stack):
     stack.start_mbot(slam_process(SlamOptions(max_range_m=8.0)))
-    time.sleep(3.0)
     stack.start_client("--world", "boxes", "--seed", "2", "--scan-hz", "1", "--late", "3")
+    # the robot stands until SLAM has placed a scan: SLAM is up whatever the load, and the scans after it, 3 s
+    # late, were taken standing too, so its first map is not made of scans 0.5 rad apart while turning (which
+    # left every later pose 0.01-0.03 rad off)
+    stack.wait_for_poses(1, 120)
     drive = stack.listener
     # turns and short drives, clear of the walls; the last 3 s of scans are still on their way at the end
     for v, w, seconds in ((0.0, 0.5, 4.0), (0.1, 0.0, 3.0), (0.0, -0.6, 3.0), (0.1, 0.2, 3.0), (0.0, 0.0, 5.0)):
@@ -133,10 +138,8 @@ def test_slam_at_1_hz_with_scans_3_s_late_places_every_scan(stack):
             drive.publish(channels.MBOT_MOTOR_COMMAND, motor_command_to_msg(v, w, 0))
             drive.spin(0.1)
     stack.stop("client")
+    stack.settle()   # SLAM's last pose and status are in
     status = stack.last_status()
     rms_m, rms_rad, poses = stack.slam_errors()
     assert poses >= 10 and status.scans_processed == poses and status.scans_dropped == 0
-    # the first scans come while the robot turns at 0.5 rad/s, 0.5 rad apart: the second scan's match on a
-    # one-scan map is 0.01-0.03 rad off, and every later pose carries that offset (over 14 runs the heading
-    # RMS was 0.006-0.032 rad; the position's stays under 1.3 cm)
-    assert rms_m <= 0.02 and rms_rad <= 0.035
+    assert rms_m <= 0.02 and rms_rad <= 0.02

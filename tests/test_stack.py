@@ -131,6 +131,17 @@ def test_the_fault_drill_launches_every_process_it_may_pause_and_runs_slam_itsel
     assert not unmet_needs((*launched.names(), "slam"), launched.inputs())
 
 
+def test_launch_without_a_process_warns_in_one_line_of_the_needs_left_unmet():
+    parser = command_parser("launch")
+    warning = launch.unmet_warning(launch.options_from_args(parser.parse_args(["--without", "slam", "--no-gui"])))
+    assert warning == "without botgui, slam: planner needs pose, map; explore needs pose, map, which nothing " \
+                      "started gives"
+    assert launch.unmet_warning(launch.options_from_args(parser.parse_args(["--without", "botgui"]))) is None
+    external = parser.parse_args(["--profile", "external", "--without", "motion"])
+    assert launch.unmet_warning(launch.options_from_args(external)) == \
+        "without motion: explore needs path following, which nothing started gives"
+
+
 def test_the_headless_robot_names_its_processes_and_checks_what_they_need():
     world, start = maze(1, rows=2, cols=3)
     with HeadlessRobot(world, start) as robot:

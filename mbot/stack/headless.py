@@ -21,7 +21,7 @@ from mbot.robot.sim.lidar import LidarParams
 from mbot.robot.sim.nodes import SimLidarNode, SimRobotNode
 from mbot.robot.sim.robot import SimRobot, SimRobotParams
 from mbot.robot.sim.world import World
-from mbot.stack.processes import PARTS, unmet_needs
+from mbot.stack.processes import PARTS, unmet_needs, unmet_text
 from mbot.robot.timesync import TimesyncNode
 
 
@@ -115,7 +115,7 @@ class HeadlessRobot:
         """ValueError when a process it runs needs what none gives (the world is given)."""
         unmet = unmet_needs(self.processes, inputs=("world",))
         if unmet:
-            raise ValueError("; ".join(f"{name} needs {', '.join(needs)}" for name, needs in unmet.items()))
+            raise ValueError(unmet_text(unmet))
 
     @property
     def true_pose(self) -> Pose:

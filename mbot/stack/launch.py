@@ -18,7 +18,7 @@ from mbot.cli import add_lcm_arguments, positive_float
 from mbot.errors import UserError
 from mbot.maps.load import load_map
 from mbot.stack.processes import (BOARDS, PARTS, PROFILE_INPUTS, LcmOptions, Process, SlamOptions, StackOptions,
-                                  WorldOptions, live_stack, simulator)
+                                  WorldOptions, live_stack, simulator, unmet_needs, unmet_text)
 from slam.cli import add_method_argument
 
 log = logging.getLogger("mbot.launch")
@@ -68,6 +68,14 @@ def options_from_args(args: argparse.Namespace) -> StackOptions:
                         board_port=args.board_port, lidar_port=args.lidar_port, calibration=args.calibration,
                         max_range_m=args.max_range_m, localize_on=args.localize, slam=SlamOptions(method=args.method),
                         left_out=frozenset(left_out))
+
+
+def unmet_warning(options: StackOptions) -> str | None:
+    """One line on the processes of the stack whose needs nothing left in it gives (with `--without`), or None."""
+    unmet = unmet_needs(options.names(), options.inputs())
+    if not unmet:
+        return None
+    return f"without {', '.join(sorted(options.left_out))}: {unmet_text(unmet)}, which nothing started gives"
 
 
 def plan(args: argparse.Namespace, ports: dict[str, str] | None) -> list[Process]:
@@ -164,6 +172,9 @@ def run(args: argparse.Namespace) -> int:
                 ports_file = Path(tmp) / "ports.json"
                 sim = stack.start(simulator(options, str(ports_file)))
                 ports = _wait_for_ports(ports_file, sim, stop)
+            warning = unmet_warning(options)
+            if warning:
+                log.warning("%s", warning)
             for spec in live_stack(options, ports):
                 if not stop.is_set():
                     stack.start(spec)

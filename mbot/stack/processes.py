@@ -49,6 +49,11 @@ def unmet_needs(names: Iterable[str], inputs: Iterable[str] = ()) -> dict[str, t
     return {n: needs for n, needs in unmet.items() if needs}
 
 
+def unmet_text(unmet: dict[str, tuple[str, ...]]) -> str:
+    """`unmet_needs`'s answer in one line: "explore needs pose, map; motion needs odometry"."""
+    return "; ".join(f"{name} needs {', '.join(needs)}" for name, needs in unmet.items())
+
+
 def _flag(flag: str, value: object) -> tuple[str, ...]:
     """`flag value` when the value is set (None: the command's own default)."""
     return () if value is None else (flag, str(value))

@@ -111,6 +111,7 @@ class _Watch:
         self.lc.subscribe(prefix + channels.SLAM_POSE, lambda _c, d: self.slam.append(self._pose(d)))
         self.lc.subscribe(prefix + channels.TRUE_POSE, lambda _c, d: self.truth.append(self._pose(d)))
         self.t0 = time.monotonic()
+        self.t0_wall_us = time.time_ns() // 1000   # the same instant on the clock the stack stamps utimes with
 
     def now(self) -> float:
         return time.monotonic() - self.t0
@@ -136,7 +137,10 @@ class _Watch:
         return self.states[-1][1] if self.states else None
 
     def travel_m(self, from_s: float, to_s: float) -> float:
-        inside = [(x, y) for t, x, y, _ in self.truth if from_s <= t <= to_s]
+        """How far the robot got from where it was at `from_s` until `to_s` (drill seconds), judged by when the
+        simulator was at each TRUE_POSE (its utime), not when it arrived here: on a loaded machine the poses
+        from before a stop can arrive after it."""
+        inside = [(x, y) for _, x, y, utime in self.truth if from_s <= (utime - self.t0_wall_us) / 1e6 <= to_s]
         if not inside:
             return math.nan
         return max(math.hypot(x - inside[0][0], y - inside[0][1]) for x, y in inside)
