@@ -31,13 +31,14 @@ def _walls_found(slam_map, world) -> tuple[float, float]:
 
 def test_mapping_only_builds_the_map_from_the_logs_poses_over_real_lcm(lcm_url, children):
     listener = Listener(lcm_url, "SLAM_.*")
-    # the 42 s log plays in 10.5 s; the last map goes out within a second after it
-    status = children.slam_behind_logplayer(listener, lcm_url, LOG, 4, ["--mapping-only"],
+    # the 42 s log plays in 5.3 s (mapping only keeps up with 56 scans a second); the last map goes out within a
+    # second after it
+    status = children.slam_behind_logplayer(listener, lcm_url, LOG, 8, ["--mapping-only"],
                                             lambda player: player.poll() is not None, 120, linger_s=1.5)
     assert status == 0
     maps = [occupancy_grid_t.decode(d) for d in listener.on("SLAM_MAP")]
     poses = [pose_xyt_t.decode(d) for d in listener.on("SLAM_POSE")]
-    assert len(maps) >= 2  # about 1 Hz of wall-clock time while the 42 s log plays in 10.5 s
+    assert len(maps) >= 2  # about 1 Hz of wall-clock time while the 42 s log plays in 5.3 s
     assert len(poses) > 250  # one per scan (296 in the log)
     precision, occupied = _walls_found(grid_from_msg(maps[-1]), read_map(WORLD))
     assert occupied > 300 and precision > 0.97
