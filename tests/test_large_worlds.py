@@ -13,7 +13,9 @@ from mbot.robot.sim import worlds
 from mbot.robot.sim.worlds import LARGE_GENERATORS
 
 RADIUS = RobotParams().robot_radius_m
-SMALL = {"office": (12.0, 9.0), "warehouse": (14.0, 9.0), "building": (12.0, 9.0), "home": (7.0, 6.0)}
+# the small versions keep their layouts (the share of the floor behind openings narrower than 0.8 m: office
+# 0.47, warehouse 0 (aisles), building 0.42, home 0.37) and take 90-150 s of exploring on the simulated runner
+SMALL = {"office": (10.0, 8.0), "warehouse": (11.0, 8.0), "building": (12.0, 9.0), "home": (6.0, 5.0)}
 
 
 def test_default_sizes_are_large():
