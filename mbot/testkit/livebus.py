@@ -20,9 +20,14 @@ class Listener:
         self.lc.publish(channel, msg.encode())
 
     def spin(self, seconds: float) -> None:
+        """Handle messages for `seconds`, then whatever has already arrived: a test descheduled past the end on a
+        loaded machine still receives every datagram sent before it (bounded, for streams that never pause)."""
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.lc.handle_timeout(20)
+        drain_end = time.monotonic() + 1.0
+        while self.lc.handle_timeout(0) > 0 and time.monotonic() < drain_end:
+            pass
 
     def spin_until(self, condition: Callable[[], bool], timeout_s: float, action: Callable[[], None] | None = None) -> bool:
         """Handle messages until `condition()` holds (True) or `timeout_s` passes (False)."""
