@@ -68,10 +68,11 @@ class CourseStack:
         return [exploration_status_t.decode(d).state for d in self.listener.on(channels.EXPLORATION_STATUS)]
 
     def finished(self) -> bool:
-        states = self.states()
-        return bool(states) and states[-1] in (exploration_status_t.STATE_COMPLETED_EXPLORATION,
-                                               exploration_status_t.STATE_FAILED_EXPLORATION,
-                                               exploration_status_t.STATE_INCOMPLETE_EXPLORATION)
+        """The last EXPLORATION_STATUS ends exploration (only it decoded: this runs after every message)."""
+        statuses = self.listener.on(channels.EXPLORATION_STATUS)
+        ends = (exploration_status_t.STATE_COMPLETED_EXPLORATION, exploration_status_t.STATE_FAILED_EXPLORATION,
+                exploration_status_t.STATE_INCOMPLETE_EXPLORATION)
+        return bool(statuses) and exploration_status_t.decode(statuses[-1]).state in ends
 
     def wait_for_poses(self, count: int, timeout_s: float) -> None:
         """Spin until SLAM has published `count` poses: it is up, subscribed and its kernels compiled (a fresh

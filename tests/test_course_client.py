@@ -77,12 +77,16 @@ def test_the_external_profile_explores_a_world_and_a_replay_of_it_gives_the_same
     maps = len(stack.listener.on(channels.SLAM_MAP))
     assert stack.listener.spin_until(lambda: len(stack.listener.on(channels.SLAM_MAP)) > maps, 10)   # ... and mapped
     status = stack.last_status()
+    processed = status.scans_processed
+    assert processed > 100 and status.scans_dropped == 0 and status.main_drop_reason == ""
+    # the test's socket takes every datagram on the URL (scans, odometry, particles, maps), so on a loaded
+    # machine it may miss some of SLAM's poses (once 94 of 493, in a suite at load 5): the poses heard are judged
     rms_m, rms_rad, poses = stack.slam_errors()
-    assert status.scans_processed == poses > 100 and status.scans_dropped == 0 and status.main_drop_reason == ""
+    assert 100 < poses <= processed
     assert rms_m <= 0.02 and rms_rad <= 0.02
     stack.stop("launch")
     stack.stop("logger")
-    assert f"{poses} scans, {poses} processed, 0 dropped" in stack.output("launch")
+    assert f"{processed} scans, {processed} processed, 0 dropped" in stack.output("launch")   # every one it got
     live = grid_from_msg(occupancy_grid_t.decode(stack.listener.on(channels.SLAM_MAP)[-1]))
     # no phantom walls from the 8.0 m no-returns through the slits: every occupied cell is near a real wall
     world, start = make_world(*EXPLORED)
@@ -96,10 +100,9 @@ def test_the_external_profile_explores_a_world_and_a_replay_of_it_gives_the_same
     assert f"{logged} scans, {logged} processed, 0 dropped" in replay.stdout
     replayed = read_map(tmp_path / "replay" / "slam.map")
     assert replayed.cells.shape == live.cells.shape
-    if logged == poses:
+    if logged == processed:
         assert np.array_equal(replayed.cells, live.cells)
-    else:   # the logger lost packets (UDP, a loaded machine): the maps differ by those scans at most
-        assert logged < poses
+    else:   # the logger or SLAM missed a datagram (UDP, a loaded machine): the maps differ by those scans at most
         known = (replayed.cells != 0) | (live.cells != 0)
         assert np.mean(np.sign(replayed.cells[known]) == np.sign(live.cells[known])) > 0.98
 
