@@ -2,48 +2,74 @@
 
 from __future__ import annotations
 
+import math
+from bisect import bisect_left, insort
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
-
-import numpy as np
 
 
 @dataclass(frozen=True)
 class StalenessParams:
     """`limit_s` set: that limit, whatever the rate. None: `periods` times the longer intervals it comes at
-    (the 90th percentile of the last `window`), never below `floor_s`. So a 1-2 Hz lidar's poses are not
-    stale between two scans, while a steady 10 Hz stream is judged by `floor_s`; an outage now and then (one
+    (the `longer_percentile`th percentile of the last `window`), never below `floor_s`. So a 1-2 Hz lidar's
+    poses are not stale between two scans, while a steady 10 Hz stream is judged by `floor_s`; an outage now and then (one
     interval in ten at most) does not raise the limit, so the next outage is still caught in time."""
 
     limit_s: float | None = None
     floor_s: float = 1.0
     periods: float = 4.0
     window: int = 100
+    longer_percentile: float = 90.0
 
     def __post_init__(self) -> None:
-        if not (self.floor_s > 0 and self.periods > 0 and self.window >= 1
+        if not (self.floor_s > 0 and self.periods > 0 and self.window >= 1 and 0 <= self.longer_percentile <= 100
                 and (self.limit_s is None or self.limit_s > 0)):
-            raise ValueError("staleness limit, floor and periods must be positive, window at least 1")
+            raise ValueError("staleness limit, floor and periods must be positive, window at least 1, "
+                             "percentile within 0..100")
+
+
+def sorted_percentile(ordered: list[int] | list[float], q: float) -> float:
+    """The q-th percentile (0..100) of a non-empty ascending list: the same float as `numpy.percentile`
+    (its default linear interpolation, in its arithmetic), without sorting or copying."""
+    n = len(ordered)
+    position = (n - 1) * (q / 100)
+    if position >= n - 1:
+        return float(ordered[-1])
+    below = math.floor(position)
+    t = position - below
+    a, b = float(ordered[below]), float(ordered[below + 1])
+    return b - (b - a) * (1 - t) if t >= 0.5 else a + (b - a) * t   # numpy's _lerp, both branches
 
 
 def adaptive_limit_help(what: str, params: StalenessParams) -> str:
     """The --help text of an option whose default limit follows the rate an input arrives at."""
-    return (f"{what} (default: {params.periods:g} of the longer intervals it arrives at (their 90th percentile), "
-            f"{params.floor_s:g} s at least)")
+    return (f"{what} (default: {params.periods:g} of the longer intervals it arrives at "
+            f"(their {params.longer_percentile:g}th percentile), {params.floor_s:g} s at least)")
 
 
 class Staleness:
-    """The age limit of one input, learnt from when it arrives (`heard`, microseconds of the node's clock)."""
+    """The age limit of one input, learnt from when it arrives (`heard`, microseconds of the node's clock).
+
+    The last `window` intervals are kept in arrival order and in sorted order (one insertion and one
+    removal per message), and the limit is worked out once per new interval: asked at every message and
+    tick, it costs no percentile over the window each time."""
 
     def __init__(self, params: StalenessParams = StalenessParams()) -> None:
         self.params = params
-        self._intervals_us: deque[int] = deque(maxlen=params.window)
+        self._intervals_us: deque[int] = deque()
+        self._sorted_us: list[int] = []
         self._last_us: int | None = None
+        self._limit_s: float | None = None      # the adaptive limit of the intervals as they are; None: not yet
 
     def heard(self, now_us: int) -> None:
         if self._last_us is not None and now_us > self._last_us:
-            self._intervals_us.append(now_us - self._last_us)
+            interval = now_us - self._last_us
+            if len(self._intervals_us) == self.params.window:
+                del self._sorted_us[bisect_left(self._sorted_us, self._intervals_us.popleft())]
+            self._intervals_us.append(interval)
+            insort(self._sorted_us, interval)
+            self._limit_s = None
         self._last_us = now_us
 
     @property
@@ -51,10 +77,10 @@ class Staleness:
         p = self.params
         if p.limit_s is not None:
             return p.limit_s
-        if not self._intervals_us:
-            return p.floor_s
-        longer_s = float(np.percentile(np.fromiter(self._intervals_us, float), 90)) / 1e6
-        return max(p.floor_s, p.periods * longer_s)
+        if self._limit_s is None:
+            self._limit_s = p.floor_s if not self._sorted_us else max(
+                p.floor_s, p.periods * (sorted_percentile(self._sorted_us, p.longer_percentile) / 1e6))
+        return self._limit_s
 
     def age_s(self, now_us: int) -> float | None:
         """Seconds since last heard (None: never)."""
