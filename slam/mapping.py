@@ -11,7 +11,7 @@ import numpy as np
 from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
 from mbot.scan import MAX_RANGE_TOLERANCE_M, MIN_VALID_RANGE_M, RPLIDAR_MAX_RANGE_M
-from slam import _kernels
+from slam import _field_kernels, _kernels
 from slam.beams import Beams
 
 
@@ -111,7 +111,9 @@ class Mapper:
         self.version = 0          # increases with every change of the grid (the sensor model caches on it)
         self.times_grown = 0
         self.beams_clipped = 0    # beams whose end lay outside a map that could not grow
-        self._changes: deque[tuple[int, tuple[int, int, int, int]]] = deque(maxlen=self._HISTORY)
+        # (version, changed window, (rows, cols) of the cells that took a return) of the recent updates
+        self._changes: deque[tuple[int, tuple[int, int, int, int], tuple[np.ndarray, np.ndarray]]] = \
+            deque(maxlen=self._HISTORY)
         if grid is not None:
             self._set_grid(grid)
 
@@ -152,7 +154,19 @@ class Mapper:
             grid.cells, self.hit_offsets, self.hit_counts, grid.origin_x_m, grid.origin_y_m, grid.meters_per_cell,
             starts, ends, beams.hits, hit, miss, p.hit_mean_window, guard_m / grid.meters_per_cell, lowest, highest)
         self.version += 1
-        self._changes.append((self.version, self._window(np.vstack((starts, ends)))))
+        self._changes.append((self.version, self._window(np.vstack((starts, ends))), self._end_cells(ends, beams)))
+
+    def _end_cells(self, ends: np.ndarray, beams: Beams) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, cols) of the cells inside the grid where the beams with a return end: the only cells whose
+        log-odds rose and whose mean return positions moved."""
+        grid = self.grid
+        assert grid is not None
+        rows = np.empty(len(beams), np.int64)
+        cols = np.empty_like(rows)
+        count = _field_kernels.end_cells(np.ascontiguousarray(ends, np.float64), np.ascontiguousarray(beams.hits),
+                                         grid.origin_x_m, grid.origin_y_m, grid.meters_per_cell, grid.height,
+                                         grid.width, rows, cols)
+        return rows[:count], cols[:count]
 
     def _window(self, points: np.ndarray) -> tuple[int, int, int, int]:
         """(row0, row1, col0, col1), ends excluded: the cells of the box around `points`, within the grid."""
@@ -164,16 +178,38 @@ class Mapper:
         col1, row1 = (int(v) for v in np.clip(hi, 0, (grid.width, grid.height)))
         return row0, max(row0, row1), col0, max(col0, col1)
 
+    def _changes_after(self, version: int) -> list | None:
+        """The remembered updates after `version` of the same grid; None when not all are remembered."""
+        later = [change for change in self._changes if change[0] > version]
+        if version != self.version and (not self._changes or self._changes[0][0] > version + 1
+                                        or len(later) != self.version - version):
+            return None
+        return later
+
     def changed_since(self, version: int) -> tuple[int, int, int, int] | None:
         """The window (row0, row1, col0, col1, ends excluded) holding every cell changed after `version` of the
         same grid; None when that is not known (too long ago, or the grid was replaced or grown since)."""
-        if version == self.version:
-            return 0, 0, 0, 0
-        later = [window for v, window in self._changes if v > version]
-        if not self._changes or self._changes[0][0] > version + 1 or len(later) != self.version - version:
+        later = self._changes_after(version)
+        if later is None:
             return None
-        return (min(w[0] for w in later), max(w[1] for w in later), min(w[2] for w in later),
-                max(w[3] for w in later))
+        if not later:
+            return 0, 0, 0, 0
+        windows = [window for _v, window, _cells in later]
+        return (min(w[0] for w in windows), max(w[1] for w in windows), min(w[2] for w in windows),
+                max(w[3] for w in windows))
+
+    def hit_cells_since(self, version: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """(rows, cols) int64 of the cells that took a return after `version` of the same grid (a cell may come
+        more than once): of the changed cells, the only ones whose log-odds rose or whose mean return
+        position (`hit_offsets`, `hit_counts`) moved; every other changed cell only lost log-odds. None when
+        not known, as for `changed_since`."""
+        later = self._changes_after(version)
+        if later is None:
+            return None
+        if not later:
+            return np.empty(0, np.int64), np.empty(0, np.int64)
+        return (np.concatenate([rows for _v, _w, (rows, _cols) in later]),
+                np.concatenate([cols for _v, _w, (_rows, cols) in later]))
 
     def often_hit_free_share(self, min_hits: int = 20) -> tuple[float, int]:
         """(share, count) of the cells hit at least `min_hits` times whose log-odds end <= 0 (NaN share

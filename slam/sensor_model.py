@@ -9,7 +9,7 @@ from typing import Protocol
 import numpy as np
 
 from mbot.grid_distance import nearest_obstacles, update_nearest_obstacles
-from slam import _kernels
+from slam import _field_kernels, _kernels
 from slam.beams import Beams
 from slam.mapping import Mapper
 
@@ -78,11 +78,12 @@ class LikelihoodField:
 
     Obstacle points are the occupied cells' mean return positions (cell centres on a map read from a file),
     so the field keeps sub-cell detail; per map change an exact feature transform finds, for every cell,
-    the nearest one (updated only around the cells that changed), and each beam then scores its own exact
-    distance to it.
+    the nearest one (updated only around the cells that changed: those that flipped or took a return), and
+    each beam then scores its own exact distance to it.
     """
 
     _PER_CELL_SQ = 64         # resolution of the score table: 1/64 cell^2 of squared distance
+    _TILE_CELLS = 8           # a refresh redoes the tiles (this many cells a side) near the cells that changed
 
     def __init__(self, params: SensorModelParams = SensorModelParams()) -> None:
         self.params = params
@@ -97,19 +98,21 @@ class LikelihoodField:
     def nearest_points(self, world_map: Mapper) -> np.ndarray:
         """(h, w, 2) float32: per cell, the nearest obstacle point in cell units (NaN beyond max distance).
 
-        Refreshed where the map changed since the last call (`Mapper.changed_since`): the changed window,
-        grown by the reach of the field; from scratch on a new or grown grid.
+        Refreshed where the map changed since the last call (`Mapper.changed_since`, `Mapper.hit_cells_since`):
+        around the cells whose obstacle state flipped or that took a return, by the reach of the field; from
+        scratch on a new or grown grid.
         """
         grid = world_map.grid
         assert grid is not None
         key = (world_map.version, id(grid))
         if self._key == key and self._points is not None:
             return self._points
-        window = None
+        window = hit_cells = None
         if self._key is not None and self._key[1] == id(grid) and self._points is not None \
                 and self._points.shape[:2] == grid.cells.shape:
             window = world_map.changed_since(self._key[0])
-        if window is None or not self._refresh(world_map, window):
+            hit_cells = world_map.hit_cells_since(self._key[0])
+        if window is None or hit_cells is None or not self._refresh(world_map, window, hit_cells):
             self._rebuild(world_map)
         self._key = key
         assert self._points is not None
@@ -132,16 +135,27 @@ class LikelihoodField:
         _kernels.nearest_point_table(*self._transform, self._surface, self._reach_cells(grid.meters_per_cell) ** 2,
                                      0, h, 0, w, self._points)
 
-    def _refresh(self, world_map: Mapper, window: tuple[int, int, int, int]) -> bool:
+    def _refresh(self, world_map: Mapper, window: tuple[int, int, int, int],
+                 hit_cells: tuple[np.ndarray, np.ndarray]) -> bool:
         """Bring the arrays up to date for changes inside `window`, in place; False when rebuilding is cheaper.
 
         Each kernel works on the whole grid's arrays within its own bounds (no copies of the windows)."""
-        grid = world_map.grid
-        assert grid is not None and self._obstacle is not None and self._transform is not None
-        assert self._surface is not None and self._points is not None
         r0, r1, c0, c1 = window
         if r1 <= r0 or c1 <= c0:
             return True
+        flipped = self._flip(world_map, window)
+        if flipped is None:
+            return False
+        self._redo(world_map, window, hit_cells, flipped)
+        return True
+
+    def _flip(self, world_map: Mapper, window: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray] | None:
+        """The obstacle mask and the transform brought up to date in `window` (a beam's pass can wear an
+        obstacle away anywhere in it); (rows, cols) of the cells that flipped, in row-major order, or None
+        when so many flipped that rebuilding is cheaper."""
+        grid = world_map.grid
+        assert grid is not None and self._obstacle is not None and self._transform is not None
+        r0, r1, c0, c1 = window
         reach = self._reach_cells(grid.meters_per_cell)
         rows = np.empty((r1 - r0) * (c1 - c0), np.int64)
         cols = np.empty_like(rows)
@@ -149,17 +163,32 @@ class LikelihoodField:
                                           r0, r1, c0, c1, rows, cols)
         # each flipped cell updates the transform over a (2 reach + 1)^2 window: beyond the grid's size, redo it
         if flipped * (2 * math.ceil(reach) + 1) ** 2 > grid.cells.size:
-            return False
+            return None
         if flipped:
             update_nearest_obstacles(self._obstacle, rows[:flipped], cols[:flipped], *self._transform, reach)
-        # obstacle points of the changed cells' 3 x 3 blocks (each point sees its own 3 x 3 block), then
-        # every cell whose nearest obstacle, or that obstacle's point, may have changed
-        _kernels.surface_points(self._obstacle, world_map.hit_offsets, world_map.hit_counts,
-                                self.params.merge_radius_cells, r0 - 1, r1 + 1, c0 - 1, c1 + 1, self._surface)
-        grow = math.ceil(reach) + 1
-        _kernels.nearest_point_table(*self._transform, self._surface, reach ** 2, r0 - grow, r1 + grow,
-                                     c0 - grow, c1 + grow, self._points)
-        return True
+        return rows[:flipped], cols[:flipped]
+
+    def _redo(self, world_map: Mapper, window: tuple[int, int, int, int], hit_cells: tuple[np.ndarray, np.ndarray],
+              flipped: tuple[np.ndarray, np.ndarray]) -> None:
+        """The obstacle points and the nearest-point table where they may have changed. Only the cells that
+        flipped and those that took a return (`hit_cells`: every other cell of the window only lost log-odds)
+        move an obstacle point: the points of their 3 x 3 blocks, and with them the table of the cells within
+        the field's reach (and the transform, around flipped cells). So only the tiles of `_TILE_CELLS`
+        cells a side that those reach are redone, not the whole window."""
+        grid = world_map.grid
+        assert grid is not None and self._obstacle is not None and self._transform is not None
+        assert self._surface is not None and self._points is not None
+        reach = self._reach_cells(grid.meters_per_cell)
+        changed_rows = np.concatenate((hit_cells[0], flipped[0]))
+        changed_cols = np.concatenate((hit_cells[1], flipped[1]))
+        tile = self._TILE_CELLS
+        tiles = (-(-grid.height // tile), -(-grid.width // tile))
+        surface_tiles, table_tiles = np.zeros(tiles, np.bool_), np.zeros(tiles, np.bool_)
+        _field_kernels.mark_tiles(changed_rows, changed_cols, 1, tile, surface_tiles)
+        _field_kernels.mark_tiles(changed_rows, changed_cols, math.ceil(reach) + 1, tile, table_tiles)
+        _field_kernels.refresh_tiles(surface_tiles, table_tiles, tile, self._obstacle, world_map.hit_offsets,
+                                     world_map.hit_counts, self.params.merge_radius_cells, *self._transform,
+                                     reach ** 2, self._surface, self._points)
 
     def score_table(self, meters_per_cell: float) -> np.ndarray:
         """Log-likelihood of a beam end at squared distance k / 64 cells^2 from an obstacle point."""
