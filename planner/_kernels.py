@@ -23,17 +23,71 @@ def _obstacle_cost(distance, max_cost_distance, exponent):
 @njit(cache=True)
 def enter_costs(distances, radius, max_cost_distance, exponent):
     """Padded flat cost of entering each cell: inf unless its obstacle distance is above `radius`,
-    else eq 25's obstacle cost."""
+    else eq 25's obstacle cost. Each cell is written once (the grid is large, the pass memory-bound)."""
     h, w = distances.shape
     width_p = w + 2
-    out = np.full((h + 2) * width_p, np.inf)
+    out = np.empty((h + 2) * width_p)
+    out[:width_p] = np.inf
+    out[(h + 1) * width_p:] = np.inf
     for y in range(h):
-        base = (y + 1) * width_p + 1
+        base = (y + 1) * width_p
+        out[base] = np.inf
+        out[base + w + 1] = np.inf
         for x in range(w):
             d = distances[y, x]
-            if d > radius:
-                out[base + x] = _obstacle_cost(d, max_cost_distance, exponent)
+            out[base + 1 + x] = _obstacle_cost(d, max_cost_distance, exponent) if d > radius else np.inf
     return out
+
+
+@njit(cache=True)
+def update_obstacle_tiles(cells, unknown_is_obstacle, obstacle, tile, dirty):
+    """obstacle[j, i] = cell (i, j) is an obstacle (log-odds > 0, or >= 0 when unknown cells count as
+    obstacles), in place over the whole grid; dirty[j // tile, i // tile] = True where a cell flipped.
+    Returns the number of cells that flipped."""
+    h, w = cells.shape
+    lowest = 0 if unknown_is_obstacle else 1    # an obstacle's least log-odds (int8 cells)
+    flipped = 0
+    for j in range(h):
+        for i in range(w):
+            now = cells[j, i] >= lowest
+            if now != obstacle[j, i]:
+                obstacle[j, i] = now
+                dirty[j // tile, i // tile] = True
+                flipped += 1
+    return flipped
+
+
+@njit(cache=True)
+def tile_group_bounds(dirty, join, out):
+    """Groups of the True tiles of `dirty`, tiles at most `join` apart (in x and in y) in one group (a flood
+    fill over the grid of tiles): out[g] = (first row, last row, first column, last column) of group g's
+    tiles, the groups in the raster order of their first tile. Returns the number of groups."""
+    tiles_h, tiles_w = dirty.shape
+    seen = np.zeros((tiles_h, tiles_w), np.bool_)
+    stack = np.empty(tiles_h * tiles_w, np.int64)
+    groups = 0
+    for t in range(tiles_h):
+        for u in range(tiles_w):
+            if not dirty[t, u] or seen[t, u]:
+                continue
+            seen[t, u] = True
+            stack[0] = t * tiles_w + u
+            top = 1
+            r0, r1, c0, c1 = t, t, u, u
+            while top > 0:
+                top -= 1
+                r = stack[top] // tiles_w
+                c = stack[top] % tiles_w
+                r0, r1, c0, c1 = min(r0, r), max(r1, r), min(c0, c), max(c1, c)
+                for rr in range(max(r - join, 0), min(r + join + 1, tiles_h)):
+                    for cc in range(max(c - join, 0), min(c + join + 1, tiles_w)):
+                        if dirty[rr, cc] and not seen[rr, cc]:
+                            seen[rr, cc] = True
+                            stack[top] = rr * tiles_w + cc
+                            top += 1
+            out[groups, 0], out[groups, 1], out[groups, 2], out[groups, 3] = r0, r1, c0, c1
+            groups += 1
+    return groups
 
 
 @njit(cache=True)
@@ -68,32 +122,50 @@ def label_regions(enter_cost, width_p):
     """Connected regions of passable cells (finite `enter_cost`, padded layout); impassable cells get -1.
 
     4-connected regions, which are also the search's 8-connected ones: a diagonal move needs both side
-    cells passable, so its two cells are joined through a side cell anyway. Two passes: provisional
-    labels joined by union-find (a root is always the smallest label of its set), then compact labels.
+    cells passable, so its two cells are joined through a side cell anyway. Regions are numbered 0, 1, ...
+    in the raster order of their first cell. Two passes over runs of passable cells along the rows: each
+    run takes a provisional label (a new one, or that of a cell above it), runs touching other labels above
+    join them by union-find (a root is always the smallest label of its set, which is its region's first
+    run's), then runs whose final label differs are filled again. Work per cell is a read and a fill; the
+    union-find works per run.
     """
     n = enter_cost.size
     labels = np.full(n, -1, np.int32)
-    parent = np.empty(n // 2 + 2, np.int32)  # a new label starts a run of cells: at most n/2 + 1
+    most = n // 2 + 2                         # a run is followed by an impassable cell: at most n/2 + 1
+    parent = np.empty(most, np.int32)
+    run_start = np.empty(most, np.int64)
+    run_end = np.empty(most, np.int64)
+    run_label = np.empty(most, np.int32)
+    runs = 0
     count = 0
-    for i in range(width_p, n - width_p):
-        if enter_cost[i] == np.inf:
-            continue
-        left = labels[i - 1]
-        up = labels[i - width_p]
-        if left < 0 and up < 0:
-            parent[count] = count
-            labels[i] = count
-            count += 1
-        elif left < 0:
-            labels[i] = up
-        else:
-            labels[i] = left
-            if up >= 0 and up != left:
-                a, b = _find_root(parent, left), _find_root(parent, up)
-                if a < b:
-                    parent[b] = a
-                elif b < a:
-                    parent[a] = b
+    for row in range(width_p, n - width_p, width_p):
+        i = row
+        row_end = row + width_p
+        while i < row_end:
+            if enter_cost[i] == np.inf:
+                i += 1
+                continue
+            start = i
+            label = -1
+            while i < row_end and enter_cost[i] != np.inf:
+                up = labels[i - width_p]
+                if up >= 0 and up != label:
+                    if label < 0:
+                        label = up
+                    else:
+                        a, b = _find_root(parent, label), _find_root(parent, up)
+                        if a < b:
+                            parent[b] = a
+                        elif b < a:
+                            parent[a] = b
+                i += 1
+            if label < 0:
+                parent[count] = count
+                label = count
+                count += 1
+            labels[start:i] = label
+            run_start[runs], run_end[runs], run_label[runs] = start, i, label
+            runs += 1
     compact = np.empty(count, np.int32)
     regions = 0
     for r in range(count):  # parents are smaller, so in this order each parent is already a root
@@ -102,9 +174,10 @@ def label_regions(enter_cost, width_p):
         if root == r:
             compact[r] = regions
             regions += 1
-    for i in range(width_p, n - width_p):
-        if labels[i] >= 0:
-            labels[i] = compact[parent[labels[i]]]
+    for k in range(runs):
+        final = compact[parent[run_label[k]]]
+        if final != run_label[k]:
+            labels[run_start[k]:run_end[k]] = final
     return labels
 
 

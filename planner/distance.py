@@ -31,6 +31,7 @@ import numpy as np
 
 from mbot.grid import OccupancyGrid
 from mbot.grid_distance import nearest_obstacles
+from planner import _kernels
 
 _CACHE_ENTRIES = 8  # derived arrays kept per grid (one set per distinct planning parameters)
 # A cell is safe for a robot of radius r when its obstacle distance exceeds r by more than this. Without
@@ -125,39 +126,40 @@ class DistanceTracker:
 
     def grid_for(self, grid: OccupancyGrid) -> DistanceGrid:
         """The DistanceGrid of `grid` (equal to `DistanceGrid.from_grid` with this tracker's settings)."""
-        obstacle = obstacle_mask(grid.cells, self.unknown_is_obstacle)
         last, reach = self._last, math.ceil(self.max_distance_m / grid.meters_per_cell)
         boxes = None
         if last is not None and last.grid.same_geometry(grid) and self._obstacle is not None:
-            boxes = self._changed_boxes(obstacle != self._obstacle, reach)
-            if sum((y1 - y0) * (x1 - x0) for y0, y1, x0, x1 in boxes) > self.max_window_share * obstacle.size:
+            # one pass over the map: the obstacle mask brought up to date in place, and the tiles where it changed
+            tile = self.tile_cells
+            dirty = np.zeros((-(-grid.height // tile), -(-grid.width // tile)), np.bool_)
+            _kernels.update_obstacle_tiles(grid.cells, self.unknown_is_obstacle, self._obstacle, tile, dirty)
+            boxes = self._changed_boxes(dirty, reach, grid.cells.shape)
+            if sum((y1 - y0) * (x1 - x0) for y0, y1, x0, x1 in boxes) > self.max_window_share * grid.cells.size:
                 boxes = None
         if boxes is None or last is None:
             result = DistanceGrid.from_grid(grid, self.unknown_is_obstacle, self.max_distance_m)
+            self._obstacle = obstacle_mask(grid.cells, self.unknown_is_obstacle)
             self.fresh += 1
         else:
             distances = last.distances_m.copy() if boxes else last.distances_m
             for y0, y1, x0, x1 in boxes:
-                self._recompute(obstacle, distances, (y0, y1, x0, x1), reach, grid.meters_per_cell)
+                self._recompute(self._obstacle, distances, (y0, y1, x0, x1), reach, grid.meters_per_cell)
             result = DistanceGrid(grid, distances, self.unknown_is_obstacle, self.max_distance_m)
             self.updates += 1
-        self._last, self._obstacle = result, obstacle
+        self._last = result
         return result
 
-    def _changed_boxes(self, changed: np.ndarray, reach: int) -> list[tuple[int, int, int, int]]:
-        """Boxes (row0, row1, col0, col1) of cells to compute again: each group of tiles with changes (tiles
+    def _changed_boxes(self, dirty: np.ndarray, reach: int, shape: tuple[int, int]) -> list[tuple[int, int, int, int]]:
+        """Boxes (row0, row1, col0, col1) of cells to compute again: each group of `dirty` tiles (tiles
         within 2 * `reach` cells joined), its tiles' extent grown by `reach` cells, clipped to the grid."""
-        h, w = changed.shape
+        h, w = shape
         t = self.tile_cells
-        th, tw = -(-h // t), -(-w // t)
-        padded = np.zeros((th * t, tw * t), bool)
-        padded[:h, :w] = changed
-        dirty = padded.reshape(th, t, tw, t).any(axis=(1, 3))
         join = -(-2 * reach // t)
+        bounds = np.empty((dirty.size, 4), np.int64)
         boxes = []
-        for rows, cols in _tile_groups(dirty, join):
-            y0, y1 = rows.min() * t - reach, (rows.max() + 1) * t + reach
-            x0, x1 = cols.min() * t - reach, (cols.max() + 1) * t + reach
+        for r0, r1, c0, c1 in bounds[:_kernels.tile_group_bounds(dirty, join, bounds)].tolist():
+            y0, y1 = r0 * t - reach, (r1 + 1) * t + reach
+            x0, x1 = c0 * t - reach, (c1 + 1) * t + reach
             boxes.append((max(y0, 0), min(y1, h), max(x0, 0), min(x1, w)))
         return boxes
 
@@ -170,27 +172,3 @@ class DistanceTracker:
         squared, _, _ = nearest_obstacles(np.ascontiguousarray(obstacle[wy0:wy1, wx0:wx1]))
         inner = squared[y0 - wy0:y1 - wy0, x0 - wx0:x1 - wx0]
         distances[y0:y1, x0:x1] = capped_distances(inner, meters_per_cell, self.max_distance_m)
-
-
-def _tile_groups(dirty: np.ndarray, join: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(rows, columns) of the dirty tiles of each group: dirty tiles at most `join` tiles apart (in x and in
-    y) are in one group. A flood fill over the (small) grid of tiles."""
-    seen = np.zeros(dirty.shape, bool)
-    groups = []
-    for start in zip(*np.nonzero(dirty)):
-        if seen[start]:
-            continue
-        seen[start] = True
-        stack, members = [start], []
-        while stack:
-            r, c = stack.pop()
-            members.append((r, c))
-            near = np.argwhere(dirty[max(r - join, 0):r + join + 1, max(c - join, 0):c + join + 1]
-                               & ~seen[max(r - join, 0):r + join + 1, max(c - join, 0):c + join + 1])
-            for dr, dc in near:
-                cell = (max(r - join, 0) + dr, max(c - join, 0) + dc)
-                seen[cell] = True
-                stack.append(cell)
-        rows, cols = np.array(members).T
-        groups.append((rows, cols))
-    return groups

@@ -56,6 +56,23 @@ def test_region_labels_match_a_flood_fill(h, w, seed, density):
     assert (labels[0] == -1).all() and (labels[-1] == -1).all() and (labels[:, 0] == -1).all()
     assert same_partition(labels[1:-1, 1:-1], reference_regions(passable))
     assert labels.max() + 1 == reference_regions(passable).max() + 1   # labels are 0..regions-1
+    # numbered in the raster order of each region's first cell, as the flood fill numbers them
+    np.testing.assert_array_equal(labels[1:-1, 1:-1], reference_regions(passable))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_region_labels_on_larger_maps_with_rooms_and_corridors(seed):
+    rng = np.random.default_rng(seed)
+    passable = np.ones((120, 90), bool)
+    for _ in range(40):   # walls of random length and direction: U shapes, rooms, dead ends
+        y, x, length = int(rng.integers(0, 120)), int(rng.integers(0, 90)), int(rng.integers(3, 60))
+        if rng.random() < 0.5:
+            passable[y, x:x + length] = False
+        else:
+            passable[y:y + length, x] = False
+    passable &= rng.random(passable.shape) > 0.05
+    labels = _kernels.label_regions(padded(passable), 92).reshape(122, 92)
+    np.testing.assert_array_equal(labels[1:-1, 1:-1], reference_regions(passable))
 
 
 def test_enter_costs_follow_eq_25():
@@ -66,6 +83,23 @@ def test_enter_costs_follow_eq_25():
     zero_exponent = _kernels.enter_costs(distances, 0.1, 0.3, 0.0).reshape(4, 5)[1:-1, 1:-1]
     assert zero_exponent[0, 2] == 1.0 and zero_exponent[1, 1] == 0.0   # (md - od)^0 = 1 only where od < md
 
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_enter_costs_match_reference_cell_by_cell(seed):
+    rng = np.random.default_rng(seed)
+    h, w = int(rng.integers(1, 30)), int(rng.integers(1, 30))
+    distances = rng.choice([0.0, 0.05, 0.1, 0.3, np.inf, np.nan], (h, w))
+    uniform = rng.random((h, w)) < 0.5
+    distances[uniform] = rng.uniform(0, 1.0, uniform.sum())
+    radius, md, exponent = 0.1, float(rng.choice([0.3, 0.5])), float(rng.choice([0.0, 1.0, 2.0, 1.7]))
+    expected = np.full((h + 2, w + 2), np.inf)
+    for y in range(h):
+        for x in range(w):
+            d = distances[y, x]
+            if d > radius:
+                expected[y + 1, x + 1] = (md - d) ** exponent if d < md else 0.0
+    np.testing.assert_array_equal(_kernels.enter_costs(distances, radius, md, exponent), expected.ravel())
 
 def reference_cost(passable: np.ndarray, enter: np.ndarray, start, goal, eight: bool, mpc: float) -> float:
     """Dijkstra over cells: a move costs its length plus the cost of the cell entered; diagonal moves
@@ -286,3 +320,54 @@ def test_nearest_labelled_cell_matches_a_search_of_the_window():
                       if passable[y, x] and (x - i) ** 2 + (y - j) ** 2 <= radius ** 2 + 1e-6]
         expected = (min(candidates)[3], min(candidates)[2]) if candidates else (-1, -1)
         assert _kernels.nearest_labelled_cell(labels, 11, i, j, radius, -1, clearance) == expected
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("unknown_is_obstacle", [True, False])
+def test_update_obstacle_tiles_matches_reference(seed, unknown_is_obstacle):
+    rng = np.random.default_rng(seed)
+    h, w, tile = int(rng.integers(1, 40)), int(rng.integers(1, 40)), int(rng.integers(1, 9))
+    cells = rng.choice(np.array([-128, -1, 0, 1, 127], np.int8), (h, w))
+    obstacle = rng.random((h, w)) < 0.5
+    before = obstacle.copy()
+    dirty = np.zeros((-(-h // tile), -(-w // tile)), bool)
+    flipped = _kernels.update_obstacle_tiles(cells, unknown_is_obstacle, obstacle, tile, dirty)
+    expected = cells >= 0 if unknown_is_obstacle else cells > 0
+    np.testing.assert_array_equal(obstacle, expected)
+    changed = expected != before
+    assert flipped == changed.sum()
+    expected_dirty = np.zeros_like(dirty)
+    for j, i in zip(*np.nonzero(changed)):
+        expected_dirty[j // tile, i // tile] = True
+    np.testing.assert_array_equal(dirty, expected_dirty)
+
+
+def reference_tile_groups(dirty: np.ndarray, join: int) -> list[tuple[int, int, int, int]]:
+    """(first row, last row, first column, last column) of each group of dirty tiles at most `join` apart."""
+    seen, groups = np.zeros(dirty.shape, bool), []
+    for start in zip(*np.nonzero(dirty)):
+        if seen[start]:
+            continue
+        seen[start] = True
+        stack, members = [start], []
+        while stack:
+            r, c = stack.pop()
+            members.append((r, c))
+            for rr in range(max(r - join, 0), min(r + join + 1, dirty.shape[0])):
+                for cc in range(max(c - join, 0), min(c + join + 1, dirty.shape[1])):
+                    if dirty[rr, cc] and not seen[rr, cc]:
+                        seen[rr, cc] = True
+                        stack.append((rr, cc))
+        rows, cols = np.array(members).T
+        groups.append((rows.min(), rows.max(), cols.min(), cols.max()))
+    return groups
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_tile_group_bounds_match_a_flood_fill(seed):
+    rng = np.random.default_rng(seed)
+    dirty = rng.random((int(rng.integers(1, 25)), int(rng.integers(1, 25)))) < rng.uniform(0, 0.3)
+    join = int(rng.integers(0, 4))
+    bounds = np.empty((dirty.size, 4), np.int64)
+    count = _kernels.tile_group_bounds(dirty, join, bounds)
+    assert [tuple(b) for b in bounds[:count].tolist()] == reference_tile_groups(dirty, join)
