@@ -56,3 +56,37 @@ def refresh_tiles(surface_tiles, table_tiles, tile, obstacle, hit_offsets, hit_c
             if table_tiles[t, u]:
                 nearest_point_table(squared, near_col, near_row, surface, max_squared, t * tile, (t + 1) * tile,
                                     u * tile, (u + 1) * tile, points)
+
+
+@njit(cache=True)
+def flip_obstacles_near(cells, occupied_above, obstacle, tile_obstacles, tile, row0, row1, col0, col1, hit_rows,
+                        hit_cols, rows_out, cols_out):
+    """`flip_obstacles` over rows row0..row1-1 and columns col0..col1-1 for a mask that was up to date before
+    the changes inside them, looking only where a flip can be: an obstacle cell can lose its log-odds
+    anywhere, so the tiles holding obstacles (tile_obstacles[t, u]: how many, kept up to date here) are
+    searched; a free cell can become one only where a return landed (hit_rows, hit_cols). The flipped cells
+    go to rows_out and cols_out in no particular order; returns their number."""
+    tiles_h, tiles_w = tile_obstacles.shape
+    count = 0
+    for t in range(row0 // tile, min(tiles_h, (row1 + tile - 1) // tile)):
+        for u in range(col0 // tile, min(tiles_w, (col1 + tile - 1) // tile)):
+            if tile_obstacles[t, u] == 0:
+                continue
+            for j in range(max(row0, t * tile), min(row1, (t + 1) * tile)):
+                for i in range(max(col0, u * tile), min(col1, (u + 1) * tile)):
+                    if obstacle[j, i] and cells[j, i] <= occupied_above:
+                        obstacle[j, i] = False
+                        tile_obstacles[t, u] -= 1
+                        rows_out[count] = j
+                        cols_out[count] = i
+                        count += 1
+    for k in range(hit_rows.shape[0]):
+        j = hit_rows[k]
+        i = hit_cols[k]
+        if not obstacle[j, i] and cells[j, i] > occupied_above:
+            obstacle[j, i] = True
+            tile_obstacles[j // tile, i // tile] += 1
+            rows_out[count] = j
+            cols_out[count] = i
+            count += 1
+    return count

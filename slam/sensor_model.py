@@ -89,6 +89,7 @@ class LikelihoodField:
         self.params = params
         self._key: tuple | None = None                # (map version, grid id) the arrays below belong to
         self._obstacle: np.ndarray | None = None      # the obstacle mask the transform belongs to
+        self._tile_obstacles: np.ndarray | None = None  # (tiles_h, tiles_w) int32: obstacle cells per tile
         self._transform: tuple | None = None          # (squared distance, column, row) of the nearest obstacle
         self._surface: np.ndarray | None = None       # (h, w, 2) obstacle point of each obstacle cell
         self._points: np.ndarray | None = None        # (h, w, 2) the nearest obstacle point of each cell
@@ -127,6 +128,10 @@ class LikelihoodField:
         assert grid is not None
         h, w = grid.cells.shape
         self._obstacle = grid.cells > self.params.occupied_above_log_odds
+        tile = self._TILE_CELLS
+        padded = np.zeros((-(-h // tile) * tile, -(-w // tile) * tile), np.int32)
+        padded[:h, :w] = self._obstacle
+        self._tile_obstacles = padded.reshape(padded.shape[0] // tile, tile, -1, tile).sum(axis=(1, 3), dtype=np.int32)
         self._transform = nearest_obstacles(self._obstacle)
         self._surface = np.zeros((h, w, 2), np.float32)
         _kernels.surface_points(self._obstacle, world_map.hit_offsets, world_map.hit_counts,
@@ -143,30 +148,37 @@ class LikelihoodField:
         r0, r1, c0, c1 = window
         if r1 <= r0 or c1 <= c0:
             return True
-        flipped = self._flip(world_map, window)
+        flipped = self._flip(world_map, window, hit_cells)
         if flipped is None:
             return False
         self._redo(world_map, window, hit_cells, flipped)
         return True
 
-    def _flip(self, world_map: Mapper, window: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray] | None:
-        """The obstacle mask and the transform brought up to date in `window` (a beam's pass can wear an
-        obstacle away anywhere in it); (rows, cols) of the cells that flipped, in row-major order, or None
-        when so many flipped that rebuilding is cheaper."""
+    def _flip(self, world_map: Mapper, window: tuple[int, int, int, int],
+              hit_cells: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
+        """The obstacle mask and the transform brought up to date in `window`; (rows, cols) of the cells that
+        flipped, in row-major order (the order a scan of the window finds them in: the transform's update
+        breaks ties by it), or None when so many flipped that rebuilding is cheaper. Only the window's tiles
+        that hold obstacles (a beam's pass can wear one away anywhere) and the cells that took a return (the
+        only ones that can become obstacles) are looked at."""
         grid = world_map.grid
         assert grid is not None and self._obstacle is not None and self._transform is not None
+        assert self._tile_obstacles is not None
         r0, r1, c0, c1 = window
         reach = self._reach_cells(grid.meters_per_cell)
         rows = np.empty((r1 - r0) * (c1 - c0), np.int64)
         cols = np.empty_like(rows)
-        flipped = _kernels.flip_obstacles(grid.cells, self.params.occupied_above_log_odds, self._obstacle,
-                                          r0, r1, c0, c1, rows, cols)
+        flipped = _field_kernels.flip_obstacles_near(grid.cells, self.params.occupied_above_log_odds, self._obstacle,
+                                                     self._tile_obstacles, self._TILE_CELLS, r0, r1, c0, c1,
+                                                     *hit_cells, rows, cols)
         # each flipped cell updates the transform over a (2 reach + 1)^2 window: beyond the grid's size, redo it
         if flipped * (2 * math.ceil(reach) + 1) ** 2 > grid.cells.size:
             return None
+        order = np.argsort(rows[:flipped] * grid.width + cols[:flipped])
+        rows, cols = rows[order], cols[order]
         if flipped:
-            update_nearest_obstacles(self._obstacle, rows[:flipped], cols[:flipped], *self._transform, reach)
-        return rows[:flipped], cols[:flipped]
+            update_nearest_obstacles(self._obstacle, rows, cols, *self._transform, reach)
+        return rows, cols
 
     def _redo(self, world_map: Mapper, window: tuple[int, int, int, int], hit_cells: tuple[np.ndarray, np.ndarray],
               flipped: tuple[np.ndarray, np.ndarray]) -> None:

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from mbot.geometry import Pose
+from mbot.grid_distance import update_nearest_obstacles
 from mbot.testkit.boxworld import cast, room
 from slam import _field_kernels as F
 from slam import _kernels as K
@@ -19,8 +20,21 @@ from slam.sensor_model import LikelihoodField, SensorModelParams
 
 
 class WindowRefreshField(LikelihoodField):
-    """The reference: every cell of the changed window redone (its points grown by one cell, its table by
-    the field's reach), whatever changed inside it."""
+    """The reference: every cell of the changed window compared with the obstacle mask, and redone (its
+    points grown by one cell, its table by the field's reach), whatever changed inside it."""
+
+    def _flip(self, world_map, window, hit_cells):
+        r0, r1, c0, c1 = window
+        reach = self._reach_cells(world_map.grid.meters_per_cell)
+        rows = np.empty((r1 - r0) * (c1 - c0), np.int64)
+        cols = np.empty_like(rows)
+        count = K.flip_obstacles(world_map.grid.cells, self.params.occupied_above_log_odds, self._obstacle,
+                                 r0, r1, c0, c1, rows, cols)
+        if count * (2 * math.ceil(reach) + 1) ** 2 > world_map.grid.cells.size:
+            return None
+        if count:
+            update_nearest_obstacles(self._obstacle, rows[:count], cols[:count], *self._transform, reach)
+        return rows[:count], cols[:count]
 
     def _redo(self, world_map, window, hit_cells, flipped):
         r0, r1, c0, c1 = window
@@ -59,6 +73,10 @@ def assert_same_field(field: LikelihoodField, reference: LikelihoodField) -> Non
         np.testing.assert_array_equal(mine, theirs)
     np.testing.assert_array_equal(field._surface[field._obstacle], reference._surface[reference._obstacle])
     np.testing.assert_array_equal(field._points, reference._points)   # NaN where NaN, the same floats elsewhere
+    tile = field._TILE_CELLS
+    h, w = field._obstacle.shape
+    counts = [[field._obstacle[t:t + tile, u:u + tile].sum() for u in range(0, w, tile)] for t in range(0, h, tile)]
+    np.testing.assert_array_equal(field._tile_obstacles, counts)
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -169,3 +187,34 @@ def test_refresh_tiles_redoes_exactly_the_marked_tiles(seed):
     assert np.all(surface[~in_surface] == -1.0)
     np.testing.assert_array_equal(points[in_table], full_points[in_table])
     assert np.all(points[~in_table] == -1.0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_flip_obstacles_near_finds_the_flips_of_a_window_scan(seed):
+    rng = np.random.default_rng(seed)
+    h, w, tile = int(rng.integers(2, 40)), int(rng.integers(2, 40)), int(rng.integers(1, 9))
+    cells = rng.integers(-20, 20, (h, w)).astype(np.int8)
+    obstacle = cells > 0
+    tiles = np.zeros((-(-h // tile), -(-w // tile)), np.int32)
+    for j, i in zip(*np.nonzero(obstacle)):
+        tiles[j // tile, i // tile] += 1
+    r0, c0 = int(rng.integers(0, h)), int(rng.integers(0, w))
+    r1, c1 = int(rng.integers(r0, h + 1)), int(rng.integers(c0, w + 1))
+    # inside the window cells lose log-odds anywhere and gain them only where a return landed
+    hit_rows, hit_cols = rng.integers(r0, max(r1, r0 + 1), 15), rng.integers(c0, max(c1, c0 + 1), 15)
+    keep = (hit_rows < r1) & (hit_cols < c1)
+    hit_rows, hit_cols = hit_rows[keep], hit_cols[keep]
+    new = cells.astype(int)
+    new[r0:r1, c0:c1] -= rng.integers(0, 15, (r1 - r0, c1 - c0))
+    np.add.at(new, (hit_rows, hit_cols), 12)
+    cells = np.clip(new, -128, 127).astype(np.int8)
+    reference = obstacle.copy()
+    rows, cols = np.empty(h * w, np.int64), np.empty(h * w, np.int64)
+    expected = K.flip_obstacles(cells, 0, reference, r0, r1, c0, c1, rows, cols)
+    expected_cells = sorted(zip(rows[:expected].tolist(), cols[:expected].tolist()))
+    count = F.flip_obstacles_near(cells, 0, obstacle, tiles, tile, r0, r1, c0, c1, hit_rows, hit_cols, rows, cols)
+    assert sorted(zip(rows[:count].tolist(), cols[:count].tolist())) == expected_cells
+    np.testing.assert_array_equal(obstacle, reference)
+    for t in range(tiles.shape[0]):
+        for u in range(tiles.shape[1]):
+            assert tiles[t, u] == obstacle[t * tile:(t + 1) * tile, u * tile:(u + 1) * tile].sum()
