@@ -40,6 +40,16 @@ def enter_costs(distances, radius, max_cost_distance, exponent):
 
 
 @njit(cache=True)
+def capped_roots(squared, meters_per_cell, cap, out):
+    """out = min(sqrt(squared) * meters_per_cell, cap) elementwise, (h, w) into `out` (which may be a window
+    of a larger array): no temporaries."""
+    h, w = squared.shape
+    for y in range(h):
+        for x in range(w):
+            out[y, x] = min(np.sqrt(squared[y, x]) * meters_per_cell, cap)
+
+
+@njit(cache=True)
 def update_obstacle_tiles(cells, unknown_is_obstacle, obstacle, tile, dirty):
     """obstacle[j, i] = cell (i, j) is an obstacle (log-odds > 0, or >= 0 when unknown cells count as
     obstacles), in place over the whole grid; dirty[j // tile, i // tile] = True where a cell flipped.

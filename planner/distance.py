@@ -52,7 +52,9 @@ def obstacle_mask(cells: np.ndarray, unknown_is_obstacle: bool = True) -> np.nda
 
 def capped_distances(squared_cells: np.ndarray, meters_per_cell: float, max_distance_m: float) -> np.ndarray:
     """min(sqrt(squared_cells) * meters_per_cell, max_distance_m): metres from squared cell distances."""
-    return np.minimum(np.sqrt(squared_cells) * meters_per_cell, max_distance_m)
+    out = np.empty(squared_cells.shape, np.float64)
+    _kernels.capped_roots(squared_cells, float(meters_per_cell), float(max_distance_m), out)
+    return out
 
 
 class DistanceGrid:
@@ -171,4 +173,4 @@ class DistanceTracker:
         wy0, wy1, wx0, wx1 = max(y0 - reach, 0), min(y1 + reach, h), max(x0 - reach, 0), min(x1 + reach, w)
         squared, _, _ = nearest_obstacles(np.ascontiguousarray(obstacle[wy0:wy1, wx0:wx1]))
         inner = squared[y0 - wy0:y1 - wy0, x0 - wx0:x1 - wx0]
-        distances[y0:y1, x0:x1] = capped_distances(inner, meters_per_cell, self.max_distance_m)
+        _kernels.capped_roots(inner, float(meters_per_cell), float(self.max_distance_m), distances[y0:y1, x0:x1])

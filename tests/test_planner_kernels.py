@@ -371,3 +371,16 @@ def test_tile_group_bounds_match_a_flood_fill(seed):
     bounds = np.empty((dirty.size, 4), np.int64)
     count = _kernels.tile_group_bounds(dirty, join, bounds)
     assert [tuple(b) for b in bounds[:count].tolist()] == reference_tile_groups(dirty, join)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_capped_roots_match_numpy_into_a_window(seed):
+    rng = np.random.default_rng(seed)
+    squared = rng.choice([0.0, 1.0, 2.0, 400.0, 401.0, np.inf], (13, 17))
+    mixed = rng.random(squared.shape) < 0.5
+    squared[mixed] = rng.integers(0, 900, mixed.sum())
+    out = np.full((20, 30), -1.0)
+    _kernels.capped_roots(squared, 0.05, 1.0, out[3:16, 5:22])
+    np.testing.assert_array_equal(out[3:16, 5:22], np.minimum(np.sqrt(squared) * 0.05, 1.0))
+    out[3:16, 5:22] = -1.0
+    assert (out == -1.0).all()
