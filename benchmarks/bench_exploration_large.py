@@ -41,7 +41,7 @@ def mission_row(name: str, seed: int, scale: float, strategy: str, particles: in
                            exploration=with_strategy(ExplorationParams(), strategy))
     r = run_mission(world, start, params)
     return {"world": name, "seed": seed, "strategy": strategy, "area_m2": width * height * scale ** 2,
-            "result": r.result, "reason": r.reason, "explored": r.map.explored_fraction, "collisions": r.collisions,
+            "result": r.result, "reason": r.reason, "explored": r.map.explored_fraction, "seen": r.map.seen_fraction, "collisions": r.collisions,
             "home_error_m": r.home_error_m, "driven_m": r.driven_m, "sim_s": r.sim_s, "wall_s": r.wall_s,
             "cpu_s": r.cpu_s, "given_up": len(r.given_up), "targets": r.stats.targets_chosen,
             "retries": r.stats.retries}
@@ -49,7 +49,7 @@ def mission_row(name: str, seed: int, scale: float, strategy: str, particles: in
 
 def print_row(row: dict) -> None:
     print(f"{row['world']:9} {row['seed']:4d} {row['strategy']:8} {row['result']:10} "
-          f"{100 * row['explored']:7.1f}% {row['collisions']:4d} {row['home_error_m']:7.3f} {row['driven_m']:8.1f} "
+          f"{100 * row['explored']:7.1f}% {100 * row['seen']:5.1f}% {row['collisions']:4d} {row['home_error_m']:7.3f} {row['driven_m']:8.1f} "
           f"{row['sim_s']:8.1f} {row['sim_s'] / row['wall_s']:6.1f} {row['cpu_s'] / row['sim_s']:7.3f} "
           f"{row['given_up']:5d}" + (f"  {row['reason']}" if row["reason"] else ""), flush=True)
 
@@ -103,7 +103,7 @@ def main() -> int:
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f} at the start; "
           f"{args.particles} particles; scale {args.scale}")
-    print(f"{'world':9} {'seed':>4} {'strategy':8} {'result':10} {'explored':>8} {'coll':>4} {'home m':>7} "
+    print(f"{'world':9} {'seed':>4} {'strategy':8} {'result':10} {'explored':>8} {'seen':>6} {'coll':>4} {'home m':>7} "
           f"{'driven m':>8} {'sim s':>8} {'x rt':>6} {'cpu/sim':>7} {'gave':>5}")
     rows = []
     seeds = range(args.first_seed, args.first_seed + args.seeds)

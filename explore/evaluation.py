@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,13 +17,16 @@ class MapAgreement:
     """`explored_fraction`: share of the reachable free space (world floor the robot's body can cover from
     the start) that the map knows (free or occupied: a wall's hits may land in the floor cell before it); `cell_accuracy`: share of the map's known cells over the world
     whose occupied/free call matches the world; `walls_mapped`: share of the wall cells facing that free
-    space with an occupied map cell within one cell."""
+    space with an occupied map cell within one cell; `seen_fraction`: share of that reachable free space that a
+    map made from the same scans at the true poses knows (NaN without one): what the lidar saw, where
+    `explored_fraction` also loses the floor along walls that SLAM's drift drew displaced."""
 
     explored_fraction: float
     cell_accuracy: float
     walls_mapped: float
     reachable_free_cells: int
     known_cells: int
+    seen_fraction: float = float("nan")
 
 
 def map_on_world(grid: OccupancyGrid, world: World) -> np.ndarray:
@@ -62,8 +66,10 @@ def unexplored_floor_m2(grid: OccupancyGrid, world: World, start: Pose, robot_ra
     return float(unknown[j0:max(j0, j1), i0:max(i0, i1)].sum() * mpc ** 2)
 
 
-def agreement(grid: OccupancyGrid, world: World, start: Pose, robot_radius_m: float) -> MapAgreement:
-    """Compare `grid` with `world` (see `MapAgreement`); `start` is where the robot began."""
+def agreement(grid: OccupancyGrid, world: World, start: Pose, robot_radius_m: float,
+              seen: Sequence[OccupancyGrid] = ()) -> MapAgreement:
+    """Compare `grid` with `world` (see `MapAgreement`); `start` is where the robot began; `seen`: maps made
+    at the true poses (a cell known in any counts as seen)."""
     cells = map_on_world(grid, world)
     walls = world.walls != 0
     reachable_free = reachable_floor(world, start, robot_radius_m)
@@ -74,4 +80,11 @@ def agreement(grid: OccupancyGrid, world: World, start: Pose, robot_radius_m: fl
         explored_fraction=float(known[reachable_free].sum() / n_free) if n_free else 1.0,
         cell_accuracy=float(((cells > 0) == walls)[known].sum() / n_known) if n_known else 1.0,
         walls_mapped=float((_dilate(cells > 0)[facing]).sum() / n_facing) if n_facing else 1.0,
-        reachable_free_cells=n_free, known_cells=n_known)
+        reachable_free_cells=n_free, known_cells=n_known,
+        seen_fraction=_share_known(seen, world, reachable_free) if seen else float("nan"))
+
+
+def _share_known(grids: Sequence[OccupancyGrid], world: World, floor: np.ndarray) -> float:
+    """The share of `floor` (bool, world shape) that any of `grids` knows."""
+    known = np.logical_or.reduce([map_on_world(g, world) != 0 for g in grids])
+    return float(known[floor].sum() / floor.sum()) if floor.any() else 1.0

@@ -117,7 +117,7 @@ class MissionResult:
                  f"simulated time    {self.sim_s:.1f} s in {self.wall_s:.1f} s of wall time "
                  f"({self.speedup:.1f}x real time; {self.cpu_s:.1f} s of processor time)",
                  f"explored          {100 * m.explored_fraction:.1f}% of the reachable free space "
-                 f"({m.reachable_free_cells} cells)",
+                 f"({m.reachable_free_cells} cells); the lidar saw {100 * m.seen_fraction:.1f}%",
                  f"collisions        {self.collisions}",
                  f"home error        {self.home_error_m:.3f} m (true pose to the start)",
                  f"driven            {self.driven_m:.1f} m",
@@ -173,6 +173,12 @@ class SlamProcess:
     def truth(self) -> list[Pose]:
         return [pose for node in self.lives for pose in node.truth]
 
+    @property
+    def seen_maps(self) -> list[OccupancyGrid]:
+        """Each life's map made at the true poses (`SlamNodeParams.truth_map`)."""
+        return [node.truth_slam.grid for node in self.lives if node.truth_slam is not None
+                and node.truth_slam.grid is not None]
+
 
 def run_mission(world: World, start: Pose, params: MissionParams = MissionParams(),
                 record: str | Path | None = None, observers: Sequence[Node] = ()) -> MissionResult:
@@ -188,7 +194,7 @@ def _run_mission(world: World, start: Pose, params: MissionParams, record: str |
     slam_options = SlamOptions(method=params.method, particles=params.particles, seed=params.seed,
                                autosave=str(autosave_prefix) if restarts else None)
     slam_base = SlamNodeParams(slam=SlamParams(mapping=aligned_mapping(world, params.map_margin_m)),
-                               record_trajectory=True)
+                               record_trajectory=True, truth_map=True)
     exploration = ExplorationNode(params.exploration)
     explorer = exploration.explorer
     headless = HeadlessParams(seed=params.seed, motion=params.motion)
@@ -228,7 +234,7 @@ def _run_mission(world: World, start: Pose, params: MissionParams, record: str |
     empty = OccupancyGrid.unknown(1, 1, world.meters_per_cell)
     return MissionResult(
         result=result, reason=reason, sim_s=sim_s, wall_s=wall, cpu_s=cpu, collisions=collisions,
-        home_error_m=true_end.distance_to(start), driven_m=sum(a.distance_to(b) for a, b in zip(slam.truth, slam.truth[1:])), map=agreement(grid or empty, world, start, radius),
+        home_error_m=true_end.distance_to(start), driven_m=sum(a.distance_to(b) for a, b in zip(slam.truth, slam.truth[1:])), map=agreement(grid or empty, world, start, radius, slam.seen_maps),
         slam_rms_m=float((position ** 2).mean() ** 0.5) if position is not None else math.nan,
         slam_max_m=float(position.max()) if position is not None else math.nan,
         stats=explorer.stats, faults=[str(f) for f in params.faults], slam_counts=slam.node.counts(),

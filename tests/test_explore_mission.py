@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import lcm
 import numpy as np
@@ -77,6 +78,29 @@ def test_map_agreement_of_the_world_itself_is_perfect_and_of_nothing_is_zero():
     assert m.explored_fraction == 0.0 and m.walls_mapped == 0.0 and m.known_cells == 0
     shifted = OccupancyGrid(perfect.cells, perfect.origin_x_m + 0.05, perfect.origin_y_m, 0.05)
     assert np.array_equal(map_on_world(shifted, world)[:, 1:], perfect.cells[:, :-1])
+
+
+def test_a_map_drawn_displaced_loses_explored_floor_but_not_seen_floor():
+    # SLAM's drift draws walls displaced: the floor along them reads unknown cell for cell, though the lidar saw
+    # it; the map made at the true poses says what was seen
+    world, start = small_maze()
+    perfect = world.to_grid()
+    shifted = replace(perfect, origin_x_m=perfect.origin_x_m - 0.15)
+    m = agreement(shifted, world, start, 0.1, seen=[perfect])
+    assert m.explored_fraction < 0.97 and m.seen_fraction == 1.0
+    half = perfect.copy()
+    half.cells[:, half.width // 2:] = 0
+    assert agreement(perfect, world, start, 0.1, seen=[half]).seen_fraction < 0.7
+    assert agreement(perfect, world, start, 0.1, seen=[half, perfect]).seen_fraction == 1.0
+    assert np.isnan(agreement(perfect, world, start, 0.1).seen_fraction)
+
+
+def test_a_mission_maps_at_the_true_poses_what_the_lidar_saw():
+    world, start = small_maze()
+    result = run_mission(world, start, MissionParams(seed=2, particles=50, max_sim_s=20.0))
+    m = result.map
+    # the lidar saw at least what SLAM's map knows, and more than nothing
+    assert 0.2 < m.explored_fraction <= m.seen_fraction + 0.01 and m.seen_fraction <= 1.0
 
 
 def test_mission_command_refuses_a_missing_map_in_one_line(tmp_path, capsys):
