@@ -6,7 +6,7 @@ baseline's.
 
 Run: nice .venv/bin/python benchmarks/bench_exploration_large.py [--worlds office warehouse building home]
          [--seeds 5] [--scale 1.0] [--strategies nearest cost] [--particles N] [--max-time 3600]
-         [--seed-first] [--stop-after S] [--json out/bench_exploration_large.json]
+         [--method pf|graph] [--seed-first] [--stop-after S] [--json out/bench_exploration_large.json]
 `--scale 0.5` halves every side of every world (a quarter of the area) for a shorter run.
 """
 
@@ -25,6 +25,7 @@ from explore.cli import with_strategy
 from explore.mission import MissionParams, run_mission
 from explore.params import ExplorationParams
 from explore.targets import Strategy
+from slam.cli import add_method_argument
 from mbot.robot.sim import worlds
 
 # name -> (generator, full width and height in metres)
@@ -34,10 +35,10 @@ TARGETS = ("per world over 5 seeds: explored >= 99 %, 0 collisions, home within 
            "driven <= the nearest-frontier baseline's")
 
 
-def mission_row(name: str, seed: int, scale: float, strategy: str, particles: int, max_sim_s: float) -> dict:
+def mission_row(name: str, seed: int, scale: float, strategy: str, args: argparse.Namespace) -> dict:
     generator, width, height = WORLDS[name]
     world, start = generator(seed, width * scale, height * scale)
-    params = MissionParams(seed=seed, particles=particles, max_sim_s=max_sim_s,
+    params = MissionParams(seed=seed, particles=args.particles, max_sim_s=args.max_time, method=args.method,
                            exploration=with_strategy(ExplorationParams(), strategy))
     r = run_mission(world, start, params)
     return {"world": name, "seed": seed, "strategy": strategy, "area_m2": width * height * scale ** 2,
@@ -94,6 +95,7 @@ def main() -> int:
                         default=[Strategy.NEAREST.value, ExplorationParams().selection.scoring.strategy.value],
                         help="the first is the baseline (default: nearest and the default strategy)")
     parser.add_argument("--particles", type=int, default=MissionParams.particles)
+    add_method_argument(parser)
     parser.add_argument("--max-time", type=float, default=3600.0, help="simulated s per mission (default 3600)")
     parser.add_argument("--seed-first", action="store_true",
                         help="run seed by seed over every world (default: world by world)")
@@ -102,7 +104,7 @@ def main() -> int:
     parser.add_argument("--json", help="also write every mission's figures to this file")
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f} at the start; "
-          f"{args.particles} particles; scale {args.scale}")
+          f"{args.particles} particles; SLAM method {args.method}; scale {args.scale}")
     print(f"{'world':9} {'seed':>4} {'strategy':8} {'result':10} {'explored':>8} {'seen':>6} {'coll':>4} {'home m':>7} "
           f"{'driven m':>8} {'sim s':>8} {'x rt':>6} {'cpu/sim':>7} {'gave':>5}")
     rows = []
@@ -117,7 +119,7 @@ def main() -> int:
                   f"from {name} seed {seed} on were not run", flush=True)
             break
         for strategy in args.strategies:
-            rows.append(mission_row(name, seed, args.scale, strategy, args.particles, args.max_time))
+            rows.append(mission_row(name, seed, args.scale, strategy, args))
             print_row(rows[-1])
             if args.json:                   # after every mission: a run cut short keeps what it measured
                 write_json(args.json, rows, args)
