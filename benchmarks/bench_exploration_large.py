@@ -42,7 +42,8 @@ def mission_row(name: str, seed: int, scale: float, strategy: str, args: argpars
                            exploration=with_strategy(ExplorationParams(), strategy))
     r = run_mission(world, start, params)
     return {"world": name, "seed": seed, "strategy": strategy, "area_m2": width * height * scale ** 2,
-            "result": r.result, "reason": r.reason, "explored": r.map.explored_fraction, "seen": r.map.seen_fraction, "collisions": r.collisions,
+            "result": r.result, "reason": r.reason, "explored": r.map.explored_fraction, "seen": r.map.seen_fraction,
+            "collisions": r.collisions,
             "home_error_m": r.home_error_m, "driven_m": r.driven_m, "sim_s": r.sim_s, "wall_s": r.wall_s,
             "cpu_s": r.cpu_s, "given_up": len(r.given_up), "targets": r.stats.targets_chosen,
             "retries": r.stats.retries}

@@ -53,7 +53,7 @@ def run(name: str, path: Path) -> str:
     cpu = time.process_time()
     feed_log(path, [node], channels=[channels.LIDAR, channels.ODOMETRY, channels.TRUE_POSE], strict=False)
     cpu = time.process_time() - cpu
-    return _row(name, node.slam, node.trajectory, node.truth, per_scan, cpu)
+    return _row(name, node.slam, node.record.trajectory, node.record.truth, per_scan, cpu)
 
 
 def _row(name: str, slam, online: list[Pose], truth: list[Pose], per_scan_s: list[float], cpu_s: float) -> str:

@@ -44,6 +44,7 @@ from slam.node import SlamNode, SlamNodeParams
 from slam.particle_filter import ParticleFilterParams
 from slam.cli import add_method_argument
 from slam.slam import Method, SlamParams
+from slam.truth_map import TruthMapParams
 
 DEFAULT_WORLD = "maze"
 DEFAULT_SEED = 3
@@ -167,17 +168,17 @@ class SlamProcess:
 
     @property
     def trajectory(self) -> list[Pose]:
-        return [pose for node in self.lives for pose in node.trajectory]
+        return [pose for node in self.lives for pose in node.record.trajectory]
 
     @property
     def truth(self) -> list[Pose]:
-        return [pose for node in self.lives for pose in node.truth]
+        return [pose for node in self.lives for pose in node.record.truth]
 
     @property
     def seen_maps(self) -> list[OccupancyGrid]:
         """Each life's map made at the true poses (`SlamNodeParams.truth_map`)."""
-        return [node.truth_slam.grid for node in self.lives if node.truth_slam is not None
-                and node.truth_slam.grid is not None]
+        return [node.truth_map.grid for node in self.lives if node.truth_map is not None
+                and node.truth_map.grid is not None]
 
 
 def run_mission(world: World, start: Pose, params: MissionParams = MissionParams(),
@@ -194,7 +195,7 @@ def _run_mission(world: World, start: Pose, params: MissionParams, record: str |
     slam_options = SlamOptions(method=params.method, particles=params.particles, seed=params.seed,
                                autosave=str(autosave_prefix) if restarts else None)
     slam_base = SlamNodeParams(slam=SlamParams(mapping=aligned_mapping(world, params.map_margin_m)),
-                               record_trajectory=True, truth_map=True)
+                               record_trajectory=True, truth_map=TruthMapParams())
     exploration = ExplorationNode(params.exploration)
     explorer = exploration.explorer
     headless = HeadlessParams(seed=params.seed, motion=params.motion)
@@ -234,11 +235,14 @@ def _run_mission(world: World, start: Pose, params: MissionParams, record: str |
     empty = OccupancyGrid.unknown(1, 1, world.meters_per_cell)
     return MissionResult(
         result=result, reason=reason, sim_s=sim_s, wall_s=wall, cpu_s=cpu, collisions=collisions,
-        home_error_m=true_end.distance_to(start), driven_m=sum(a.distance_to(b) for a, b in zip(slam.truth, slam.truth[1:])), map=agreement(grid or empty, world, start, radius, slam.seen_maps),
+        home_error_m=true_end.distance_to(start),
+        driven_m=sum(a.distance_to(b) for a, b in zip(slam.truth, slam.truth[1:])),
+        map=agreement(grid or empty, world, start, radius, slam.seen_maps),
         slam_rms_m=float((position ** 2).mean() ** 0.5) if position is not None else math.nan,
         slam_max_m=float(position.max()) if position is not None else math.nan,
         stats=explorer.stats, faults=[str(f) for f in params.faults], slam_counts=slam.node.counts(),
-        withheld=withheld, processes=processes, given_up=[_given_up(g, grid or empty, world, start, radius) for g in explorer.given_up],
+        withheld=withheld, processes=processes,
+        given_up=[_given_up(g, grid or empty, world, start, radius) for g in explorer.given_up],
         grid=grid, trajectory=slam.trajectory, truth=slam.truth)
 
 

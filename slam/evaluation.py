@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mbot.geometry import Pose
+from mbot.geometry import Pose, compose, relative_pose
 from mbot.grid import OccupancyGrid
 
 
@@ -24,6 +24,25 @@ def interpolate_track(track: np.ndarray, utimes: np.ndarray) -> np.ndarray:
     y = np.interp(utimes, track[:, 0], track[:, 2])
     t = np.interp(utimes, track[:, 0], theta)
     return np.column_stack((x, y, np.remainder(t + np.pi, 2 * np.pi) - np.pi))
+
+
+class Recording:
+    """A SLAM run kept for judging: every estimate, the pose source's pose at each scan moved to start where
+    SLAM did (dead reckoning, for the plot), and every true pose."""
+
+    def __init__(self) -> None:
+        self.trajectory: list[Pose] = []
+        self.dead_reckoning: list[Pose] = []
+        self.truth: list[Pose] = []
+        self._first_source: Pose | None = None
+
+    def add_estimate(self, estimate: Pose, source_pose: Pose) -> None:
+        """The estimate for a scan and the source's pose it was made from."""
+        self.trajectory.append(estimate)
+        if self._first_source is None:
+            self._first_source = source_pose
+        self.dead_reckoning.append(compose(self.trajectory[0], relative_pose(self._first_source, source_pose),
+                                           estimate.utime))
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from mbot.slam_status import MAPPING, SlamStatus
 from slam import scan_matcher
 from slam.beams import Beams, BeamCounts, beams_at_rest, prepare_beams, reference_time_us
 from slam.global_map import GlobalMap
+from slam.known_ground import KnownGround
 from slam.loop_closure import LoopCloser
 from slam.mapping import Mapper
 from slam.pose_graph import PoseGraph, PoseGraphParams
@@ -137,13 +138,11 @@ class GraphSlam:
         self.pose: Pose | None = None
         self.graph = PoseGraph(params.graph.graph)
         self.active: list[Submap] = []
-        self.finished: list[Submap] = []
+        self.known = KnownGround(params.graph)
         self._node_odometry: list[Pose] = []
-        self._finished_of = np.full(64, -1, np.int64)   # per node: index in `finished` of a submap holding it
         self._cover: Submap | None = None     # the finished submap scans were matched against since the last node
         self._covered = False                 # whether the latest tracked scan was where `_cover` covers
         self._localized = False               # ... and matched there (scans carried by the odometry since too)
-        self._cover_blocked = False           # known ground disagreed with the chain: no cover until a closure
         self._since_node = [0.0, 0.0]         # path (m) and turns (rad) of the odometry since the last node
         self.loops = LoopCloser(params.graph, self.graph, self.stats)
         self._map_stale = False               # the graph moved some scan further than the map's tolerance
@@ -152,6 +151,10 @@ class GraphSlam:
         self._driven = False
         self._last_match: tuple[int, Pose] | None = None   # (anchor node, pose in its submap) of the latest scan
         self._matched: tuple[Pose, Pose] = (start_pose, start_pose)   # (pose, odometry) at the last match
+
+    @property
+    def finished(self) -> list[Submap]:
+        return self.known.finished
 
     # the interface of slam.slam.Slam
 
@@ -245,7 +248,7 @@ class GraphSlam:
             predicted = compose(self.pose, relative_pose(self._odometry, odometry), t_ref)
             pose = self._track(beams, predicted)
             self._localized = self._covered and self._last_match is not None
-            if self._localized and not self._agrees(predicted, pose):
+            if self._localized and not self.known.agrees(predicted, pose):
                 pose = self._disagree(beams, predicted)
             self._matched = (pose, odometry)
         self.pose = pose
@@ -287,36 +290,16 @@ class GraphSlam:
         """The submap to match a scan near `pose` against: the finished one that covers the place
         (`_covering`), else the one the scans since the last node were matched against (unless it disagreed),
         else the older active one."""
-        covering = self._covering(pose)
+        covering = self.known.covering(pose, self.graph.xyt, self.loops.path_since_closure_m)
         self._covered = covering is not None
         self._cover = covering or self._cover
-        recent = None if self._cover_blocked else self._cover
+        recent = None if self.known.blocked else self._cover
         return recent or (self.active[0] if self.active else None)
-
-    def _covering(self, pose: Pose) -> Submap | None:
-        """The finished submap of the nearest node within `cover_m` and `cover_rad` of `pose`, if the graph was
-        tied to old ground within the last `cover_after_closure_m` of path (else None)."""
-        g, n = self.params.graph, self.graph.size
-        if n == 0 or self._cover_blocked or self.loops.path_since_closure_m > g.cover_after_closure_m:
-            return None
-        xyt, home = self.graph.xyt, self._finished_of[:n]
-        distance = np.hypot(xyt[:, 0] - pose.x, xyt[:, 1] - pose.y)
-        turn = np.abs(np.remainder(xyt[:, 2] - pose.theta + np.pi, 2 * np.pi) - np.pi)
-        near = np.flatnonzero((home >= 0) & (distance <= g.cover_m) & (turn <= g.cover_rad))
-        if near.size == 0:
-            return None
-        return self.finished[home[near[np.argmin(distance[near])]]]
-
-    def _agrees(self, predicted: Pose, matched: Pose) -> bool:
-        """Whether a match on known ground moved the pose from the prediction within the cover agreement limits."""
-        g = self.params.graph
-        dx, dy, dtheta = relative_pose(predicted, matched)
-        return math.hypot(dx, dy) <= g.cover_agree_m and abs(dtheta) <= g.cover_agree_rad
 
     def _disagree(self, beams: Beams, predicted: Pose) -> Pose:
         """Known ground put the scan too far from the prediction: the scan is matched on the active submap
         instead, and scans make nodes there until a closure is accepted."""
-        self._cover_blocked, self._localized = True, False
+        self.known.blocked, self._localized = True, False
         self.stats.cover_disagreements += 1
         return self._track(beams, predicted)
 
@@ -342,8 +325,7 @@ class GraphSlam:
         tied = (self._cover is not None and self._last_match is not None
                 and self._last_match[0] == self._cover.anchor_node)
         node = graph.add_node(pose)
-        if node == self._finished_of.size:
-            self._finished_of = np.concatenate((self._finished_of, np.full_like(self._finished_of, -1)))
+        self.known.add_node(node)
         self.stats.nodes += 1
         if node > 0:
             graph.add_odometry(node - 1, node, relative_pose(self._node_odometry[-1], odometry), *self._since_node)
@@ -353,7 +335,7 @@ class GraphSlam:
         self._last_match, self._cover, self._since_node = None, None, [0.0, 0.0]
         self._node_odometry.append(odometry)
         while resume and self.active:
-            self._finish(self.active.pop(0))
+            self.known.finish(self.active.pop(0))
         if not self.active or self._filled(self.active[-1], 0.5):
             self.active.append(Submap(node, self.params.mapping, g.matcher.refine_max_distance_m + 0.1,
                                       g.matcher.sigma_m, g.submap_size_m))
@@ -361,7 +343,7 @@ class GraphSlam:
         for submap in self.active:
             submap.insert(node, beams, graph.poses[submap.anchor_node], pose)
         if self._filled(self.active[0], 1.0):
-            self._finish(self.active.pop(0))
+            self.known.finish(self.active.pop(0))
         self.global_map.add(beams, pose)
         closed = self.loops.close(node, self._points(beams), self.finished)
         if tied:
@@ -371,16 +353,10 @@ class GraphSlam:
             self.stats.optimizations += 1
             if graph.loops > self.stats.loop_closures_accepted:
                 self.loops.accepted()
-                self._cover_blocked = False
+                self.known.blocked = False
             self.stats.loop_closures_accepted = graph.loops
             self._map_stale = self._map_stale or self.global_map.moved(graph.xyt).size > 0
         return _at(graph.poses[node], pose.utime)
-
-    def _finish(self, submap: Submap) -> None:
-        """Finish `submap`: it takes no more scans, and its nodes' places count as covered."""
-        submap.finish()
-        self._finished_of[submap.nodes] = len(self.finished)
-        self.finished.append(submap)
 
     def _filled(self, submap: Submap, share: float) -> bool:
         g = self.params.graph
@@ -389,7 +365,7 @@ class GraphSlam:
     @property
     def nbytes(self) -> int:
         """Memory held by the submaps, the global map and the nodes' scans (bytes)."""
-        return sum(s.nbytes for s in self.active + self.finished) + self.global_map.nbytes
+        return sum(s.nbytes for s in self.active) + self.known.nbytes + self.global_map.nbytes
 
 
 def _at(pose: Pose, utime: int) -> Pose:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from lcmtypes import lidar_t, odometry_t, pose_xyt_t
 from mbot import channels
-from mbot.geometry import Pose, compose, relative_pose, wrap_angle
+from mbot.geometry import Pose
 from mbot.grid import OccupancyGrid
 from mbot.messages import (MessageError, grid_to_msg, particles_encoded, pose_from_msg, pose_to_msg, scan_from_msg,
                            slam_status_to_msg)
@@ -20,11 +20,12 @@ from mbot.slam_status import GLOBAL, MAPPING, SlamStatus
 from mbot.staleness import SilenceWatch, StalenessParams
 from slam import autosave
 from mbot.pose_track import PoseTrack, PoseTrackParams
-from slam.beams import beam_times_usable
 from slam.graph_slam import GraphSlam
 from slam.resume import resumed_slam
 from slam.scan_sync import WHY, Drop, Placed, ScanSync, ScanSyncParams
+from slam.evaluation import Recording
 from slam.slam import LOCALIZATION_ONLY, MAPPING_ONLY, Slam, SlamParams, make_slam
+from slam.truth_map import TruthMapParams, TruthMapper
 
 
 class PoseSource(str, enum.Enum):
@@ -51,12 +52,9 @@ class SlamNodeParams:
     autosave_prefix: str | None = None     # save map and pose to PREFIX.map and PREFIX.pose ...
     autosave_period_s: float = 5.0         # ... this often, and at stop
     record_trajectory: bool = False        # keep every estimate and TRUE_POSE for evaluation (log replays)
-    # also map scans at the TRUE_POSE (`SlamNode.truth_slam`): the world as the lidar saw it, whatever SLAM made
-    # of it, for evaluation (what was explored, where SLAM's own map is shifted by its drift); one scan each
-    # time the true pose moved or turned this much (every scan would add some 40 % to a mission's processor time)
-    truth_map: bool = False
-    truth_map_step_m: float = 0.2
-    truth_map_step_rad: float = 0.3
+    # also map scans at the TRUE_POSE (`SlamNode.truth_map`): the world as the lidar saw it, whatever SLAM made
+    # of it, for evaluation (what was explored, where SLAM's own map is shifted by its drift)
+    truth_map: TruthMapParams | None = None
     input_timeout: StalenessParams = StalenessParams(floor_s=2.0)   # LIDAR or the pose source silent this long
                                                                     # (once heard) is reported
     seed: int = 0
@@ -69,10 +67,8 @@ class SlamNodeParams:
                 from None
         if self.pose_source is not PoseSource.ODOMETRY and self.slam.mode != MAPPING_ONLY:
             raise ValueError("only mapping-only SLAM takes its poses from a source other than ODOMETRY")
-        if not (self.map_period_s > 0 and self.autosave_period_s > 0 and self.particles_published >= 0
-                and self.truth_map_step_m >= 0 and self.truth_map_step_rad >= 0):
-            raise ValueError("map and autosave periods must be positive, particles_published and the truth map's "
-                             "steps non-negative")
+        if not (self.map_period_s > 0 and self.autosave_period_s > 0 and self.particles_published >= 0):
+            raise ValueError("map and autosave periods must be positive, particles_published non-negative")
 
 
 @dataclass
@@ -113,11 +109,8 @@ class SlamNode(Node):
                        PoseSource.SLAM_POSE: self.slam_pose_in}
         self.source = self.tracks[params.pose_source]
         self.sync = ScanSync(self.source, params.sync)
-        self.trajectory: list[Pose] = []   # every estimate, with record_trajectory
-        self.dead_reckoning: list[Pose] = []  # the source pose at each scan, moved to start where SLAM did
-        self.truth: list[Pose] = []        # every TRUE_POSE, with record_trajectory
-        self.truth_slam: Slam | None = None   # mapping-only at the true poses, with truth_map
-        self._first_source: Pose | None = None
+        self.record = Recording()          # filled with record_trajectory
+        self.truth_map = None if params.truth_map is None else TruthMapper(params.truth_map, params.slam)
         self._published_updates = 0
         self._status: SlamStatus | None = None   # the last status published
         self._warned: set[str] = set()
@@ -173,7 +166,7 @@ class SlamNode(Node):
         self._heard(channels.TRUE_POSE)
         pose = pose_from_msg(msg)
         if self.true_pose.add(pose) and self.params.record_trajectory:
-            self.truth.append(pose)
+            self.record.truth.append(pose)
         if self.source is self.true_pose or self.slam is None:   # the first scan may wait for its start pose
             self._process()
 
@@ -217,19 +210,6 @@ class SlamNode(Node):
             else:
                 self._warn_once(f"drop_{drop.value}", message)
 
-    def _map_truth(self, scan: LidarScan) -> None:
-        """Map `scan` (placed: stamped with its reference time) at the true pose then, its beams moved from the
-        true pose at its oldest beam, when the true pose moved or turned a step since the last scan mapped so."""
-        true = self.true_pose.at(scan.utime, hold=True)
-        last = self.truth_slam.last_odometry if self.truth_slam is not None else None
-        if true is None or (last is not None and true.distance_to(last) < self.params.truth_map_step_m
-                            and abs(wrap_angle(true.theta - last.theta)) < self.params.truth_map_step_rad):
-            return
-        oldest = int(scan.times_us.min()) if beam_times_usable(scan) else scan.utime
-        if self.truth_slam is None:
-            self.truth_slam = Slam(dataclasses.replace(self.params.slam, mode=MAPPING_ONLY), start_pose=true)
-        self.truth_slam.update(scan, true, sweep_start=self.true_pose.at(oldest, hold=True) or true)
-
     def _judge_jump(self, scan: LidarScan, t_ref: int, pose: Pose) -> Pose:
         """The odometry pose for a scan, after the scan has judged an odometry jump before it: a reset stays
         corrected; motion the odometry missed (it stood frozen while the robot moved) is followed."""
@@ -259,14 +239,11 @@ class SlamNode(Node):
         before = dataclasses.replace(self.slam.stats.beams)
         pose = self.slam.update(scan, source_pose, sweep_start=placed.sweep_start)
         self.stats.scans_processed += 1
-        if self.params.truth_map:
-            self._map_truth(scan)
+        if self.truth_map is not None:
+            self.truth_map.add(scan, self.true_pose)
         self._warn_bad_beams(before)
         if self.params.record_trajectory:
-            self.trajectory.append(pose)
-            first_estimate, first_source = self.trajectory[0], self._first_source or source_pose
-            self._first_source = first_source
-            self.dead_reckoning.append(compose(first_estimate, relative_pose(first_source, source_pose), pose.utime))
+            self.record.add_estimate(pose, source_pose)
         if isinstance(self.slam, GraphSlam) and self.slam.map_corrected:
             self.publish_map()   # a loop closure moved the map: the corrected map goes out with the corrected pose
         if self.params.pose_source is not PoseSource.SLAM_POSE:

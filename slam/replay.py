@@ -37,9 +37,9 @@ class Replay:
 
     def errors(self) -> evaluation.TrackErrors | None:
         """Errors against TRUE_POSE, when the log has it."""
-        if len(self.node.truth) < 2:
+        if len(self.node.record.truth) < 2:
             return None
-        return evaluation.track_errors(self.node.trajectory, self.node.truth)
+        return evaluation.track_errors(self.node.record.trajectory, self.node.record.truth)
 
 
 def replay(path: str | Path, node: SlamNode, progress: Callable[[float], None] | None = None,
@@ -65,13 +65,13 @@ def write_outputs(out_dir: str | Path, run: Replay, name: str = "slam") -> list[
         written += save_map_and_ros(grid, out / f"{name}.map")  # and the ROS map_saver pair, .yaml + .pgm
         save_png(grid, out / f"{name}_map.png", pixels_per_cell=2)
         written.append(out / f"{name}_map.png")
-    evaluation.write_tum(out / f"{name}_trajectory.tum", node.trajectory)
+    evaluation.write_tum(out / f"{name}_trajectory.tum", node.record.trajectory)
     written.append(out / f"{name}_trajectory.tum")
     errors = run.errors()
     if errors is not None:
-        evaluation.write_tum(out / "true_trajectory.tum", node.truth)
+        evaluation.write_tum(out / "true_trajectory.tum", node.record.truth)
         (out / f"{name}_rms.txt").write_text(errors.table() + "\n")
-        evaluation.plot_against_truth(out / f"{name}_vs_true.png", node.trajectory, node.truth, grid,
-                                      node.dead_reckoning)
+        evaluation.plot_against_truth(out / f"{name}_vs_true.png", node.record.trajectory, node.record.truth, grid,
+                                      node.record.dead_reckoning)
         written += [out / "true_trajectory.tum", out / f"{name}_rms.txt", out / f"{name}_vs_true.png"]
     return written

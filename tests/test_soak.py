@@ -35,7 +35,7 @@ def test_graph_slam_adds_no_node_while_patrolling_known_ground():
     result = soak_bounded(240.0, method=GRAPH)
     explored, end = result.samples[2].buffers, result.samples[-1].buffers    # 120 s: patrolling for a while
     assert explored["slam.slam.global_map.beams"] > 40
-    for buffer in ("slam.slam.global_map.beams", "slam.slam.graph.edges", "slam.slam.finished"):
+    for buffer in ("slam.slam.global_map.beams", "slam.slam.graph.edges", "slam.slam.known.finished"):
         assert end[buffer] <= explored[buffer] + 3, buffer
 
 

@@ -467,7 +467,7 @@ class SlamRig(Rig):
                  "odometry track": (len(node.odometry), most_poses),
                  "true pose track": (len(node.true_pose), most_poses),
                  "slam pose track": (len(node.slam_pose_in), most_poses),
-                 "trajectory": (len(node.trajectory), 0), "truth": (len(node.truth), 0)}
+                 "trajectory": (len(node.record.trajectory), 0), "truth": (len(node.record.truth), 0)}
         if node.slam is not None and node.slam.grid is not None:
             mapping = node.params.slam.mapping
             sizes["map cells"] = (node.slam.grid.cells.size, round(mapping.max_side_m / mapping.meters_per_cell) ** 2)
