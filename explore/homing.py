@@ -1,6 +1,8 @@
 """The trip home: the first SLAM pose is home; the path back is planned from wherever the robot is, tried
 again on later maps when there is none, and the trip fails after `max_home_failures` maps in a row without
-one. Home is reached within `home_tolerance_m`."""
+one. Home is reached within `home_tolerance_m` of it, or of the safe cell the planner moved the goal to when home
+lies inside an obstacle's clearance on the current map (a map that shifted after a SLAM restart or a loop closure:
+driving to that cell again and again would never come nearer)."""
 
 from __future__ import annotations
 
@@ -40,6 +42,7 @@ class TripHome:
     def __init__(self, params: HomeParams = HomeParams()) -> None:
         self.params = params
         self.home: Pose | None = None
+        self.end: Pose | None = None          # where the last path home ends: home, or the safe cell nearest it
         self.failures = 0
         self.reason = ""
 
@@ -53,6 +56,7 @@ class TripHome:
         result = plan_path(grid, start, self.home, astar, distances)
         if result.found:
             self.failures = 0
+            self.end = result.path[-1]
             log.info("path home: %.2f m", result.length_m)
             return HomeStep.FOLLOW, result
         if result.failure == PlanFailure.START_UNSAFE:
@@ -69,4 +73,7 @@ class TripHome:
         return pose.distance_to(self.home)
 
     def at_home(self, pose: Pose) -> bool:
-        return self.error_m(pose) <= self.params.home_tolerance_m
+        """Within `home_tolerance_m` of home, or of where the last path home ended (the planner's safe cell
+        nearest home, when home itself is not safe on the map)."""
+        tolerance = self.params.home_tolerance_m
+        return self.error_m(pose) <= tolerance or (self.end is not None and pose.distance_to(self.end) <= tolerance)

@@ -166,6 +166,22 @@ def test_trip_home_plans_waits_and_fails_after_max_failures():
     assert trip.at_home(Pose(0.54, 1.0, 1.0)) and not trip.at_home(Pose(0.56, 1.0, 0.0))
 
 
+def test_home_inside_the_clearance_of_a_shifted_map_is_reached_at_the_safe_cell_nearest_it():
+    """After a SLAM restart the map may have moved so that home lies within the robot's clearance of a wall:
+    the path ends at the safe cell the planner moved the goal to, and arriving there is home (in maze seed 2
+    with SLAM killed at 60 s, the explorer had planned a 0.01 m path home again and again, 0.09 m off, for
+    800 simulated s)."""
+    trip = TripHome(HomeParams(home_tolerance_m=0.05))
+    trip.set_home(Pose(0.5, 1.0, 0.0))
+    grid = room(known_columns=60)
+    grid.cells[10:30, 11] = WALL                             # a wall face 0.05 m from home (x 0.55-0.60)
+    step, result = trip.plan(grid, Pose(2.0, 1.0, 0.0), ASTAR, DistanceGrid.from_grid(grid))
+    assert step == HomeStep.FOLLOW
+    end = result.path[-1]
+    assert 0.05 < trip.error_m(end) <= ASTAR.snap_radius_m   # moved off home, to a safe cell
+    assert trip.at_home(end) and not trip.at_home(Pose(2.0, 1.0, 0.0))
+
+
 # --- failure memory and second chances
 
 def frontier_of(grid: OccupancyGrid, pose: Pose = Pose(0.5, 1.0, 0.0)):
